@@ -1,0 +1,169 @@
+"""Boundary conditions by named facet tags: inlet, no-slip wall, outlet, symmetry.
+
+A case states its boundaries as a mapping ``{tag: condition}``::
+
+    {Tags.INLET: Inlet(U=0.885, profile="uniform", ramp_time=0.05),
+     Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
+
+``Outlet`` is the traction-free ("do-nothing") boundary ``mu grad(u) n - p n = 0``,
+the natural condition of the weak form: it needs no Dirichlet data and fixes the
+pressure level. ``Symmetry`` sets the normal velocity to zero on an axis-aligned
+boundary (free slip).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from dolfinx import fem
+from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
+__all__ = ["Inlet", "Outlet", "Symmetry", "Wall", "build_dirichlet"]
+
+
+@dataclass
+class Inlet:
+    """Prescribed inflow velocity along +x (or any field given by ``profile``).
+
+    Args:
+        U: mean inflow speed (m/s).
+        profile: "uniform", "parabolic" (mean U: 1.5 U on the axis in 2D), or a
+            callable ``profile(x, t) -> array (gdim, n)`` of velocities at points
+            ``x`` (shape (3, n)) at time t (then ``U`` is ignored).
+        ramp_time: the inflow grows smoothly, ``sin^2(pi t / (2 ramp_time))``, from 0
+            to its full value over this time (s); 0 = no ramp.
+    """
+
+    U: float = 1.0
+    profile: str | Callable = "uniform"
+    ramp_time: float = 0.0
+
+    def __post_init__(self):
+        if not callable(self.profile) and self.profile not in ("uniform", "parabolic"):
+            raise ValueError(
+                f"Inlet profile must be 'uniform', 'parabolic' or a callable, got {self.profile!r}"
+            )
+        if self.ramp_time < 0:
+            raise ValueError(f"Inlet ramp_time must be >= 0, got {self.ramp_time}")
+
+    def ramp(self, t: float) -> float:
+        if self.ramp_time <= 0 or t >= self.ramp_time:
+            return 1.0
+        return math.sin(0.5 * math.pi * max(t, 0.0) / self.ramp_time) ** 2
+
+
+@dataclass
+class Wall:
+    """No-slip wall (u = 0)."""
+
+
+@dataclass
+class Outlet:
+    """Traction-free outlet (natural boundary condition)."""
+
+
+@dataclass
+class Symmetry:
+    """Free slip: zero normal velocity on an axis-aligned boundary."""
+
+
+def _bounding_box(msh, facets, comm):
+    """Global bounding box (2, gdim) of the given facets' vertices."""
+    fdim = msh.topology.dim - 1
+    gdim = msh.geometry.dim
+    if len(facets):
+        nodes = dmesh.entities_to_geometry(msh, fdim, facets)
+        x = msh.geometry.x[nodes.reshape(-1), :gdim]
+        lo, hi = x.min(axis=0), x.max(axis=0)
+    else:
+        lo, hi = np.full(gdim, np.inf), np.full(gdim, -np.inf)
+    return np.array([comm.allreduce(lo, op=MPI.MIN), comm.allreduce(hi, op=MPI.MAX)])
+
+
+class InletFunction:
+    """The inlet velocity as a P2 Function, re-interpolated when t changes."""
+
+    def __init__(self, V: fem.FunctionSpace, inlet: Inlet, box: np.ndarray):
+        self.V, self.inlet, self.box = V, inlet, box
+        self.u = fem.Function(V, name="u_inlet")
+        self._t = None
+
+    def _values(self, x, t):
+        gdim = self.V.mesh.geometry.dim
+        inlet = self.inlet
+        if callable(inlet.profile):
+            return np.asarray(inlet.profile(x, t), dtype=float).reshape(gdim, -1)
+        vals = np.zeros((gdim, x.shape[1]))
+        shape = np.ones(x.shape[1])
+        if inlet.profile == "parabolic":
+            for k in range(1, gdim):  # normal axis is x: parabolas across y (and z)
+                a, b = self.box[0, k], self.box[1, k]
+                s = (x[k] - a) / (b - a)
+                shape *= 6.0 * s * (1.0 - s)
+        vals[0] = inlet.U * shape
+        return vals
+
+    def update(self, t: float) -> None:
+        if t == self._t:
+            return
+        r = self.inlet.ramp(t)
+        self.u.interpolate(lambda x: r * self._values(x, t))
+        self._t = t
+
+
+def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
+    """Dirichlet BCs on the mixed space ``W`` (velocity block ``W.sub(0)`` ~ ``V``).
+
+    Returns:
+        (bcs, inlets, natural_facets): the DirichletBC list, the InletFunction objects
+        to update every step, and the local facets of the traction-free boundaries
+        (which fix the pressure level; empty everywhere if the pressure is free).
+    """
+    msh = W.mesh
+    fdim = msh.topology.dim - 1
+    gdim = msh.geometry.dim
+    present = set(np.unique(facet_tags.values).tolist())
+    present = set().union(*comm.allgather(present))
+    unknown = set(conditions) - present
+    if unknown:
+        raise ValueError(
+            f"boundary conditions name facet tags {sorted(unknown)} that the mesh does not have "
+            f"(it has {sorted(present)}); fix the tags in the case's boundary conditions"
+        )
+    bcs, inlets, natural = [], [], []
+    zero = fem.Function(V)
+    for tag, cond in conditions.items():
+        facets = facet_tags.find(tag)
+        if isinstance(cond, Outlet):
+            natural.append(facets)
+            continue
+        if isinstance(cond, Wall):
+            dofs = fem.locate_dofs_topological((W.sub(0), V), fdim, facets)
+            bcs.append(fem.dirichletbc(zero, dofs, W.sub(0)))
+        elif isinstance(cond, Inlet):
+            f = InletFunction(V, cond, _bounding_box(msh, facets, comm))
+            dofs = fem.locate_dofs_topological((W.sub(0), V), fdim, facets)
+            bcs.append(fem.dirichletbc(f.u, dofs, W.sub(0)))
+            inlets.append(f)
+        elif isinstance(cond, Symmetry):
+            box = _bounding_box(msh, facets, comm)
+            flat = [k for k in range(gdim) if box[1, k] - box[0, k] < 1e-12 * np.ptp(box)]
+            if len(flat) != 1:
+                raise ValueError(
+                    f"Symmetry on tag {tag}: the boundary is not a plane normal to an axis; "
+                    "only axis-aligned symmetry planes are supported"
+                )
+            k = flat[0]
+            Vk, _ = V.sub(k).collapse()
+            dofs = fem.locate_dofs_topological((W.sub(0).sub(k), Vk), fdim, facets)
+            bcs.append(fem.dirichletbc(fem.Function(Vk), dofs, W.sub(0).sub(k)))
+        else:
+            raise TypeError(
+                f"unknown boundary condition {cond!r} for tag {tag}: use Inlet, Wall, Outlet or Symmetry"
+            )
+    natural = np.concatenate(natural).astype(np.int32) if natural else np.zeros(0, np.int32)
+    return bcs, inlets, natural

@@ -1,0 +1,163 @@
+"""PETSc linear solvers for the Taylor-Hood saddle-point systems.
+
+Two defaults, each overridable through PETSc options (keys without prefix):
+
+* ``direct``: MUMPS LU. Robust, for small and medium problems (2D up to ~1e6 dofs).
+* ``iterative``: FGMRES with a block upper-triangular Schur-complement fieldsplit.
+  The velocity block gets one BoomerAMG V-cycle (hypre; GAMG if PETSc has no hypre),
+  the Schur complement a Cahouet-Chabard-type approximation extended to the
+  Brinkman/Darcy resistance::
+
+      S^-1 ~ -( mu M_p^-1 + L_k^-1 ),   L_k = (k grad p, grad q),
+      k = 1 / (rho a0/dt + sigma + mu/L^2)
+
+  ``M_p`` is the pressure mass matrix (Jacobi-preconditioned CG, 5 iterations),
+  ``L_k`` the pressure Laplacian weighted by the inverse of the velocity block's
+  zeroth-order coefficient (one AMG V-cycle), zero on traction-free boundaries. The
+  mass part handles viscous-dominated cells, the Laplacian part inertia- and
+  penalty-dominated ones, so the Krylov count stays nearly flat under refinement.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fpetsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+__all__ = ["configure_ksp", "has_hypre"]
+
+
+def has_hypre() -> bool:
+    """Whether this PETSc was built with hypre (BoomerAMG)."""
+    return bool(PETSc.Sys.hasExternalPackage("hypre"))
+
+
+def _set_options(prefix: str, options: dict) -> None:
+    opts = PETSc.Options()
+    for k, v in options.items():
+        opts[f"{prefix}{k}"] = v
+
+
+def _owned_global(W, local_indices: np.ndarray) -> np.ndarray:
+    imap = W.dofmap.index_map
+    owned = local_indices[local_indices < imap.size_local * W.dofmap.index_map_bs]
+    return imap.local_to_global(owned.astype(np.int32)).astype(PETSc.IntType)
+
+
+class SchurApproximation:
+    """PETSc python PC applying ``-(mu M_p^-1 + L_k^-1)`` on the pressure space."""
+
+    def __init__(self, solver):
+        self.solver = solver
+        Q = solver.Q
+        p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
+        msh = Q.mesh
+        self.M = fpetsc.assemble_matrix(fem.form(p * q * ufl.dx))
+        self.M.assemble()
+        self.ksp_M = PETSc.KSP().create(msh.comm)
+        self.ksp_M.setOperators(self.M)
+        self.ksp_M.setType("cg")
+        self.ksp_M.getPC().setType("jacobi")
+        self.ksp_M.setTolerances(rtol=1e-2, max_it=5)
+        self.ksp_M.setNormType(PETSc.KSP.NormType.NONE)
+        # Pressure Laplacian weighted by 1/(rho a0/dt + sigma + mu/L^2).
+        ext = msh.comm.allreduce(np.ptp(msh.geometry.x, axis=0).max(), op=MPI.MAX)
+        bdf = getattr(solver, "bdf", None)
+        inertia = solver.rho * bdf.a0 / bdf.dt if bdf is not None else 0.0
+        k = 1.0 / (inertia + solver.sigma + solver.mu / ext**2)
+        self._L_form = fem.form(k * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
+        fdim = msh.topology.dim - 1
+        natural = solver.natural_facets
+        self._bcs = []
+        if len(natural) or msh.comm.allreduce(len(natural)) > 0:
+            dofs = fem.locate_dofs_topological(Q, fdim, natural)
+            self._bcs = [fem.dirichletbc(0.0, dofs, Q)]
+        self.L = fpetsc.create_matrix(self._L_form)
+        self.ksp_L = PETSc.KSP().create(msh.comm)
+        self.ksp_L.setOperators(self.L)
+        self.ksp_L.setType("preonly")
+        pc = self.ksp_L.getPC()
+        if has_hypre():
+            pc.setType("hypre")
+            pc.setHYPREType("boomeramg")
+        else:
+            pc.setType("gamg")
+        self.tmp = None
+
+    def setUp(self, pc):
+        self.L.zeroEntries()
+        fpetsc.assemble_matrix(self.L, self._L_form, bcs=self._bcs)
+        self.L.assemble()
+        if not self._bcs:  # enclosed domain: keep L definite with a mass shift
+            self.L.axpy(1e-8 * self.L.norm(PETSc.NormType.INFINITY), self.M)
+        self.ksp_L.setOperators(self.L)
+        self.ksp_L.setUp()
+
+    def apply(self, pc, x, y):
+        if self.tmp is None:
+            self.tmp = y.duplicate()
+        self.ksp_M.solve(x, y)
+        y.scale(-float(self.solver.mu.value))
+        self.ksp_L.solve(x, self.tmp)
+        y.axpy(-1.0, self.tmp)
+
+
+def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressure_free: bool):
+    """Set up ``ksp`` for the fluid system of ``solver`` (a FluidSolver).
+
+    Args:
+        kind: "direct" or "iterative".
+        options: PETSc options (without prefix) applied on top of the defaults.
+        prefix: options prefix unique to this KSP.
+        pressure_free: the pressure is determined up to a constant (all-Dirichlet).
+    """
+    ksp.setOptionsPrefix(prefix)
+    if kind == "direct":
+        defaults = {
+            "ksp_type": "preonly",
+            "pc_type": "lu",
+            "pc_factor_mat_solver_type": "mumps",
+            "mat_mumps_icntl_14": 200,  # working-space margin (%)
+        }
+        if pressure_free:
+            defaults.update({"mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0})
+        _set_options(prefix, {**defaults, **options})
+        ksp.setFromOptions()
+        return ksp
+
+    amg = "hypre" if has_hypre() else "gamg"
+    defaults = {
+        "ksp_type": "fgmres",
+        "ksp_rtol": 1e-8,
+        "ksp_atol": 1e-14,
+        "ksp_max_it": 500,
+        "ksp_gmres_restart": 100,
+        "pc_type": "fieldsplit",
+        "pc_fieldsplit_type": "schur",
+        "pc_fieldsplit_schur_fact_type": "upper",
+        "pc_fieldsplit_schur_precondition": "selfp",
+        "fieldsplit_u_ksp_type": "preonly",
+        "fieldsplit_u_pc_type": amg,
+        "fieldsplit_p_ksp_type": "preonly",
+        "fieldsplit_p_pc_type": "none",
+    }
+    _set_options(prefix, {**defaults, **options})
+    pc = ksp.getPC()
+    pc.setType("fieldsplit")
+    W = solver.W
+    is_u = PETSc.IS().createGeneral(_owned_global(W, np.asarray(solver._V_to_W)), comm=solver.comm)
+    is_p = PETSc.IS().createGeneral(_owned_global(W, np.asarray(solver._Q_to_W)), comm=solver.comm)
+    pc.setFieldSplitIS(("u", is_u), ("p", is_p))
+    ksp.setFromOptions()
+    ksp.setUp()
+    user_schur = PETSc.Options().getString(f"{prefix}fieldsplit_p_pc_type", "none") == "none"
+    if user_schur:
+        _, ksp_p = pc.getFieldSplitSubKSP()
+        pc_p = ksp_p.getPC()
+        pc_p.setType(PETSc.PC.Type.PYTHON)
+        pc_p.setPythonContext(SchurApproximation(solver))
+        pc_p.setUp()
+    return ksp

@@ -1,0 +1,397 @@
+"""Taylor-Hood (P2/P1) Navier-Stokes-Brinkman-Darcy solver on dolfinx.
+
+Owns the function spaces, the coefficient fields the coupling writes (``chi`` and
+``u_s`` on DG0), the BDF1/BDF2 time stepping with extrapolated convection (one
+linear solve per step), a steady Newton solve, and the linear solvers.
+
+All methods are collective: every rank of the mesh's communicator must call them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import basix.ufl
+import numpy as np
+import ufl
+from dolfinx import default_scalar_type, fem
+from dolfinx.fem import petsc as fpetsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fem_dem.fluid.boundary import build_dirichlet
+from fem_dem.fluid.linear_solvers import configure_ksp
+from forms.navier_stokes import (
+    BDFCoefficients,
+    brinkman_resistance,
+    darcy_resistance,
+    navier_stokes_residual,
+)
+
+__all__ = ["FluidParameters", "FluidSolver", "StepInfo"]
+
+
+@dataclass
+class FluidParameters:
+    """Physical and numerical parameters of the fluid (SI units).
+
+    Attributes:
+        rho: fluid density (kg/m^3).
+        mu: dynamic viscosity (Pa s).
+        K: intrinsic permeability of the particle material (m^2): the Brinkman
+            penalty parameter (small for impermeable particles).
+        eta: exponent of the solid fraction in the penalty ``chi^eta mu/K``.
+        K_f: permeability of the filter zone (m^2), used in cells tagged FILTER.
+        stabilization: SUPG + grad-div (consistent, vanishes under refinement).
+        body_force: constant body force per unit volume (N/m^3), length gdim, or None.
+    """
+
+    rho: float = 998.0
+    mu: float = 1.0e-3
+    K: float = 1.0e-10
+    eta: float = 2.0
+    K_f: float = 1.0e-10
+    stabilization: bool = True
+    body_force: tuple | None = None
+
+    def validate(self) -> None:
+        for name in ("rho", "mu", "K", "K_f"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"FluidParameters.{name} must be a positive number, got {v!r}")
+        if not self.eta > 0:
+            raise ValueError(f"FluidParameters.eta must be > 0, got {self.eta!r}")
+
+
+@dataclass
+class StepInfo:
+    """What one solve cost: seconds in assembly and in the linear solve, Krylov iterations."""
+
+    t_assemble: float = 0.0
+    t_solve: float = 0.0
+    iterations: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class FluidSolver:
+    """Incompressible Navier-Stokes + Brinkman penalty + Darcy filter, Taylor-Hood P2/P1.
+
+    Args:
+        tmesh: ``fem_dem.mesh.TaggedMesh`` (mesh, facet tags, optional cell tags).
+        conditions: ``{facet_tag: Inlet|Wall|Outlet|Symmetry}``.
+        params: ``FluidParameters``.
+        filter_tag: cell tag of the filter zone (Darcy term), or None.
+        linear_solver: "direct" (MUMPS) or "iterative" (Schur fieldsplit + AMG);
+            ``petsc_options`` override or extend either.
+        source: extra UFL body force f(x, t) per unit volume, or None (for MMS).
+        degree: velocity degree k (pressure k - 1); 2 is Taylor-Hood P2/P1.
+    """
+
+    def __init__(
+        self,
+        tmesh,
+        conditions: dict,
+        params: FluidParameters | None = None,
+        *,
+        filter_tag: int | None = None,
+        linear_solver: str = "direct",
+        petsc_options: dict | None = None,
+        source=None,
+        degree: int = 2,
+    ):
+        self.params = params or FluidParameters()
+        self.params.validate()
+        if linear_solver not in ("direct", "iterative"):
+            raise ValueError(f"linear_solver must be 'direct' or 'iterative', got {linear_solver!r}")
+        msh = tmesh.mesh
+        self.mesh, self.tmesh = msh, tmesh
+        self.comm = msh.comm
+        gdim = msh.geometry.dim
+        cell = msh.basix_cell()
+        P2 = basix.ufl.element("Lagrange", cell, degree, shape=(gdim,))
+        P1 = basix.ufl.element("Lagrange", cell, degree - 1)
+        self.W = fem.functionspace(msh, basix.ufl.mixed_element([P2, P1]))
+        self.V, self._V_to_W = self.W.sub(0).collapse()
+        self.Q, self._Q_to_W = self.W.sub(1).collapse()
+        DG0 = fem.functionspace(msh, ("DG", 0))
+        DG0v = fem.functionspace(msh, ("DG", 0, (gdim,)))
+
+        # Fields the coupling writes: solid fraction and solid velocity (DG0).
+        self.chi = fem.Function(DG0, name="chi_s")
+        self.u_s = fem.Function(DG0v, name="u_s")
+        self.filter_indicator = fem.Function(DG0, name="filter")
+        if filter_tag is not None:
+            if tmesh.cell_tags is None:
+                raise ValueError("filter_tag given but the mesh has no cell tags")
+            cells = tmesh.cell_tags.find(filter_tag)
+            if self.comm.allreduce(len(cells)) == 0:
+                raise ValueError(f"no cell carries the filter tag {filter_tag}")
+            self.filter_indicator.x.array[cells] = 1.0
+            self.filter_indicator.x.scatter_forward()
+        self.h = fem.Function(DG0, name="h")
+        ncells = msh.topology.index_map(msh.topology.dim).size_local
+        nghost = msh.topology.index_map(msh.topology.dim).num_ghosts
+        self.h.x.array[:] = msh.h(msh.topology.dim, np.arange(ncells + nghost, dtype=np.int32))
+
+        p = self.params
+        c = lambda v: fem.Constant(msh, default_scalar_type(v))  # noqa: E731
+        self.rho, self.mu, self.K, self.eta, self.K_f = c(p.rho), c(p.mu), c(p.K), c(p.eta), c(p.K_f)
+        self.sigma = brinkman_resistance(self.chi, self.eta, self.mu, self.K) + darcy_resistance(
+            self.filter_indicator, self.mu, self.K_f
+        )
+        self.t_const = c(0.0)
+        f = ufl.as_vector([0.0] * gdim)
+        if p.body_force is not None:
+            f = f + fem.Constant(msh, np.asarray(p.body_force, dtype=default_scalar_type))
+        if source is not None:
+            f = f + (source(ufl.SpatialCoordinate(msh), self.t_const) if callable(source) else source)
+        self.f = f
+
+        self.bcs, self._inlets, self.natural_facets = build_dirichlet(
+            self.W, self.V, tmesh.facet_tags, conditions, self.comm
+        )
+        self._pressure_free = self.comm.allreduce(len(self.natural_facets)) == 0
+
+        self.w = fem.Function(self.W, name="w")  # newest (u, p)
+        self.w_n = fem.Function(self.W)  # t^n
+        self.w_nm1 = fem.Function(self.W)  # t^{n-1}
+        self.t = 0.0
+        self.n_steps = 0
+        self._dt_prev = None
+        self._linear_solver = linear_solver
+        self._petsc_options = petsc_options or {}
+        self._transient = None
+        self._nullspace = None
+
+    # ------------------------------------------------------------------ fields
+    @property
+    def u(self):
+        """Velocity (collapsed copy of the newest solution, in V)."""
+        return self.w.sub(0).collapse()
+
+    @property
+    def p(self):
+        """Pressure (collapsed copy of the newest solution, in Q)."""
+        return self.w.sub(1).collapse()
+
+    def set_solid(self, chi: np.ndarray | None = None, u_s: np.ndarray | None = None) -> None:
+        """Set the solid fraction and solid velocity on the local cells (owned + ghosts).
+
+        Args:
+            chi: shape (num_cells_local_with_ghosts,), values in [0, 1].
+            u_s: shape (num_cells_local_with_ghosts, gdim), m/s.
+        """
+        if chi is not None:
+            if np.any(chi < 0) or np.any(chi > 1):
+                raise ValueError("solid fraction chi must lie in [0, 1] (clip it before set_solid)")
+            self.chi.x.array[:] = chi
+        if u_s is not None:
+            self.u_s.x.array[:] = np.asarray(u_s).reshape(-1)
+
+    def set_initial(self, u0=None, p0=None) -> None:
+        """Initial condition: callables ``x -> values`` (dolfinx interpolate form) or None (rest)."""
+        for k, v in ((0, u0), (1, p0)):
+            if v is not None:
+                sub = self.w.sub(k)
+                tmp = sub.collapse()
+                tmp.interpolate(v)
+                self.w.x.array[self._V_to_W if k == 0 else self._Q_to_W] = tmp.x.array
+        self.w.x.scatter_forward()
+        self.w_n.x.array[:] = self.w.x.array
+        self.w_nm1.x.array[:] = self.w.x.array
+
+    # ------------------------------------------------------------- assembling
+    def _pressure_nullspace(self, A):
+        """Constant-pressure nullspace, for boundaries that are all Dirichlet."""
+        if not self._pressure_free:
+            return None
+        if self._nullspace is None:
+            ns = fpetsc.create_vector(self._L_form)
+            ns.set(0.0)
+            with ns.localForm() as loc:
+                loc.array[self._Q_to_W] = 1.0
+            ns.normalize()
+            self._nullspace = PETSc.NullSpace().create(vectors=[ns], comm=self.comm)
+        A.setNullSpace(self._nullspace)
+        return self._nullspace
+
+    def _make_ksp(self, A, prefix):
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(A)
+        configure_ksp(
+            ksp, self, kind=self._linear_solver, options=self._petsc_options, prefix=prefix,
+            pressure_free=self._pressure_free,
+        )
+        return ksp
+
+    def _build_transient(self):
+        W = self.W
+        (u, p), (v, q) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
+        u_n, u_nm1 = ufl.split(self.w_n)[0], ufl.split(self.w_nm1)[0]
+        c = lambda v: fem.Constant(self.mesh, default_scalar_type(v))  # noqa: E731
+        self.bdf = BDFCoefficients(dt=c(1.0), a0=c(1.0), a1=c(1.0), a2=c(0.0), e1=c(1.0), e2=c(0.0))
+        b = self.bdf.extrapolation(u_n, u_nm1)
+        F = navier_stokes_residual(
+            u, p, v, q, rho=self.rho, mu=self.mu, sigma=self.sigma, u_s=self.u_s, f=self.f,
+            h=self.h, b=b, dudt=self.bdf.time_derivative(u, u_n, u_nm1), dt=self.bdf.dt,
+            stabilization=self.params.stabilization,
+        )
+        self._a_form = fem.form(ufl.lhs(F))
+        self._L_form = fem.form(ufl.rhs(F))
+        self._A = fpetsc.create_matrix(self._a_form)
+        self._b = fpetsc.create_vector(self._L_form)
+        self._x = self.w.x.petsc_vec
+        self._transient = True
+        self._ksp = None
+
+    def _set_bdf(self, dt: float) -> None:
+        bdf = self.bdf
+        bdf.dt.value = dt
+        if self.n_steps == 0 or self._dt_prev is None:  # BDF1 start
+            bdf.a0.value, bdf.a1.value, bdf.a2.value = 1.0, 1.0, 0.0
+            bdf.e1.value, bdf.e2.value = 1.0, 0.0
+        else:  # variable-step BDF2, w = dt_n / dt_{n-1}
+            w = dt / self._dt_prev
+            bdf.a0.value = (1 + 2 * w) / (1 + w)
+            bdf.a1.value = 1 + w
+            bdf.a2.value = -(w**2) / (1 + w)
+            bdf.e1.value, bdf.e2.value = 1 + w, -w
+
+    def update_boundary_data(self, t: float) -> None:
+        for inlet in self._inlets:
+            inlet.update(t)
+
+    # ---------------------------------------------------------------- stepping
+    def step(self, dt: float) -> StepInfo:
+        """Advance t -> t + dt: BDF2 (BDF1 on the first step), one linear solve.
+
+        Returns a StepInfo with the assembly and solve times and Krylov iterations.
+        """
+        if not (dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"time step must be positive and finite, got {dt!r}")
+        if self._transient is None:
+            self._build_transient()
+        t0 = time.perf_counter()
+        self._set_bdf(dt)
+        t_new = self.t + dt
+        self.t_const.value = t_new
+        self.update_boundary_data(t_new)
+        A, b = self._A, self._b
+        A.zeroEntries()
+        fpetsc.assemble_matrix(A, self._a_form, bcs=self.bcs)
+        A.assemble()
+        with b.localForm() as loc:
+            loc.set(0.0)
+        fpetsc.assemble_vector(b, self._L_form)
+        fpetsc.apply_lifting(b, [self._a_form], bcs=[self.bcs])
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fpetsc.set_bc(b, self.bcs)
+        ns = self._pressure_nullspace(A)
+        if ns is not None:
+            ns.remove(b)
+        t1 = time.perf_counter()
+        if self._ksp is None:
+            self._ksp = self._make_ksp(A, f"fluid_{id(self)}_")
+        self._ksp.solve(b, self._x)
+        reason = self._ksp.getConvergedReason()
+        if reason < 0:
+            raise RuntimeError(
+                f"fluid linear solve failed at t = {t_new:g} (KSP reason {reason}); "
+                "try linear_solver='direct' or a smaller time step"
+            )
+        self.w.x.scatter_forward()
+        if ns is not None:
+            self._normalize_pressure()
+        t2 = time.perf_counter()
+        # shift history
+        self.w_nm1.x.array[:] = self.w_n.x.array
+        self.w_n.x.array[:] = self.w.x.array
+        self._dt_prev = dt
+        self.t = t_new
+        self.n_steps += 1
+        if not np.all(np.isfinite(self.w.x.array)):
+            raise FloatingPointError(f"fluid solution is not finite at t = {t_new:g}")
+        return StepInfo(t1 - t0, t2 - t1, self._ksp.getIterationNumber())
+
+    def cfl_time_step(self, cfl: float, dt_max: float, growth: float = 1.2) -> float:
+        """Time step for a CFL target ``dt = cfl * min_cells(h / |u|)``, at most ``dt_max``
+        and at most ``growth`` times the previous step (keeps variable BDF2 stable)."""
+        u = self.u
+        V0 = fem.functionspace(self.mesh, ("DG", 0))
+        speed = fem.Function(V0)
+        speed.interpolate(fem.Expression(ufl.sqrt(ufl.dot(u, u)), V0.element.interpolation_points()))
+        n = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
+        local = np.min(self.h.x.array[:n] / np.maximum(speed.x.array[:n], 1e-300))
+        dt = min(cfl * self.comm.allreduce(local, op=MPI.MIN), dt_max)
+        if self._dt_prev is not None:
+            dt = min(dt, growth * self._dt_prev)
+        return dt
+
+    def _normalize_pressure(self) -> None:
+        """Zero mean pressure (only when no boundary fixes the pressure level)."""
+        p = ufl.split(self.w)[1]
+        vol = self.comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(self.mesh))))
+        mean = self.comm.allreduce(fem.assemble_scalar(fem.form(p * ufl.dx))) / vol
+        self.w.x.array[self._Q_to_W] -= mean
+
+    # ------------------------------------------------------------ steady solve
+    def solve_steady(self, convection: bool = True, rtol: float = 1e-10, max_it: int = 25) -> int:
+        """Steady state by Newton's method (Stokes-Brinkman if ``convection`` is False).
+
+        Starts from the current solution. Returns the number of Newton iterations.
+        """
+        self.update_boundary_data(self.t)
+        u, p = ufl.split(self.w)
+        v, q = ufl.TestFunctions(self.W)
+        F = navier_stokes_residual(
+            u, p, v, q, rho=self.rho, mu=self.mu, sigma=self.sigma, u_s=self.u_s, f=self.f,
+            h=self.h, b=u if convection else None, stabilization=self.params.stabilization,
+        )
+        J = ufl.derivative(F, self.w, ufl.TrialFunction(self.W))
+        Fc, Jc = fem.form(F), fem.form(J)
+        self._L_form = Fc
+        A = fpetsc.create_matrix(Jc)
+        r = fpetsc.create_vector(Fc)
+        dx = A.createVecRight()
+        ksp = None
+        x = self.w.x.petsc_vec
+        r0 = None
+        for it in range(1, max_it + 1):
+            with r.localForm() as loc:
+                loc.set(0.0)
+            fpetsc.assemble_vector(r, Fc)
+            fpetsc.apply_lifting(r, [Jc], bcs=[self.bcs], x0=[x], alpha=-1.0)
+            r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            fpetsc.set_bc(r, self.bcs, x, -1.0)
+            A.zeroEntries()
+            fpetsc.assemble_matrix(A, Jc, bcs=self.bcs)
+            A.assemble()
+            ns = self._pressure_nullspace(A)
+            if ns is not None:
+                ns.remove(r)
+            if ksp is None:
+                ksp = self._make_ksp(A, f"fluid_steady_{id(self)}_")
+            r.scale(-1.0)
+            ksp.solve(r, dx)
+            if ksp.getConvergedReason() < 0:
+                raise RuntimeError(f"linear solve failed in Newton iteration {it}")
+            x.axpy(1.0, dx)
+            self.w.x.scatter_forward()
+            nrm = dx.norm()
+            xn = x.norm()
+            if r0 is None:
+                r0 = max(nrm, 1e-300)
+            if nrm <= rtol * max(xn, 1e-300) or nrm < 1e-14:
+                break
+            if not convection:  # Stokes: linear, one solve is exact
+                break
+        else:
+            raise RuntimeError(f"Newton did not converge in {max_it} iterations (|dx| = {nrm:.3e})")
+        if ns is not None:
+            self._normalize_pressure()
+        self.w_n.x.array[:] = self.w.x.array
+        self.w_nm1.x.array[:] = self.w.x.array
+        ksp.destroy()
+        A.destroy()
+        return it

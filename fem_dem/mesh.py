@@ -1,0 +1,144 @@
+"""Meshes with named tags: built-in rectangles/boxes and the gmsh channels of ``meshes/``.
+
+Every builder is collective (all ranks of ``comm`` call it) and returns a
+``TaggedMesh``: the dolfinx mesh, its facet tags (``Tags.INLET`` ...) and cell
+tags (``Tags.FLUID``, ``Tags.FILTER``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
+from meshes import geometries
+
+__all__ = ["TaggedMesh", "Tags", "box", "dfg_channel", "filter_channel", "rectangle"]
+
+
+class Tags:
+    """Named boundary (facet) and cell markers used across fem-dem."""
+
+    INLET = geometries.INLET  # x = x_min
+    OUTLET = geometries.OUTLET  # x = x_max
+    WALL = geometries.WALL  # y = y_min, y = y_max (and z in 3D)
+    CYLINDER = geometries.CYLINDER
+    FLUID = geometries.FLUID
+    FILTER = geometries.FILTER
+
+
+@dataclass
+class TaggedMesh:
+    mesh: dmesh.Mesh
+    facet_tags: dmesh.MeshTags
+    cell_tags: dmesh.MeshTags | None = None
+
+
+def _tag_box_facets(msh: dmesh.Mesh, lo, hi) -> dmesh.MeshTags:
+    """INLET at x = lo[0], OUTLET at x = hi[0], WALL on every other side."""
+    fdim = msh.topology.dim - 1
+    msh.topology.create_connectivity(fdim, msh.topology.dim)
+    tol = 1e-10 * max(h - l for l, h in zip(lo, hi, strict=True))
+    markers = [
+        (Tags.INLET, lambda x: np.isclose(x[0], lo[0], atol=tol)),
+        (Tags.OUTLET, lambda x: np.isclose(x[0], hi[0], atol=tol)),
+    ]
+    facets, values = [], []
+    taken = np.zeros(0, dtype=np.int32)
+    for tag, m in markers:
+        f = dmesh.locate_entities_boundary(msh, fdim, m)
+        facets.append(f)
+        values.append(np.full_like(f, tag))
+        taken = np.union1d(taken, f)
+    walls = np.setdiff1d(dmesh.exterior_facet_indices(msh.topology), taken)
+    facets.append(walls)
+    values.append(np.full_like(walls, Tags.WALL))
+    f = np.concatenate(facets)
+    v = np.concatenate(values)
+    order = np.argsort(f)
+    return dmesh.meshtags(msh, fdim, f[order].astype(np.int32), v[order].astype(np.int32))
+
+
+def rectangle(comm: MPI.Comm, lo, hi, n, diagonal: str = "right") -> TaggedMesh:
+    """Triangulated rectangle ``[lo, hi]`` with ``n = (nx, ny)`` cells; inlet x = lo, outlet x = hi."""
+    diag = {"right": dmesh.DiagonalType.right, "crossed": dmesh.DiagonalType.crossed}[diagonal]
+    msh = dmesh.create_rectangle(
+        comm, [np.asarray(lo, float), np.asarray(hi, float)], n, dmesh.CellType.triangle,
+        diagonal=diag,
+    )
+    return TaggedMesh(msh, _tag_box_facets(msh, lo, hi))
+
+
+def box(comm: MPI.Comm, lo, hi, n) -> TaggedMesh:
+    """Tetrahedral box ``[lo, hi]`` with ``n = (nx, ny, nz)`` cells; inlet x = lo, outlet x = hi."""
+    msh = dmesh.create_box(
+        comm, [np.asarray(lo, float), np.asarray(hi, float)], n, dmesh.CellType.tetrahedron
+    )
+    return TaggedMesh(msh, _tag_box_facets(msh, lo, hi))
+
+
+def _from_gmsh(comm: MPI.Comm, build, **kwargs) -> TaggedMesh:
+    import gmsh
+    from dolfinx.io import gmshio
+
+    own = not gmsh.isInitialized()
+    if own:
+        gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    try:
+        if comm.rank == 0:
+            build(**kwargs)
+        msh, cell_tags, facet_tags = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+    finally:
+        if comm.rank == 0:
+            gmsh.model.remove()
+        if own:
+            gmsh.finalize()
+    msh.topology.create_connectivity(msh.topology.dim - 1, msh.topology.dim)
+    return TaggedMesh(msh, facet_tags, cell_tags)
+
+
+def dfg_channel(
+    comm: MPI.Comm, h_cylinder: float = 0.005, h_max: float = 0.04, order: int = 2
+) -> TaggedMesh:
+    """DFG 2D-1 channel (2.2 m x 0.41 m, cylinder D = 0.1 m at (0.2, 0.2)), gmsh.
+
+    Args:
+        h_cylinder: cell size on the cylinder (m); h_max: far-field size (m).
+        order: geometry order; 2 gives curved cells on the cylinder.
+    """
+    if not (0 < h_cylinder <= h_max):
+        raise ValueError(f"need 0 < h_cylinder <= h_max, got {h_cylinder=} {h_max=}")
+    return _from_gmsh(
+        comm, geometries.dfg_channel, h_cylinder=h_cylinder, h_max=h_max, order=order
+    )
+
+
+def filter_channel(
+    comm: MPI.Comm,
+    length_up: float = 0.150,
+    length_down: float = 0.050,
+    height: float = 0.040,
+    filter_thickness: float = 0.5e-3,
+    h_filter: float = 0.5e-3,
+    h_coarse: float = 4e-3,
+    fine_width: float = 0.010,
+) -> TaggedMesh:
+    """The filter channel of METHOD.md section 7 (graded gmsh mesh, FILTER cell tag).
+
+    Lengths in m. The filter band starts at ``x = length_up``.
+    """
+    for name, v in dict(length_up=length_up, length_down=length_down, height=height,
+                        filter_thickness=filter_thickness, h_filter=h_filter,
+                        h_coarse=h_coarse).items():
+        if not v > 0:
+            raise ValueError(f"filter_channel: {name} must be > 0, got {v}")
+    if h_filter > h_coarse:
+        raise ValueError(f"filter_channel: h_filter ({h_filter}) must not exceed h_coarse ({h_coarse})")
+    return _from_gmsh(
+        comm, geometries.filter_channel, length_up=length_up, length_down=length_down,
+        height=height, filter_thickness=filter_thickness, h_filter=h_filter,
+        h_coarse=h_coarse, fine_width=fine_width,
+    )

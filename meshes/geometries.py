@@ -1,0 +1,138 @@
+"""gmsh geometry scripts: the filter channel (METHOD.md section 7) and DFG 2D-1.
+
+Each function builds a meshed gmsh model on the calling rank (``gmsh`` must be
+initialized) with physical groups named and numbered as in ``fem_dem.mesh.Tags``.
+They are called by ``fem_dem.mesh`` on rank 0 only; ``python3 meshes/geometries.py``
+writes both meshes to ``.msh`` files for inspection in gmsh.
+"""
+
+from __future__ import annotations
+
+import gmsh
+
+# Physical group numbers (the same as fem_dem.mesh.Tags).
+INLET, OUTLET, WALL, CYLINDER = 1, 2, 3, 4
+FLUID, FILTER = 10, 11
+
+
+def _boundary_groups(dim_tags_of_curve, x_min, x_max, y_min, y_max, tol):
+    """Sort boundary curves of a rectangle-like domain into inlet/outlet/wall/other."""
+    groups = {INLET: [], OUTLET: [], WALL: [], CYLINDER: []}
+    for _, c in dim_tags_of_curve:
+        xc, yc, _ = gmsh.model.occ.getCenterOfMass(1, c)
+        if abs(xc - x_min) < tol:
+            groups[INLET].append(c)
+        elif abs(xc - x_max) < tol:
+            groups[OUTLET].append(c)
+        elif abs(yc - y_min) < tol or abs(yc - y_max) < tol:
+            groups[WALL].append(c)
+        else:
+            groups[CYLINDER].append(c)
+    return groups
+
+
+def dfg_channel(h_cylinder: float = 0.005, h_max: float = 0.04, order: int = 2) -> None:
+    """DFG 2D-1 channel [0, 2.2] x [0, 0.41] with a cylinder of diameter 0.1 at (0.2, 0.2).
+
+    Args:
+        h_cylinder: cell size on the cylinder (m).
+        h_max: cell size far from it (m).
+        order: geometry order (2: curved, isoparametric cells on the cylinder).
+    """
+    L, H, xc, yc, r = 2.2, 0.41, 0.2, 0.2, 0.05
+    gmsh.model.add("dfg_2d1")
+    rect = gmsh.model.occ.addRectangle(0, 0, 0, L, H)
+    disk = gmsh.model.occ.addDisk(xc, yc, 0, r, r)
+    fluid, _ = gmsh.model.occ.cut([(2, rect)], [(2, disk)])
+    gmsh.model.occ.synchronize()
+    surf = [s for _, s in fluid]
+    gmsh.model.addPhysicalGroup(2, surf, FLUID, name="fluid")
+    curves = gmsh.model.getBoundary(fluid, oriented=False)
+    groups = _boundary_groups(curves, 0.0, L, 0.0, H, 1e-8)
+    names = {INLET: "inlet", OUTLET: "outlet", WALL: "wall", CYLINDER: "cylinder"}
+    for tag, cs in groups.items():
+        gmsh.model.addPhysicalGroup(1, cs, tag, name=names[tag])
+
+    # Fine near the cylinder, growing linearly with distance; a wake band kept finer.
+    f_dist = gmsh.model.mesh.field.add("Distance")
+    gmsh.model.mesh.field.setNumbers(f_dist, "CurvesList", groups[CYLINDER])
+    gmsh.model.mesh.field.setNumber(f_dist, "Sampling", 200)
+    f_thr = gmsh.model.mesh.field.add("Threshold")
+    gmsh.model.mesh.field.setNumber(f_thr, "InField", f_dist)
+    gmsh.model.mesh.field.setNumber(f_thr, "SizeMin", h_cylinder)
+    gmsh.model.mesh.field.setNumber(f_thr, "SizeMax", h_max)
+    gmsh.model.mesh.field.setNumber(f_thr, "DistMin", 0.25 * r)
+    gmsh.model.mesh.field.setNumber(f_thr, "DistMax", 6 * r)
+    f_box = gmsh.model.mesh.field.add("Box")
+    gmsh.model.mesh.field.setNumber(f_box, "VIn", min(h_max, 4 * h_cylinder))
+    gmsh.model.mesh.field.setNumber(f_box, "VOut", h_max)
+    for k, v in {"XMin": xc - 2 * r, "XMax": xc + 12 * r, "YMin": 0.0, "YMax": H}.items():
+        gmsh.model.mesh.field.setNumber(f_box, k, v)
+    gmsh.model.mesh.field.setNumber(f_box, "Thickness", 4 * r)
+    f_min = gmsh.model.mesh.field.add("Min")
+    gmsh.model.mesh.field.setNumbers(f_min, "FieldsList", [f_thr, f_box])
+    gmsh.model.mesh.field.setAsBackgroundMesh(f_min)
+    _mesh_2d(order)
+
+
+def filter_channel(
+    length_up: float = 0.150,
+    length_down: float = 0.050,
+    height: float = 0.040,
+    filter_thickness: float = 0.5e-3,
+    h_filter: float = 0.5e-3,
+    h_coarse: float = 4e-3,
+    fine_width: float = 0.010,
+) -> None:
+    """The filter channel: a 2D channel with a porous filter band across it.
+
+    The band ``x in [length_up, length_up + filter_thickness]`` is its own surface
+    (tag FILTER); cells are ``h_filter`` within ``fine_width`` of the band and grow
+    to ``h_coarse`` upstream and downstream.
+    """
+    L = length_up + filter_thickness + length_down
+    gmsh.model.add("filter_channel")
+    up = gmsh.model.occ.addRectangle(0, 0, 0, length_up, height)
+    band = gmsh.model.occ.addRectangle(length_up, 0, 0, filter_thickness, height)
+    down = gmsh.model.occ.addRectangle(length_up + filter_thickness, 0, 0, length_down, height)
+    out, out_map = gmsh.model.occ.fragment([(2, up), (2, down)], [(2, band)])
+    gmsh.model.occ.synchronize()
+    band_surfs = [s for _, s in out_map[2]]
+    fluid_surfs = [s for _, s in out if s not in band_surfs]
+    gmsh.model.addPhysicalGroup(2, fluid_surfs, FLUID, name="fluid")
+    gmsh.model.addPhysicalGroup(2, band_surfs, FILTER, name="filter")
+    curves = gmsh.model.getBoundary(out, oriented=False, combined=True)
+    groups = _boundary_groups(curves, 0.0, L, 0.0, height, 1e-9)
+    names = {INLET: "inlet", OUTLET: "outlet", WALL: "wall"}
+    for tag in (INLET, OUTLET, WALL):
+        gmsh.model.addPhysicalGroup(1, groups[tag], tag, name=names[tag])
+
+    f_box = gmsh.model.mesh.field.add("Box")
+    gmsh.model.mesh.field.setNumber(f_box, "VIn", h_filter)
+    gmsh.model.mesh.field.setNumber(f_box, "VOut", h_coarse)
+    x0, x1 = length_up - fine_width, length_up + filter_thickness + fine_width
+    for k, v in {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0}.items():
+        gmsh.model.mesh.field.setNumber(f_box, k, v)
+    gmsh.model.mesh.field.setNumber(f_box, "Thickness", 3 * fine_width)
+    gmsh.model.mesh.field.setAsBackgroundMesh(f_box)
+    _mesh_2d(1)
+
+
+def _mesh_2d(order: int) -> None:
+    gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay
+    gmsh.model.mesh.generate(2)
+    if order > 1:
+        gmsh.model.mesh.setOrder(order)
+        gmsh.model.mesh.optimize("HighOrder")
+
+
+if __name__ == "__main__":
+    gmsh.initialize()
+    dfg_channel()
+    gmsh.write("dfg_2d1.msh")
+    filter_channel()
+    gmsh.write("filter_channel.msh")
+    gmsh.finalize()
