@@ -159,9 +159,9 @@ def navier_stokes_residual(
         dudt: discrete time derivative (None: steady).
         dt: time step Constant (used by the stabilization scale), or None.
         stabilization: add the SUPG and grad-div terms.
-        dx: integration measure (default ``ufl.dx``).
+        dx: integration measure (default: dx on the test function's mesh).
     """
-    dx = dx or ufl.dx
+    dx = dx or ufl.Measure("dx", domain=ufl.domain.extract_unique_domain(v))
     F = (
         mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * dx
         - p * ufl.div(v) * dx

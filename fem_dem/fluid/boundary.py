@@ -63,7 +63,15 @@ class Wall:
 
 @dataclass
 class Outlet:
-    """Traction-free outlet (natural boundary condition)."""
+    """Outlet with a prescribed traction ``mu grad(u) n - p n = g`` (natural condition).
+
+    Args:
+        traction: None for traction-free ("do-nothing", g = 0), or a callable
+            ``traction(x, t) -> UFL vector`` of the spatial coordinate and time
+            Constant (e.g. ``-p_out * n`` or a manufactured traction).
+    """
+
+    traction: Callable | None = None
 
 
 @dataclass
@@ -119,9 +127,10 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
     """Dirichlet BCs on the mixed space ``W`` (velocity block ``W.sub(0)`` ~ ``V``).
 
     Returns:
-        (bcs, inlets, natural_facets): the DirichletBC list, the InletFunction objects
-        to update every step, and the local facets of the traction-free boundaries
-        (which fix the pressure level; empty everywhere if the pressure is free).
+        (bcs, inlets, natural_facets, tractions): the DirichletBC list, the
+        InletFunction objects to update every step, the local facets of the outlets
+        (which fix the pressure level; empty everywhere if the pressure is free), and
+        ``[(tag, traction)]`` of the outlets with a prescribed non-zero traction.
     """
     msh = W.mesh
     fdim = msh.topology.dim - 1
@@ -134,12 +143,14 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
             f"boundary conditions name facet tags {sorted(unknown)} that the mesh does not have "
             f"(it has {sorted(present)}); fix the tags in the case's boundary conditions"
         )
-    bcs, inlets, natural = [], [], []
+    bcs, inlets, natural, tractions = [], [], [], []
     zero = fem.Function(V)
     for tag, cond in conditions.items():
         facets = facet_tags.find(tag)
         if isinstance(cond, Outlet):
             natural.append(facets)
+            if cond.traction is not None:
+                tractions.append((tag, cond.traction))
             continue
         if isinstance(cond, Wall):
             dofs = fem.locate_dofs_topological((W.sub(0), V), fdim, facets)
@@ -166,4 +177,4 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
                 f"unknown boundary condition {cond!r} for tag {tag}: use Inlet, Wall, Outlet or Symmetry"
             )
     natural = np.concatenate(natural).astype(np.int32) if natural else np.zeros(0, np.int32)
-    return bcs, inlets, natural
+    return bcs, inlets, natural, tractions

@@ -84,7 +84,8 @@ class FluidSolver:
         filter_tag: cell tag of the filter zone (Darcy term), or None.
         linear_solver: "direct" (MUMPS) or "iterative" (Schur fieldsplit + AMG);
             ``petsc_options`` override or extend either.
-        source: extra UFL body force f(x, t) per unit volume, or None (for MMS).
+        source: extra body force per unit volume, a UFL vector or a callable
+            ``source(x, t)`` of the spatial coordinate and the time Constant (MMS).
         degree: velocity degree k (pressure k - 1); 2 is Taylor-Hood P2/P1.
     """
 
@@ -141,14 +142,12 @@ class FluidSolver:
             self.filter_indicator, self.mu, self.K_f
         )
         self.t_const = c(0.0)
-        f = ufl.as_vector([0.0] * gdim)
-        if p.body_force is not None:
-            f = f + fem.Constant(msh, np.asarray(p.body_force, dtype=default_scalar_type))
-        if source is not None:
-            f = f + (source(ufl.SpatialCoordinate(msh), self.t_const) if callable(source) else source)
-        self.f = f
+        self.source = source
+        # Quadrature: exact for the Galerkin terms on affine cells (3k), enough for the
+        # stabilization's rational terms, whose default UFL estimate is needlessly high.
+        self.dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 3 * degree})
 
-        self.bcs, self._inlets, self.natural_facets = build_dirichlet(
+        self.bcs, self._inlets, self.natural_facets, self._tractions = build_dirichlet(
             self.W, self.V, tmesh.facet_tags, conditions, self.comm
         )
         self._pressure_free = self.comm.allreduce(len(self.natural_facets)) == 0
@@ -225,6 +224,31 @@ class FluidSolver:
         )
         return ksp
 
+    @property
+    def f(self):
+        """Body force per unit volume: ``params.body_force`` + ``source(x, t)`` (UFL vector).
+
+        ``source`` is evaluated when a form is built (first step or steady solve), so it
+        may refer to the solver's coefficients (``sigma``, ``u_s``: the MMS do).
+        """
+        msh = self.mesh
+        f = ufl.as_vector([0.0] * msh.geometry.dim)
+        if self.params.body_force is not None:
+            f = f + fem.Constant(msh, np.asarray(self.params.body_force, dtype=default_scalar_type))
+        if self.source is not None:
+            s = self.source
+            f = f + (s(ufl.SpatialCoordinate(msh), self.t_const) if callable(s) else s)
+        return f
+
+    def _traction_terms(self, v):
+        """``-sum_outlets (g, v)_ds`` for outlets with a prescribed traction g."""
+        ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
+        x = ufl.SpatialCoordinate(self.mesh)
+        terms = 0
+        for tag, g in self._tractions:
+            terms = terms - ufl.inner(g(x, self.t_const), v) * ds(tag)
+        return terms
+
     def _build_transient(self):
         W = self.W
         (u, p), (v, q) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
@@ -235,8 +259,8 @@ class FluidSolver:
         F = navier_stokes_residual(
             u, p, v, q, rho=self.rho, mu=self.mu, sigma=self.sigma, u_s=self.u_s, f=self.f,
             h=self.h, b=b, dudt=self.bdf.time_derivative(u, u_n, u_nm1), dt=self.bdf.dt,
-            stabilization=self.params.stabilization,
-        )
+            stabilization=self.params.stabilization, dx=self.dx,
+        ) + self._traction_terms(v)
         self._a_form = fem.form(ufl.lhs(F))
         self._L_form = fem.form(ufl.rhs(F))
         self._A = fpetsc.create_matrix(self._a_form)
@@ -339,15 +363,20 @@ class FluidSolver:
     def solve_steady(self, convection: bool = True, rtol: float = 1e-10, max_it: int = 25) -> int:
         """Steady state by Newton's method (Stokes-Brinkman if ``convection`` is False).
 
-        Starts from the current solution. Returns the number of Newton iterations.
+        Starts from the current solution, or from the Stokes solution if the current one
+        is zero (Newton's basin of attraction is then much larger). Returns the number
+        of Newton iterations.
         """
+        if convection and self.comm.allreduce(np.abs(self.w.x.array).max(initial=0.0), op=MPI.MAX) == 0:
+            self.solve_steady(convection=False)
         self.update_boundary_data(self.t)
         u, p = ufl.split(self.w)
         v, q = ufl.TestFunctions(self.W)
         F = navier_stokes_residual(
             u, p, v, q, rho=self.rho, mu=self.mu, sigma=self.sigma, u_s=self.u_s, f=self.f,
             h=self.h, b=u if convection else None, stabilization=self.params.stabilization,
-        )
+            dx=self.dx,
+        ) + self._traction_terms(v)
         J = ufl.derivative(F, self.w, ufl.TrialFunction(self.W))
         Fc, Jc = fem.form(F), fem.form(J)
         self._L_form = Fc
