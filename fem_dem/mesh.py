@@ -62,10 +62,13 @@ def _tag_box_facets(msh: dmesh.Mesh, lo, hi) -> dmesh.MeshTags:
 
 
 def rectangle(comm: MPI.Comm, lo, hi, n, diagonal: str = "right") -> TaggedMesh:
-    """Triangulated rectangle ``[lo, hi]`` with ``n = (nx, ny)`` cells; inlet x = lo, outlet x = hi."""
+    """Triangulated rectangle ``[lo, hi]``, ``n = (nx, ny)`` cells; inlet x = lo, outlet x = hi."""
     diag = {"right": dmesh.DiagonalType.right, "crossed": dmesh.DiagonalType.crossed}[diagonal]
     msh = dmesh.create_rectangle(
-        comm, [np.asarray(lo, float), np.asarray(hi, float)], n, dmesh.CellType.triangle,
+        comm,
+        [np.asarray(lo, float), np.asarray(hi, float)],
+        n,
+        dmesh.CellType.triangle,
         diagonal=diag,
     )
     return TaggedMesh(msh, _tag_box_facets(msh, lo, hi))
@@ -111,9 +114,7 @@ def dfg_channel(
     """
     if not (0 < h_cylinder <= h_max):
         raise ValueError(f"need 0 < h_cylinder <= h_max, got {h_cylinder=} {h_max=}")
-    return _from_gmsh(
-        comm, geometries.dfg_channel, h_cylinder=h_cylinder, h_max=h_max, order=order
-    )
+    return _from_gmsh(comm, geometries.dfg_channel, h_cylinder=h_cylinder, h_max=h_max, order=order)
 
 
 def filter_channel(
@@ -130,15 +131,28 @@ def filter_channel(
 
     Lengths in m. The filter band starts at ``x = length_up``.
     """
-    for name, v in dict(length_up=length_up, length_down=length_down, height=height,
-                        filter_thickness=filter_thickness, h_filter=h_filter,
-                        h_coarse=h_coarse).items():
+    for name, v in dict(
+        length_up=length_up,
+        length_down=length_down,
+        height=height,
+        filter_thickness=filter_thickness,
+        h_filter=h_filter,
+        h_coarse=h_coarse,
+    ).items():
         if not v > 0:
             raise ValueError(f"filter_channel: {name} must be > 0, got {v}")
     if h_filter > h_coarse:
-        raise ValueError(f"filter_channel: h_filter ({h_filter}) must not exceed h_coarse ({h_coarse})")
+        raise ValueError(
+            f"filter_channel: h_filter ({h_filter}) must not exceed h_coarse ({h_coarse})"
+        )
     return _from_gmsh(
-        comm, geometries.filter_channel, length_up=length_up, length_down=length_down,
-        height=height, filter_thickness=filter_thickness, h_filter=h_filter,
-        h_coarse=h_coarse, fine_width=fine_width,
+        comm,
+        geometries.filter_channel,
+        length_up=length_up,
+        length_down=length_down,
+        height=height,
+        filter_thickness=filter_thickness,
+        h_filter=h_filter,
+        h_coarse=h_coarse,
+        fine_width=fine_width,
     )

@@ -111,7 +111,9 @@ def stabilization_parameters(b, h, rho, mu, sigma, dt=None, c_inv=36.0):
 
 
 def momentum_residual(u, p, *, b, rho, mu, sigma, u_s, f, dudt=None):
-    """Strong momentum residual ``rho (dudt + (b.grad)u) - mu lap u + grad p + sigma (u - u_s) - f``.
+    """Strong momentum residual.
+
+    ``R = rho (dudt + (b.grad)u) - mu lap u + grad p + sigma (u - u_s) - f``;
 
     ``div(grad(u))`` is evaluated cell-wise (exact for P2 on affine cells).
     """

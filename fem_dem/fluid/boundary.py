@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import ufl
 from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
@@ -36,11 +37,16 @@ class Inlet:
             ``x`` (shape (3, n)) at time t (then ``U`` is ignored).
         ramp_time: the inflow grows smoothly, ``sin^2(pi t / (2 ramp_time))``, from 0
             to its full value over this time (s); 0 = no ramp.
+        exact_flow_rate: for "uniform" and "parabolic", rescale the discrete inflow so
+            that its flux is exactly ``U`` times the inlet area. A uniform profile
+            meets the no-slip walls in a jump, and the corner cells would otherwise
+            lose about h/3 of the inlet height per wall (4 % on a coarse inlet).
     """
 
     U: float = 1.0
     profile: str | Callable = "uniform"
     ramp_time: float = 0.0
+    exact_flow_rate: bool = True
 
     def __post_init__(self):
         if not callable(self.profile) and self.profile not in ("uniform", "parabolic"):
@@ -89,16 +95,25 @@ def _bounding_box(msh, facets, comm):
         lo, hi = x.min(axis=0), x.max(axis=0)
     else:
         lo, hi = np.full(gdim, np.inf), np.full(gdim, -np.inf)
-    return np.array([comm.allreduce(lo, op=MPI.MIN), comm.allreduce(hi, op=MPI.MAX)])
+    glo, ghi = np.empty(gdim), np.empty(gdim)
+    comm.Allreduce(np.ascontiguousarray(lo, dtype=float), glo, op=MPI.MIN)
+    comm.Allreduce(np.ascontiguousarray(hi, dtype=float), ghi, op=MPI.MAX)
+    return np.array([glo, ghi])
 
 
 class InletFunction:
     """The inlet velocity as a P2 Function, re-interpolated when t changes."""
 
-    def __init__(self, V: fem.FunctionSpace, inlet: Inlet, box: np.ndarray):
-        self.V, self.inlet, self.box = V, inlet, box
+    def __init__(self, V: fem.FunctionSpace, inlet: Inlet, box: np.ndarray, tag: int, facet_tags):
+        self.V, self.inlet, self.box, self.tag = V, inlet, box, tag
         self.u = fem.Function(V, name="u_inlet")
         self._t = None
+        self.wall_dofs = np.zeros(0, dtype=np.int32)  # set by build_dirichlet
+        msh = V.mesh
+        ds = ufl.Measure("ds", domain=msh, subdomain_data=facet_tags)
+        n = ufl.FacetNormal(msh)
+        self._flux = fem.form(-ufl.dot(self.u, n) * ds(tag))
+        self._area = msh.comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ds(tag))), op=MPI.SUM)
 
     def _values(self, x, t):
         gdim = self.V.mesh.geometry.dim
@@ -115,12 +130,20 @@ class InletFunction:
         vals[0] = inlet.U * shape
         return vals
 
-    def update(self, t: float) -> None:
-        if t == self._t:
+    def update(self, t: float, steady: bool = False) -> None:
+        """Interpolate the inflow at time t (``steady``: at its full, ramped-up value)."""
+        key = (t, steady)
+        if key == self._t:
             return
-        r = self.inlet.ramp(t)
+        r = 1.0 if steady else self.inlet.ramp(t)
         self.u.interpolate(lambda x: r * self._values(x, t))
-        self._t = t
+        bs = self.V.dofmap.index_map_bs
+        for k in range(bs):  # the walls win at shared (corner) nodes
+            self.u.x.array[bs * self.wall_dofs + k] = 0.0
+        if self.inlet.exact_flow_rate and not callable(self.inlet.profile) and r > 0:
+            flux = self.V.mesh.comm.allreduce(fem.assemble_scalar(self._flux), op=MPI.SUM)
+            self.u.x.array[:] *= r * self.inlet.U * self._area / flux
+        self._t = key
 
 
 def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
@@ -156,7 +179,7 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
             dofs = fem.locate_dofs_topological((W.sub(0), V), fdim, facets)
             bcs.append(fem.dirichletbc(zero, dofs, W.sub(0)))
         elif isinstance(cond, Inlet):
-            f = InletFunction(V, cond, _bounding_box(msh, facets, comm))
+            f = InletFunction(V, cond, _bounding_box(msh, facets, comm), tag, facet_tags)
             dofs = fem.locate_dofs_topological((W.sub(0), V), fdim, facets)
             bcs.append(fem.dirichletbc(f.u, dofs, W.sub(0)))
             inlets.append(f)
@@ -174,7 +197,18 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
             bcs.append(fem.dirichletbc(fem.Function(Vk), dofs, W.sub(0).sub(k)))
         else:
             raise TypeError(
-                f"unknown boundary condition {cond!r} for tag {tag}: use Inlet, Wall, Outlet or Symmetry"
+                f"unknown boundary condition {cond!r} for tag {tag}: "
+                "use Inlet, Wall, Outlet or Symmetry"
             )
+    wall_nodes = [
+        fem.locate_dofs_topological(V, fdim, facet_tags.find(tag))
+        for tag, cond in conditions.items()
+        if isinstance(cond, Wall)
+    ]
+    for f in inlets:
+        inlet_nodes = fem.locate_dofs_topological(V, fdim, facet_tags.find(f.tag))
+        f.wall_dofs = np.intersect1d(
+            inlet_nodes, np.concatenate(wall_nodes + [np.zeros(0, np.int32)])
+        )
     natural = np.concatenate(natural).astype(np.int32) if natural else np.zeros(0, np.int32)
     return bcs, inlets, natural, tractions

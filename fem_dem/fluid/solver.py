@@ -104,7 +104,9 @@ class FluidSolver:
         self.params = params or FluidParameters()
         self.params.validate()
         if linear_solver not in ("direct", "iterative"):
-            raise ValueError(f"linear_solver must be 'direct' or 'iterative', got {linear_solver!r}")
+            raise ValueError(
+                f"linear_solver must be 'direct' or 'iterative', got {linear_solver!r}"
+            )
         msh = tmesh.mesh
         self.mesh, self.tmesh = msh, tmesh
         self.comm = msh.comm
@@ -137,7 +139,13 @@ class FluidSolver:
 
         p = self.params
         c = lambda v: fem.Constant(msh, default_scalar_type(v))  # noqa: E731
-        self.rho, self.mu, self.K, self.eta, self.K_f = c(p.rho), c(p.mu), c(p.K), c(p.eta), c(p.K_f)
+        self.rho, self.mu, self.K, self.eta, self.K_f = (
+            c(p.rho),
+            c(p.mu),
+            c(p.K),
+            c(p.eta),
+            c(p.K_f),
+        )
         self.sigma = brinkman_resistance(self.chi, self.eta, self.mu, self.K) + darcy_resistance(
             self.filter_indicator, self.mu, self.K_f
         )
@@ -189,7 +197,7 @@ class FluidSolver:
             self.u_s.x.array[:] = np.asarray(u_s).reshape(-1)
 
     def set_initial(self, u0=None, p0=None) -> None:
-        """Initial condition: callables ``x -> values`` (dolfinx interpolate form) or None (rest)."""
+        """Initial condition: callables ``x -> values`` (as for interpolate), None = rest."""
         for k, v in ((0, u0), (1, p0)):
             if v is not None:
                 sub = self.w.sub(k)
@@ -219,7 +227,11 @@ class FluidSolver:
         ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(A)
         configure_ksp(
-            ksp, self, kind=self._linear_solver, options=self._petsc_options, prefix=prefix,
+            ksp,
+            self,
+            kind=self._linear_solver,
+            options=self._petsc_options,
+            prefix=prefix,
             pressure_free=self._pressure_free,
         )
         return ksp
@@ -257,9 +269,21 @@ class FluidSolver:
         self.bdf = BDFCoefficients(dt=c(1.0), a0=c(1.0), a1=c(1.0), a2=c(0.0), e1=c(1.0), e2=c(0.0))
         b = self.bdf.extrapolation(u_n, u_nm1)
         F = navier_stokes_residual(
-            u, p, v, q, rho=self.rho, mu=self.mu, sigma=self.sigma, u_s=self.u_s, f=self.f,
-            h=self.h, b=b, dudt=self.bdf.time_derivative(u, u_n, u_nm1), dt=self.bdf.dt,
-            stabilization=self.params.stabilization, dx=self.dx,
+            u,
+            p,
+            v,
+            q,
+            rho=self.rho,
+            mu=self.mu,
+            sigma=self.sigma,
+            u_s=self.u_s,
+            f=self.f,
+            h=self.h,
+            b=b,
+            dudt=self.bdf.time_derivative(u, u_n, u_nm1),
+            dt=self.bdf.dt,
+            stabilization=self.params.stabilization,
+            dx=self.dx,
         ) + self._traction_terms(v)
         self._a_form = fem.form(ufl.lhs(F))
         self._L_form = fem.form(ufl.rhs(F))
@@ -282,9 +306,10 @@ class FluidSolver:
             bdf.a2.value = -(w**2) / (1 + w)
             bdf.e1.value, bdf.e2.value = 1 + w, -w
 
-    def update_boundary_data(self, t: float) -> None:
+    def update_boundary_data(self, t: float, steady: bool = False) -> None:
+        """Inflow data at time t; ``steady``: the full inflow (ramps ignored)."""
         for inlet in self._inlets:
-            inlet.update(t)
+            inlet.update(t, steady)
 
     # ---------------------------------------------------------------- stepping
     def step(self, dt: float) -> StepInfo:
@@ -344,7 +369,9 @@ class FluidSolver:
         u = self.u
         V0 = fem.functionspace(self.mesh, ("DG", 0))
         speed = fem.Function(V0)
-        speed.interpolate(fem.Expression(ufl.sqrt(ufl.dot(u, u)), V0.element.interpolation_points()))
+        speed.interpolate(
+            fem.Expression(ufl.sqrt(ufl.dot(u, u)), V0.element.interpolation_points())
+        )
         n = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
         local = np.min(self.h.x.array[:n] / np.maximum(speed.x.array[:n], 1e-300))
         dt = min(cfl * self.comm.allreduce(local, op=MPI.MIN), dt_max)
@@ -363,18 +390,32 @@ class FluidSolver:
     def solve_steady(self, convection: bool = True, rtol: float = 1e-10, max_it: int = 25) -> int:
         """Steady state by Newton's method (Stokes-Brinkman if ``convection`` is False).
 
-        Starts from the current solution, or from the Stokes solution if the current one
+        Inflow ramps are ignored (the full inflow). Starts from the current solution,
+        or from the Stokes solution if the current one
         is zero (Newton's basin of attraction is then much larger). Returns the number
         of Newton iterations.
         """
-        if convection and self.comm.allreduce(np.abs(self.w.x.array).max(initial=0.0), op=MPI.MAX) == 0:
+        if (
+            convection
+            and self.comm.allreduce(np.abs(self.w.x.array).max(initial=0.0), op=MPI.MAX) == 0
+        ):
             self.solve_steady(convection=False)
-        self.update_boundary_data(self.t)
+        self.update_boundary_data(self.t, steady=True)
         u, p = ufl.split(self.w)
         v, q = ufl.TestFunctions(self.W)
         F = navier_stokes_residual(
-            u, p, v, q, rho=self.rho, mu=self.mu, sigma=self.sigma, u_s=self.u_s, f=self.f,
-            h=self.h, b=u if convection else None, stabilization=self.params.stabilization,
+            u,
+            p,
+            v,
+            q,
+            rho=self.rho,
+            mu=self.mu,
+            sigma=self.sigma,
+            u_s=self.u_s,
+            f=self.f,
+            h=self.h,
+            b=u if convection else None,
+            stabilization=self.params.stabilization,
             dx=self.dx,
         ) + self._traction_terms(v)
         J = ufl.derivative(F, self.w, ufl.TrialFunction(self.W))

@@ -76,8 +76,10 @@ def mms_steady(dim: int) -> MMSCase:
     if dim == 2:
 
         def u(x, t, m):
-            return (pi * m.sin(pi * x[0]) * m.cos(pi * x[1]),
-                    -pi * m.cos(pi * x[0]) * m.sin(pi * x[1]))
+            return (
+                pi * m.sin(pi * x[0]) * m.cos(pi * x[1]),
+                -pi * m.cos(pi * x[0]) * m.sin(pi * x[1]),
+            )
 
         def p(x, t, m):
             return m.sin(pi * x[0]) * m.cos(pi * x[1])
@@ -91,9 +93,11 @@ def mms_steady(dim: int) -> MMSCase:
     elif dim == 3:
 
         def u(x, t, m):
-            return (2 * m.sin(pi * x[0]) * m.cos(pi * x[1]) * m.cos(pi * x[2]),
-                    -m.cos(pi * x[0]) * m.sin(pi * x[1]) * m.cos(pi * x[2]),
-                    -m.cos(pi * x[0]) * m.cos(pi * x[1]) * m.sin(pi * x[2]))
+            return (
+                2 * m.sin(pi * x[0]) * m.cos(pi * x[1]) * m.cos(pi * x[2]),
+                -m.cos(pi * x[0]) * m.sin(pi * x[1]) * m.cos(pi * x[2]),
+                -m.cos(pi * x[0]) * m.cos(pi * x[1]) * m.sin(pi * x[2]),
+            )
 
         def p(x, t, m):
             return m.cos(pi * x[0]) * m.sin(pi * x[1]) * m.sin(pi * x[2])

@@ -1,0 +1,1 @@
+"""Ready-made cases: benchmarks and the filter channel."""

@@ -1,0 +1,67 @@
+"""Point evaluation of dolfinx Functions at arbitrary points, in serial and parallel.
+
+``evaluate`` is collective: every rank passes the same points and gets all values.
+Each rank evaluates the points inside its own cells (bounding-box tree, colliding
+cells, ``Function.eval``); a point on a partition boundary is taken from the
+lowest rank that holds it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dolfinx import geometry
+from mpi4py import MPI
+
+__all__ = ["cross_section_mean", "evaluate"]
+
+
+def evaluate(f, points: np.ndarray) -> np.ndarray:
+    """Values of ``f`` at ``points``.
+
+    Args:
+        f: a dolfinx Function (or anything with ``eval`` and ``function_space``).
+        points: shape (n, gdim) or (n, 3), the same on every rank.
+
+    Returns:
+        shape (n, value_size); NaN where no rank found the point (outside the mesh).
+    """
+    msh = f.function_space.mesh
+    comm = msh.comm
+    pts = np.zeros((len(points), 3))
+    pts[:, : np.shape(points)[1]] = points
+    tree = geometry.bb_tree(msh, msh.topology.dim)
+    candidates = geometry.compute_collisions_points(tree, pts)
+    colliding = geometry.compute_colliding_cells(msh, candidates, pts)
+    nloc = msh.topology.index_map(msh.topology.dim).size_local
+    cells = np.full(len(pts), -1, dtype=np.int32)
+    for i in range(len(pts)):
+        links = colliding.links(i)
+        owned = links[links < nloc]
+        if len(owned):
+            cells[i] = owned[0]
+    vs = f.function_space.value_size if hasattr(f.function_space, "value_size") else 1
+    vals = np.zeros((len(pts), vs))
+    found = cells >= 0
+    if found.any():
+        vals[found] = f.eval(pts[found], cells[found]).reshape(-1, vs)
+    # lowest rank holding each point wins
+    owner = np.where(found, comm.rank, comm.size).astype(np.int32)
+    first = np.empty_like(owner)
+    comm.Allreduce(owner, first, op=MPI.MIN)
+    vals[first != comm.rank] = 0.0
+    out = np.empty_like(vals)
+    comm.Allreduce(vals, out, op=MPI.SUM)
+    out[first == comm.size] = np.nan
+    return out
+
+
+def cross_section_mean(f, x0: float, y0: float, y1: float, n: int = 201) -> float:
+    """Mean of a scalar field over the vertical line ``x = x0``, ``y in [y0, y1]`` (2D).
+
+    Trapezoidal rule on ``n`` points (the end points are pulled in by 1e-9 of the
+    height so that they lie inside the mesh).
+    """
+    eps = 1e-9 * (y1 - y0)
+    y = np.linspace(y0 + eps, y1 - eps, n)
+    v = evaluate(f, np.column_stack([np.full(n, x0), y]))[:, 0]
+    return float(np.trapezoid(v, y) / (y[-1] - y[0]))
