@@ -42,6 +42,7 @@ class DFGResult:
     seconds_mesh: float
     seconds_solve: float
     newton_iterations: int
+    solver: object = None  # the FluidSolver, for output
 
     def errors(self) -> dict:
         """Relative errors against REFERENCE."""
@@ -116,5 +117,5 @@ def run_dfg(
     ndofs = s.W.dofmap.index_map.size_global * s.W.dofmap.index_map_bs
     ncells = tm.mesh.topology.index_map(2).size_global
     return DFGResult(
-        scale * F[0], scale * F[1], pvals[0] - pvals[1], ndofs, ncells, t1 - t0, t2 - t1, its
+        scale * F[0], scale * F[1], pvals[0] - pvals[1], ndofs, ncells, t1 - t0, t2 - t1, its, s
     )

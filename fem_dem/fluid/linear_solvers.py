@@ -42,6 +42,7 @@ def _set_options(prefix: str, options: dict) -> None:
 
 
 def _owned_global(W, local_indices: np.ndarray) -> np.ndarray:
+    """Global indices in W of the owned entries of a sub-space map (in its local order)."""
     imap = W.dofmap.index_map
     owned = local_indices[local_indices < imap.size_local * W.dofmap.index_map_bs]
     return imap.local_to_global(owned.astype(np.int32)).astype(PETSc.IntType)
@@ -50,8 +51,10 @@ def _owned_global(W, local_indices: np.ndarray) -> np.ndarray:
 class SchurApproximation:
     """PETSc python PC applying ``-(mu M_p^-1 + L_k^-1)`` on the pressure space."""
 
-    def __init__(self, solver):
-        self.solver = solver
+    def __init__(self, solver, order: np.ndarray):
+        # PETSc's split holds the pressure dofs in increasing W-numbering; entry j of
+        # it is the owned Q dof order[j].
+        self.solver, self.order = solver, order
         Q = solver.Q
         p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
         msh = Q.mesh
@@ -98,11 +101,14 @@ class SchurApproximation:
 
     def apply(self, pc, x, y):
         if self.tmp is None:
-            self.tmp = y.duplicate()
-        self.ksp_M.solve(x, y)
-        y.scale(-float(self.solver.mu.value))
-        self.ksp_L.solve(x, self.tmp)
-        y.axpy(-1.0, self.tmp)
+            self.xq, self.yq, self.tmp = self.M.createVecs()[0], self.M.createVecs()[0], None
+            self.tmp = self.xq.duplicate()
+        self.xq.array[self.order] = x.array_r
+        self.ksp_M.solve(self.xq, self.yq)
+        self.yq.scale(-float(self.solver.mu.value))
+        self.ksp_L.solve(self.xq, self.tmp)
+        self.yq.axpy(-1.0, self.tmp)
+        y.array[:] = self.yq.array_r[self.order]
 
 
 def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressure_free: bool):
@@ -148,8 +154,11 @@ def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressur
     pc = ksp.getPC()
     pc.setType("fieldsplit")
     W = solver.W
-    is_u = PETSc.IS().createGeneral(_owned_global(W, np.asarray(solver._V_to_W)), comm=solver.comm)
-    is_p = PETSc.IS().createGeneral(_owned_global(W, np.asarray(solver._Q_to_W)), comm=solver.comm)
+    g_u = np.sort(_owned_global(W, np.asarray(solver._V_to_W)))
+    g_p = _owned_global(W, np.asarray(solver._Q_to_W))
+    order_p = np.argsort(g_p)
+    is_u = PETSc.IS().createGeneral(g_u, comm=solver.comm)
+    is_p = PETSc.IS().createGeneral(g_p[order_p], comm=solver.comm)
     pc.setFieldSplitIS(("u", is_u), ("p", is_p))
     ksp.setFromOptions()
     ksp.setUp()
@@ -158,6 +167,6 @@ def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressur
         _, ksp_p = pc.getFieldSplitSubKSP()
         pc_p = ksp_p.getPC()
         pc_p.setType(PETSc.PC.Type.PYTHON)
-        pc_p.setPythonContext(SchurApproximation(solver))
+        pc_p.setPythonContext(SchurApproximation(solver, order_p))
         pc_p.setUp()
     return ksp

@@ -1,0 +1,355 @@
+"""The DEM driver: walls, time stepping (soft or non-smooth contacts), diagnostics.
+
+    dem = DEM(state, [Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)],
+              gravity=(0, 0, -9.81), dt=1e-5)
+    dem.add_box((0, 0, 0), (0.1, 0.1, 0.1), open_top=True)
+    dem.step(100)
+
+``contact="soft"``: Hertz-Mindlin (or linear) with velocity Verlet,
+``contact="nonsmooth"``: perfectly inelastic hard contacts (nonsmooth.py). The
+external force and torque in ``state.f_ext``/``state.t_ext`` (the fluid's) are held
+over the steps of one ``step`` call. Never imports dolfinx.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from fem_dem.dem.contacts import HERTZ, LINEAR, contact_forces
+from fem_dem.dem.neighbors import build_pairs, max_displacement, transfer_history
+from fem_dem.dem.nonsmooth import nonsmooth_velocities
+from fem_dem.dem.state import Material, PairTable, ParticleState, rayleigh_time
+
+__all__ = ["DEM", "Timings"]
+
+
+@dataclass
+class Timings:
+    """Accumulated wall time (s) per part of the step, and counters."""
+
+    neighbors: float = 0.0
+    contacts: float = 0.0
+    integration: float = 0.0
+    steps: int = 0
+    rebuilds: int = 0
+    nonsmooth_iterations: list = field(default_factory=list)
+
+
+@numba.njit(cache=True)
+def _kick(v, w, F, T, m, I, h, dim):
+    for i in range(v.shape[0]):
+        for c in range(3):
+            v[i, c] += h * F[i, c] / m[i]
+            w[i, c] += h * T[i, c] / I[i]
+        if dim == 2:
+            v[i, 2] = 0.0
+            w[i, 0] = 0.0
+            w[i, 1] = 0.0
+
+
+@numba.njit(cache=True)
+def _drift(x, v, dt):
+    for i in range(x.shape[0]):
+        for c in range(3):
+            x[i, c] += dt * v[i, c]
+
+
+@numba.njit(cache=True)
+def _body_forces(F, T, m, g, f_ext, t_ext):
+    for i in range(F.shape[0]):
+        for c in range(3):
+            F[i, c] = m[i] * g[c] + f_ext[i, c]
+            T[i, c] = t_ext[i, c]
+
+
+class DEM:
+    """Discrete element method on a ParticleState.
+
+    Args:
+        state: ParticleState (modified in place).
+        materials: one Material per particle type (``state.type`` indexes it).
+        wall_material: Material of the walls (default: the first particle material).
+        gravity: (m/s^2), 3 components (in 2D use the y axis: ``(0, -9.81, 0)``).
+        dt: time step (s). For soft contacts it must be a fraction of the Rayleigh
+            time (``rayleigh_fraction``, default 0.2): a warning says when it is not.
+        skin: neighbour-list skin (m), default 0.2 of the smallest diameter; for
+            non-smooth contacts, pairs closer than it are constraints.
+        contact: "soft" (Hertz-Mindlin / linear) or "nonsmooth".
+        model: "hertz" or "linear" (soft contacts); ``k_linear`` (N/m) for "linear".
+        omega, tol, max_iterations: non-smooth solver relaxation, gap tolerance as a
+            fraction of the smallest diameter, and iteration cap.
+        contact_point: torque lever arms to the middle of the overlap (exact angular
+            momentum); False uses the radii, as LIGGGHTS does.
+        rotation: False keeps every angular velocity at zero (sliding blocks).
+    """
+
+    def __init__(
+        self,
+        state: ParticleState,
+        materials: list[Material],
+        wall_material: Material | None = None,
+        *,
+        gravity=(0.0, 0.0, -9.81),
+        dt: float,
+        skin: float | None = None,
+        contact: str = "soft",
+        model: str = "hertz",
+        k_linear: float | None = None,
+        rayleigh_fraction: float = 0.2,
+        omega: float = 0.9,
+        tol: float = 1e-4,
+        max_iterations: int = 1000,
+        contact_point: bool = True,
+        rotation: bool = True,
+    ):
+        if contact not in ("soft", "nonsmooth"):
+            raise ValueError(f"contact must be 'soft' or 'nonsmooth', got {contact!r}")
+        if model not in ("hertz", "linear"):
+            raise ValueError(f"model must be 'hertz' or 'linear', got {model!r}")
+        if model == "linear" and not (k_linear and k_linear > 0):
+            raise ValueError("the linear spring-dashpot model needs k_linear > 0 (N/m)")
+        if not (dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        ntypes = int(state.type.max()) + 1 if state.n else 1
+        if len(materials) < ntypes:
+            raise ValueError(
+                f"particle types go up to {ntypes - 1} but only {len(materials)} materials given"
+            )
+        self.state = state
+        self.materials = list(materials)
+        self.wall_material = wall_material or materials[0]
+        self.table = PairTable.build(self.materials, self.wall_material)
+        self.kn_lin = np.full_like(self.table.E_star, k_linear or 0.0)
+        self.model = HERTZ if model == "hertz" else LINEAR
+        self.contact = contact
+        self.gravity = np.zeros(3)
+        self.gravity[: len(gravity)] = gravity
+        self.dt = float(dt)
+        dmin = 2.0 * state.r.min() if state.n else 1.0
+        self.skin = float(skin) if skin is not None else 0.2 * dmin
+        self.omega, self.tol, self.max_iterations = omega, tol, max_iterations
+        self.contact_point, self.rotation = bool(contact_point), bool(rotation)
+        self.wall_p = np.zeros((0, 3))
+        self.wall_n = np.zeros((0, 3))
+        self.t = 0.0
+        self.timings = Timings()
+        self.last_nonsmooth = (0, 0.0)
+        self._warned_cap = False
+        self.rayleigh_fraction = rayleigh_fraction
+        self.max_overlap = 0.0
+        self.n_contacts = 0
+        self._prepare()
+        if contact == "soft":
+            self.check_time_step()
+
+    # ------------------------------------------------------------- set-up
+    def _prepare(self) -> None:
+        s = self.state
+        self.m = s.mass
+        self.I = s.inertia
+        self.F = np.zeros((s.n, 3))
+        self.T = np.zeros((s.n, 3))
+        self.wall_hist = np.zeros((s.n, len(self.wall_p), 3))
+        self.f_wall = np.zeros((s.n, len(self.wall_p)))
+        self.keys = np.zeros(0, np.int64)
+        self.hist = np.zeros((0, 3))  # tangential history of each candidate pair
+        self.f_pair = np.zeros((0, 1))  # non-smooth contact force of each pair (warm start)
+        self._rebuild()
+        self._forces_ready = False
+
+    def add_wall(self, point, normal) -> None:
+        """A plane wall through ``point`` whose unit ``normal`` points into the domain."""
+        p = np.zeros(3)
+        p[: len(point)] = point
+        nvec = np.zeros(3)
+        nvec[: len(normal)] = normal
+        nn = np.linalg.norm(nvec)
+        if nn == 0:
+            raise ValueError("wall normal must be non-zero")
+        self.wall_p = np.vstack([self.wall_p, p])
+        self.wall_n = np.vstack([self.wall_n, nvec / nn])
+        old_h, old_f = self.wall_hist, self.f_wall
+        self.wall_hist = np.zeros((self.state.n, len(self.wall_p), 3))
+        self.wall_hist[:, : old_h.shape[1]] = old_h
+        self.f_wall = np.zeros((self.state.n, len(self.wall_p)))
+        self.f_wall[:, : old_f.shape[1]] = old_f
+        self._forces_ready = False
+
+    def add_box(self, lo, hi, open_top: bool = False) -> None:
+        """Walls on the faces of the box [lo, hi] (dim of the state); ``open_top``
+        leaves out the face at the top of the last axis."""
+        dim = self.state.dim
+        for k in range(dim):
+            e = np.zeros(3)
+            e[k] = 1.0
+            p_lo = np.zeros(3)
+            p_lo[k] = lo[k]
+            p_hi = np.zeros(3)
+            p_hi[k] = hi[k]
+            self.add_wall(p_lo, e)
+            if not (open_top and k == dim - 1):
+                self.add_wall(p_hi, -e)
+
+    def check_time_step(self) -> float:
+        """dt as a fraction of the smallest Rayleigh time; warns above rayleigh_fraction."""
+        s = self.state
+        if s.n == 0:
+            return 0.0
+        tr = min(
+            rayleigh_time(s.r[i], s.rho[i], self.materials[s.type[i]])
+            for t in np.unique(s.type)
+            for i in [np.flatnonzero(s.type == t)[np.argmin(s.r[s.type == t])]]
+        )
+        frac = self.dt / tr
+        self.rayleigh_ratio = frac
+        if frac > self.rayleigh_fraction:
+            warnings.warn(
+                f"DEM time step {self.dt:.3g} s is {frac:.1%} of the Rayleigh time {tr:.3g} s, "
+                f"above {self.rayleigh_fraction:.0%}: soft contacts are not resolved. Reduce dt, "
+                "lower E, or use contact='nonsmooth'.",
+                stacklevel=2,
+            )
+        return frac
+
+    # ------------------------------------------------------------- stepping
+    def _rebuild(self) -> None:
+        s = self.state
+        t0 = time.perf_counter()
+        pi, pj, keys = build_pairs(s.x, s.r, self.skin, s.dim)
+        self.hist = transfer_history(self.keys, self.hist, keys)
+        self.f_pair = transfer_history(self.keys, self.f_pair, keys)
+        self.pi, self.pj, self.keys = pi, pj, keys
+        self.x_ref = s.x.copy()
+        self.timings.neighbors += time.perf_counter() - t0
+        self.timings.rebuilds += 1
+
+    def _maybe_rebuild(self) -> None:
+        t0 = time.perf_counter()
+        moved = max_displacement(self.state.x, self.x_ref)
+        self.timings.neighbors += time.perf_counter() - t0
+        if moved > 0.5 * self.skin:
+            self._rebuild()
+
+    def _compute_forces(self) -> None:
+        s = self.state
+        t0 = time.perf_counter()
+        _body_forces(self.F, self.T, self.m, self.gravity, s.f_ext, s.t_ext)
+        tb = self.table
+        self.n_contacts, self.max_overlap = contact_forces(
+            s.x,
+            s.v,
+            s.w,
+            s.r,
+            self.m,
+            s.type,
+            self.pi,
+            self.pj,
+            self.hist,
+            self.wall_p,
+            self.wall_n,
+            self.wall_hist,
+            tb.E_star,
+            tb.G_star,
+            tb.beta,
+            tb.mu_f,
+            tb.mu_r,
+            self.kn_lin,
+            self.model,
+            self.dt,
+            self.F,
+            self.T,
+            self.contact_point,
+        )
+        if not self.rotation:
+            self.T[:] = 0.0
+        self.timings.contacts += time.perf_counter() - t0
+
+    def step(self, n: int = 1) -> None:
+        """Advance n time steps with the current external forces held fixed."""
+        if self.contact == "soft":
+            self._step_soft(n)
+        else:
+            self._step_nonsmooth(n)
+
+    def _step_soft(self, n: int) -> None:
+        s = self.state
+        h = 0.5 * self.dt
+        if not self._forces_ready:
+            self._compute_forces()
+            self._forces_ready = True
+        for _ in range(n):
+            t0 = time.perf_counter()
+            _kick(s.v, s.w, self.F, self.T, self.m, self.I, h, s.dim)
+            _drift(s.x, s.v, self.dt)
+            self.timings.integration += time.perf_counter() - t0
+            self._maybe_rebuild()
+            self._compute_forces()
+            t0 = time.perf_counter()
+            _kick(s.v, s.w, self.F, self.T, self.m, self.I, h, s.dim)
+            self.timings.integration += time.perf_counter() - t0
+            self.t += self.dt
+            self.timings.steps += 1
+
+    def _step_nonsmooth(self, n: int) -> None:
+        s = self.state
+        dmin = 2.0 * s.r.min()
+        for _ in range(n):
+            self._maybe_rebuild()
+            t0 = time.perf_counter()
+            _body_forces(self.F, self.T, self.m, self.gravity, s.f_ext, s.t_ext)
+            _kick(s.v, s.w, self.F, self.T, self.m, self.I, self.dt, s.dim)
+            self.timings.integration += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            it, res = nonsmooth_velocities(
+                s.x,
+                s.v,
+                s.r,
+                self.m,
+                self.pi,
+                self.pj,
+                self.f_pair[:, 0],
+                self.wall_p,
+                self.wall_n,
+                self.f_wall,
+                self.dt,
+                self.omega,
+                self.tol * dmin,
+                self.max_iterations,
+                self.skin,
+            )
+            if s.dim == 2:
+                s.v[:, 2] = 0.0
+            self.timings.contacts += time.perf_counter() - t0
+            self.last_nonsmooth = (it, res)
+            self.timings.nonsmooth_iterations.append(it)
+            if res >= self.tol * dmin and not self._warned_cap:
+                warnings.warn(
+                    f"non-smooth contact solver hit its cap of {self.max_iterations} iterations "
+                    f"at t = {self.t:.4g} s with residual {res:.3g} m "
+                    f"({res / dmin:.2e} d); raise max_iterations or omega",
+                    stacklevel=2,
+                )
+                self._warned_cap = True
+            t0 = time.perf_counter()
+            _drift(s.x, s.v, self.dt)
+            self.timings.integration += time.perf_counter() - t0
+            self.t += self.dt
+            self.timings.steps += 1
+
+    # ------------------------------------------------------------ diagnostics
+    def contact_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """The current contact + body forces and torques (N, 3) (soft contacts)."""
+        self._compute_forces()
+        return self.F.copy(), self.T.copy()
+
+    def coordination_number(self) -> float:
+        """Mean number of particle-particle contacts per particle (touching pairs x 2 / N)."""
+        s = self.state
+        d = np.linalg.norm(s.x[self.pj] - s.x[self.pi], axis=1)
+        touching = np.count_nonzero(d < s.r[self.pi] + s.r[self.pj])
+        return 2.0 * touching / max(s.n, 1)
