@@ -122,6 +122,7 @@ def contact_forces(
     w,
     r,
     m,
+    I,
     typ,
     pi,
     pj,
@@ -145,7 +146,7 @@ def contact_forces(
 
     Args:
         x, v, w: positions, velocities, angular velocities (N, 3).
-        r, m: radii and masses (N,); typ: type index (N,), the wall type is the last.
+        r, m, I: radii, masses, moments of inertia (N,); typ: type index (N,), the wall type is the last.
         pi, pj: candidate pairs; hist: their tangential history (P, 3), updated.
         wall_p, wall_n: wall points and inward unit normals (W, 3);
         wall_hist: particle-wall history (N, W, 3), updated.
@@ -225,7 +226,7 @@ def contact_forces(
         T[j, 1] += lj * ty
         T[j, 2] += lj * tz
         if mu_r[a, b] > 0.0:
-            _rolling(i, j, w, R, abs(fn), mu_r[a, b], T)
+            _rolling(i, j, w, R, abs(fn), mu_r[a, b], T, I, dt)
     for i in range(x.shape[0]):
         for q in range(wall_p.shape[0]):
             dist = (
@@ -276,20 +277,27 @@ def contact_forces(
             T[i, 1] += r[i] * ty
             T[i, 2] += r[i] * tz
             if mu_r[a, nwt] > 0.0:
-                _rolling(i, -1, w, r[i], abs(fn), mu_r[a, nwt], T)
+                _rolling(i, -1, w, r[i], abs(fn), mu_r[a, nwt], T, I, dt)
     return ntouch, max_ov
 
 
 @numba.njit(cache=True)
-def _rolling(i, j, w, R, fn, mu_r, T):
-    """Constant directional torque (CDT) rolling resistance: -mu_r R* |F_n| w_rel/|w_rel|."""
+def _rolling(i, j, w, R, fn, mu_r, T, I, dt):
+    """Constant directional torque (CDT) rolling resistance: -mu_r R* |F_n| w_rel/|w_rel|.
+
+    The torque is capped at what stops the relative rotation within one step
+    (``I |w_rel| / dt``), so that it never reverses it: without the cap the constant
+    torque chatters around w_rel = 0 and makes a resting bed creep.
+    """
     wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
+    Ie = I[i]
     if j >= 0:
         wx, wy, wz = wx - w[j, 0], wy - w[j, 1], wz - w[j, 2]
+        Ie = I[i] * I[j] / (I[i] + I[j])
     wm = np.sqrt(wx * wx + wy * wy + wz * wz)
     if wm == 0.0:
         return
-    t = mu_r * R * fn / wm
+    t = min(mu_r * R * fn, Ie * wm / dt) / wm
     T[i, 0] -= t * wx
     T[i, 1] -= t * wy
     T[i, 2] -= t * wz

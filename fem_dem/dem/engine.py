@@ -246,6 +246,7 @@ class DEM:
             s.w,
             s.r,
             self.m,
+            self.I,
             s.type,
             self.pi,
             self.pj,

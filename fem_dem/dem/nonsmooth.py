@@ -8,7 +8,11 @@ non-negative::
     g_c(f) = d_c + dt (v_j - v_i) . n_c >= 0,   v_i = v^_i - dt/m_i sum_c f_c n_c(i)
 
 by projected Gauss-Seidel, ``f_c <- max(0, f_c - omega m*_c / dt^2 g_c)``, warm-started
-from the previous step's forces, until ``max_c max(0, -g_c) < tol * d_min``. Walls are
+from the previous step's forces, until the complementarity residual
+``max_c |min(g_c, f_c dt^2 / m*_c)| < tol * d_min``: no penetration where f_c = 0, and no
+open gap where f_c > 0 (METHOD.md stops on penetration alone; a force still pushing an
+open contact would make the particle rebound, which a perfectly inelastic contact must
+not). Walls are
 pairs with an infinite mass. The time step is limited by the flow, not by a contact
 stiffness.
 """
@@ -35,7 +39,7 @@ def nonsmooth_velocities(
         max_it: iteration cap; margin: only pairs with gap < margin are constraints.
 
     Returns:
-        (iterations, residual): residual = max over contacts of max(0, -g_c) (m).
+        (iterations, residual): the complementarity residual (m).
     """
     n = x.shape[0]
     nw = wall_p.shape[0]
@@ -83,7 +87,8 @@ def nonsmooth_velocities(
                     v[i, c] += dt / m[i] * f_wall[i, q] * wall_n[q, c]
     it = 0
     res = 0.0
-    for it in range(1, max_it + 1):
+    for sweep in range(1, max_it + 1):
+        it = sweep
         for k in range(P):
             if not act[k]:
                 continue
@@ -114,7 +119,9 @@ def nonsmooth_velocities(
                     for c in range(3):
                         v[i, c] += dt / m[i] * df * wall_n[q, c]
                     f_wall[i, q] = fnew
-        # residual: the worst predicted penetration
+        # residual of the complementarity problem 0 <= f  _|_  g >= 0, in metres:
+        # |min(g, f dt^2/m*)| -- penetration where f = 0, any gap where f > 0 (a force
+        # that pushes a contact open would make a spurious rebound)
         res = 0.0
         for k in range(P):
             if act[k]:
@@ -122,14 +129,15 @@ def nonsmooth_velocities(
                 vr = 0.0
                 for c in range(3):
                     vr += (v[j, c] - v[i, c]) * nrm[k, c]
-                res = max(res, -(gap[k] + dt * vr))
+                ms = m[i] * m[j] / (m[i] + m[j])
+                res = max(res, abs(min(gap[k] + dt * vr, f_pair[k] * dt * dt / ms)))
         for i in range(n):
             for q in range(nw):
                 if wact[i, q]:
                     vr = 0.0
                     for c in range(3):
                         vr += v[i, c] * wall_n[q, c]
-                    res = max(res, -(wgap[i, q] + dt * vr))
+                    res = max(res, abs(min(wgap[i, q] + dt * vr, f_wall[i, q] * dt * dt / m[i])))
         if res < tol_abs:
             break
     return it, res
