@@ -30,12 +30,12 @@ HERTZ, LINEAR = 0, 1
 _C56 = 2.0 * np.sqrt(5.0 / 6.0)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=True)
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def _law(model, delta, R, ms, E, G, beta, kn_lin):
     """Stiffnesses and damping (k_n, g_n, k_t, g_t) of the contact law."""
     if model == HERTZ:
@@ -53,7 +53,7 @@ def _law(model, delta, R, ms, E, G, beta, kn_lin):
     return kn, -2.0 * beta * np.sqrt(kn * ms), kt, -2.0 * beta * np.sqrt(kt * ms)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def _pair(
     dt,
     model,
@@ -115,7 +115,7 @@ def _pair(
     return fn, ftx, fty, ftz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def contact_forces(
     x,
     v,
@@ -146,7 +146,8 @@ def contact_forces(
 
     Args:
         x, v, w: positions, velocities, angular velocities (N, 3).
-        r, m, I: radii, masses, moments of inertia (N,); typ: type index (N,), the wall type is the last.
+        r, m, I: radii, masses, moments of inertia (N,).
+        typ: type index (N,); the wall type is the last.
         pi, pj: candidate pairs; hist: their tangential history (P, 3), updated.
         wall_p, wall_n: wall points and inward unit normals (W, 3);
         wall_hist: particle-wall history (N, W, 3), updated.
@@ -171,9 +172,10 @@ def contact_forces(
         d2 = dx * dx + dy * dy + dz * dz
         rs = r[i] + r[j]
         if d2 >= rs * rs:
-            hist[k, 0] = 0.0
-            hist[k, 1] = 0.0
-            hist[k, 2] = 0.0
+            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
             continue
         d = np.sqrt(d2)
         nx, ny, nz = dx / d, dy / d, dz / d
@@ -281,7 +283,7 @@ def contact_forces(
     return ntouch, max_ov
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
 def _rolling(i, j, w, R, fn, mu_r, T, I, dt):
     """Constant directional torque (CDT) rolling resistance: -mu_r R* |F_n| w_rel/|w_rel|.
 

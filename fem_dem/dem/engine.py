@@ -40,7 +40,7 @@ class Timings:
     nonsmooth_iterations: list = field(default_factory=list)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _kick(v, w, F, T, m, I, h, dim):
     for i in range(v.shape[0]):
         for c in range(3):
@@ -52,14 +52,14 @@ def _kick(v, w, F, T, m, I, h, dim):
             w[i, 1] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _drift(x, v, dt):
     for i in range(x.shape[0]):
         for c in range(3):
             x[i, c] += dt * v[i, c]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _body_forces(F, T, m, g, f_ext, t_ext):
     for i in range(F.shape[0]):
         for c in range(3):

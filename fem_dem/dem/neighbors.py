@@ -14,7 +14,7 @@ import numpy as np
 __all__ = ["brute_force_pairs", "build_pairs", "max_displacement", "transfer_history"]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cell_size(x, r, skin, dim):
     n = x.shape[0]
     lo = np.empty(3)
@@ -39,7 +39,7 @@ def _cell_size(x, r, skin, dim):
     return lo, cs, nc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _scan(x, r, skin, dim, cell, nc, start, order, counts, pi, pj, pos, fill):
     """Visit the neighbour cells of every particle; count (fill=False) or store pairs."""
     n = x.shape[0]
@@ -80,7 +80,7 @@ def _scan(x, r, skin, dim, cell, nc, start, order, counts, pi, pj, pos, fill):
                                 counts[i] += 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def build_pairs(x, r, skin, dim):
     """Candidate pairs by linked cells.
 
@@ -130,7 +130,7 @@ def build_pairs(x, r, skin, dim):
     return pi[srt], pj[srt], keys[srt]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def brute_force_pairs(x, r, skin):
     """O(N^2) reference of ``build_pairs`` (same output)."""
     n = x.shape[0]
@@ -150,7 +150,7 @@ def brute_force_pairs(x, r, skin):
     return pi, pj, pi.astype(np.int64) * n + pj.astype(np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def transfer_history(old_keys, old_hist, new_keys):
     """Carry per-pair history rows (shape (P_old, k)) to a new sorted key list."""
     k = old_hist.shape[1]
@@ -166,7 +166,7 @@ def transfer_history(old_keys, old_hist, new_keys):
     return new_hist
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def max_displacement(x, x_ref):
     m = 0.0
     for i in range(x.shape[0]):

@@ -1,0 +1,238 @@
+"""DEM benchmark: fem-dem against LIGGGHTS 3.8 on settled beds of 1e4 and 1e5 spheres.
+
+The beds of ../shared/beds (2 mm glass-like spheres, rho = 2500 kg/m^3, settled in an
+open box) are run at rest with Hertz-Mindlin contacts (E = 5e6 Pa, nu = 0.3, e = 0.5,
+mu_f = 0.4), dt = 1e-5 s, skin 0.4 mm, gravity -z, walls x = 0, Lx, y = 0, Ly, z = 0:
+the time per step is then dominated by the contacts. For each size it prints
+particle-steps per second on one core with the split (neighbour search, contacts,
+integration; numba compilation excluded and reported apart), then runs the same bed,
+parameters, skin, dt and starting positions with Debian's LIGGGHTS (one process), and
+prints both, their ratio, and for each the packing fraction (centres in the central
+box, away from walls and the free surface) and mean coordination number at the end.
+
+    tools/run python3 demos/bench_dem.py [--beds DIR] [--steps-1e4 N] [--steps-1e5 N]
+
+The last line of each size reads
+``dem-bench N=<n> fem-dem=<x> liggghts=<y> ratio=<x/y>`` (particle-steps per second).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fem_dem.dem import DEM, Material, ParticleState
+
+MAT = Material(E=5e6, nu=0.3, restitution=0.5, friction=0.4)
+DT, SKIN, G = 1e-5, 0.4e-3, 9.81
+
+
+def read_bed(path: Path):
+    """LAMMPS/LIGGGHTS granular data file -> (ids, diameters, densities, x (N, 3), box)."""
+    with gzip.open(path, "rt") if path.suffix == ".gz" else open(path) as f:
+        text = f.read()
+    head, atoms = text.split("Atoms", 1)
+    box = np.array(
+        [
+            [float(v) for v in re.search(rf"(\S+)\s+(\S+)\s+{a}lo {a}hi", head).groups()]
+            for a in "xyz"
+        ]
+    )
+    rows = np.array(
+        [line.split() for line in atoms.strip().splitlines() if line.strip()], dtype=float
+    )
+    return rows[:, 0].astype(int), rows[:, 2], rows[:, 3], rows[:, 4:7], box
+
+
+def packing_fraction(x, r, box):
+    """Solid fraction from the centres in the central box (20 % margin from the side walls,
+    from the floor and from the highest centre)."""
+    top = x[:, 2].max()
+    lo = np.array([box[0, 0], box[1, 0], 0.0]) + 0.2 * np.array(
+        [box[0, 1] - box[0, 0], box[1, 1] - box[1, 0], top]
+    )
+    hi = np.array([box[0, 1], box[1, 1], top]) - 0.2 * np.array(
+        [box[0, 1] - box[0, 0], box[1, 1] - box[1, 0], top]
+    )
+    inside = np.all((x >= lo) & (x <= hi), axis=1)
+    return float(np.sum(4 / 3 * np.pi * r[inside] ** 3) / np.prod(hi - lo))
+
+
+def coordination(x, r):
+    """Mean number of touching neighbours per particle (particle-particle contacts)."""
+    from fem_dem.dem.neighbors import build_pairs
+
+    pi, pj, _ = build_pairs(np.ascontiguousarray(x), r, 0.0, 3)
+    d = np.linalg.norm(x[pj] - x[pi], axis=1)
+    return 2.0 * np.count_nonzero(d < r[pi] + r[pj]) / len(r)
+
+
+def run_fem_dem(path: Path, steps: int):
+    ids, dia, rho, x, box = read_bed(path)
+    state = ParticleState(x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=0.5 * dia, rho=rho, type=0)
+    t0 = time.perf_counter()
+    dem = DEM(state, [MAT], gravity=(0, 0, -G), dt=DT, skin=SKIN, contact_point=False)
+    dem.add_box(box[:, 0], box[:, 1], open_top=True)
+    dem.step(1)  # compiles (or loads from the numba cache) every kernel
+    t_compile = time.perf_counter() - t0
+    dem.timings.__init__()
+    t0 = time.perf_counter()
+    dem.step(steps)
+    wall = time.perf_counter() - t0
+    tm = dem.timings
+    x_end = state.x
+    return {
+        "rate": len(ids) * steps / wall,
+        "wall": wall,
+        "compile": t_compile,
+        "split": (tm.neighbors, tm.contacts, tm.integration),
+        "rebuilds": tm.rebuilds,
+        "phi": packing_fraction(x_end, state.r, box),
+        "Z": coordination(x_end, state.r),
+        "drift": float(np.abs(x_end - x).max()),
+        "max_overlap": dem.max_overlap,
+    }
+
+
+LIGGGHTS_INPUT = """\
+atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+read_data {data}
+neighbor {skin} bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype {E}
+fix m2 all property/global poissonsRatio peratomtype {nu}
+fix m3 all property/global coefficientRestitution peratomtypepair 1 {e}
+fix m4 all property/global coefficientFriction peratomtypepair 1 {mu}
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep {dt}
+fix gravi all gravity {g} vector 0.0 0.0 -1.0
+fix w1 all wall/gran model hertz tangential history primitive type 1 xplane {xlo}
+fix w2 all wall/gran model hertz tangential history primitive type 1 xplane {xhi}
+fix w3 all wall/gran model hertz tangential history primitive type 1 yplane {ylo}
+fix w4 all wall/gran model hertz tangential history primitive type 1 yplane {yhi}
+fix w5 all wall/gran model hertz tangential history primitive type 1 zplane {zlo}
+fix integr all nve/sphere
+thermo_style custom step atoms ke cpu
+thermo {steps}
+run 1
+reset_timestep 0
+run {steps}
+write_dump all custom {dump} id radius x y z modify sort id
+"""
+
+
+def run_liggghts(path: Path, steps: int):
+    exe = shutil.which("liggghts")
+    if exe is None:
+        raise RuntimeError("liggghts is not installed: it is in tools/packages.txt (Debian)")
+    ids, dia, rho, x, box = read_bed(path)
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "bed.data"
+        with gzip.open(path, "rt") if path.suffix == ".gz" else open(path) as f:
+            data.write_text(f.read())
+        dump = Path(tmp) / "final.dump"
+        (Path(tmp) / "in.bench").write_text(
+            LIGGGHTS_INPUT.format(
+                data=data,
+                skin=SKIN,
+                E=MAT.E,
+                nu=MAT.nu,
+                e=MAT.restitution,
+                mu=MAT.friction,
+                dt=DT,
+                g=G,
+                xlo=box[0, 0],
+                xhi=box[0, 1],
+                ylo=box[1, 0],
+                yhi=box[1, 1],
+                zlo=box[2, 0],
+                steps=steps,
+                dump=dump,
+            )
+        )
+        env = {**os.environ, "OMP_NUM_THREADS": "1"}
+        out = subprocess.run(
+            [exe, "-in", "in.bench", "-log", "none", "-echo", "none"],
+            cwd=tmp,
+            capture_output=True,
+            text=True,
+            env=env,
+            check=False,
+        )
+        if out.returncode != 0 or not dump.exists():
+            raise RuntimeError(f"LIGGGHTS failed:\n{out.stdout[-3000:]}\n{out.stderr[-2000:]}")
+        m = re.findall(
+            r"Loop time of (\S+) on 1 procs for (\d+) steps with (\d+) atoms", out.stdout
+        )
+        wall, nst, nat = float(m[-1][0]), int(m[-1][1]), int(m[-1][2])
+        rows = np.loadtxt(dump, skiprows=9)
+    xe, re_ = rows[:, 2:5], rows[:, 1]
+    order = np.argsort(ids)
+    return {
+        "rate": nat * nst / wall,
+        "wall": wall,
+        "atoms": nat,
+        "phi": packing_fraction(xe, re_, box),
+        "Z": coordination(xe, re_),
+        "drift": float(np.abs(xe - x[order]).max()),
+    }
+
+
+def main() -> None:
+    here = Path(__file__).resolve().parent
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--beds", type=Path, default=here.parent.parent / "shared" / "beds")
+    parser.add_argument("--steps-1e4", type=int, default=2000)
+    parser.add_argument("--steps-1e5", type=int, default=300)
+    parser.add_argument("--sizes", default="1e4,1e5")
+    args = parser.parse_args()
+    for size in args.sizes.split(","):
+        path = args.beds / f"bed{size}.data.gz"
+        if not path.exists():
+            raise SystemExit(f"bed file {path} not found: pass --beds DIR (the shared/beds folder)")
+        steps = args.steps_1e4 if size == "1e4" else args.steps_1e5
+        f = run_fem_dem(path, steps)
+        lg = run_liggghts(path, steps)
+        n = int(float(size))
+        nb, co, it = f["split"]
+        tot = nb + co + it
+        print(f"\nbed N = {n}, {steps} steps, dt = {DT} s, skin = {SKIN} m")
+        print(
+            f"  fem-dem : {f['rate']:.4g} particle-steps/s ({f['wall']:.2f} s; compile/cache "
+            f"{f['compile']:.2f} s apart); split: neighbours {nb / tot:.1%}, contacts "
+            f"{co / tot:.1%}, integration {it / tot:.1%}; {f['rebuilds']} rebuilds"
+        )
+        print(f"  liggghts: {lg['rate']:.4g} particle-steps/s ({lg['wall']:.2f} s)")
+        print(
+            f"  packing fraction: fem-dem {f['phi']:.4f}, liggghts {lg['phi']:.4f} "
+            f"({f['phi'] / lg['phi'] - 1:+.2%}); coordination: fem-dem {f['Z']:.3f}, "
+            f"liggghts {lg['Z']:.3f} ({f['Z'] / lg['Z'] - 1:+.2%})"
+        )
+        print(
+            f"  max displacement from the start: fem-dem {f['drift']:.2e} m, "
+            f"liggghts {lg['drift']:.2e} m; fem-dem max overlap/d {f['max_overlap']:.4f}"
+        )
+        print(
+            f"dem-bench N={n} fem-dem={f['rate']:.4g} liggghts={lg['rate']:.4g} "
+            f"ratio={f['rate'] / lg['rate']:.3f}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
