@@ -75,7 +75,7 @@ class SchurApproximation:
         fdim = msh.topology.dim - 1
         natural = solver.natural_facets
         self._bcs = []
-        if len(natural) or msh.comm.allreduce(len(natural)) > 0:
+        if msh.comm.allreduce(len(natural)) > 0:  # collective: every rank must call it
             dofs = fem.locate_dofs_topological(Q, fdim, natural)
             self._bcs = [fem.dirichletbc(0.0, dofs, Q)]
         self.L = fpetsc.create_matrix(self._L_form)
