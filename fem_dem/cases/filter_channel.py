@@ -58,6 +58,7 @@ class FilterChannel:
     fluid: FluidParameters = field(default_factory=lambda: FluidParameters(rho=998.0, mu=1e-3))
     probe_distance: float = 2e-3
     linear_solver: str = "direct"
+    petsc_options: dict | None = None
     comm: MPI.Comm = field(default_factory=lambda: MPI.COMM_WORLD)
 
     def __post_init__(self):
@@ -84,7 +85,12 @@ class FilterChannel:
             Tags.OUTLET: Outlet(),
         }
         self.solver = FluidSolver(
-            self.tmesh, bcs, self.fluid, filter_tag=Tags.FILTER, linear_solver=self.linear_solver
+            self.tmesh,
+            bcs,
+            self.fluid,
+            filter_tag=Tags.FILTER,
+            linear_solver=self.linear_solver,
+            petsc_options=self.petsc_options,
         )
 
     def darcy_pressure_drop(self) -> float:

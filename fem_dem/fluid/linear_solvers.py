@@ -15,7 +15,15 @@ Two defaults, each overridable through PETSc options (keys without prefix):
   ``L_k`` the pressure Laplacian weighted by the inverse of the velocity block's
   zeroth-order coefficient (one AMG V-cycle), zero on traction-free boundaries. The
   mass part handles viscous-dominated cells, the Laplacian part inertia- and
-  penalty-dominated ones, so the Krylov count stays nearly flat under refinement.
+  penalty-dominated ones. This one is used for steady solves.
+
+  For time steps the default is PCD (pressure convection-diffusion, Elman, Silvester
+  & Wathen): ``S^-1 ~ -M_p^-1 F_p A_p^-1`` with ``F_p`` the momentum operator
+  (inertia, convection by the extrapolated velocity, viscosity, resistance) on the
+  pressure space and ``A_p`` the pressure Laplacian (zero on traction-free
+  boundaries). Measured on the filter channel at U = 0.885 m/s it needs 37, 57 and
+  ~100 iterations on meshes of 5k, 20k and 76k dofs: it grows with refinement
+  (convection-dominated cells), and MUMPS is faster on these 2D problems.
 """
 
 from __future__ import annotations
@@ -51,7 +59,7 @@ def _owned_global(W, local_indices: np.ndarray) -> np.ndarray:
 class SchurApproximation:
     """PETSc python PC applying ``-(mu M_p^-1 + L_k^-1)`` on the pressure space."""
 
-    def __init__(self, solver, order: np.ndarray):
+    def __init__(self, solver, order: np.ndarray, pcd: bool = True):
         # PETSc's split holds the pressure dofs in increasing W-numbering; entry j of
         # it is the owned Q dof order[j].
         self.solver, self.order = solver, order
@@ -89,8 +97,32 @@ class SchurApproximation:
         else:
             pc.setType("gamg")
         self.tmp = None
+        # PCD (pressure convection-diffusion, Elman et al.) for transient steps:
+        # S^-1 ~ -M_p^-1 F_p A_p^-1, F_p the momentum operator on the pressure space.
+        self.pcd = bool(pcd) and bdf is not None
+        if self.pcd:
+            u_n, u_nm1 = ufl.split(solver.w_n)[0], ufl.split(solver.w_nm1)[0]
+            b = bdf.extrapolation(u_n, u_nm1)
+            self._F_form = fem.form(
+                (solver.rho * bdf.a0 / bdf.dt + solver.sigma) * p * q * ufl.dx
+                + solver.rho * ufl.dot(b, ufl.grad(p)) * q * ufl.dx
+                + solver.mu * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx
+            )
+            self.F = fpetsc.create_matrix(self._F_form)
+            self._L_form = fem.form(ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
+            self._F_bcs = self._bcs
+            self.L = fpetsc.create_matrix(self._L_form)
+            self.ksp_L.setOperators(self.L)
+            self._A_ready = False
 
     def setUp(self, pc):
+        if self.pcd:
+            self.F.zeroEntries()
+            fpetsc.assemble_matrix(self.F, self._F_form, bcs=self._F_bcs)
+            self.F.assemble()
+            if self._A_ready:
+                return
+            self._A_ready = True
         self.L.zeroEntries()
         fpetsc.assemble_matrix(self.L, self._L_form, bcs=self._bcs)
         self.L.assemble()
@@ -104,6 +136,13 @@ class SchurApproximation:
             self.xq, self.yq, self.tmp = self.M.createVecs()[0], self.M.createVecs()[0], None
             self.tmp = self.xq.duplicate()
         self.xq.array[self.order] = x.array_r
+        if self.pcd:
+            self.ksp_L.solve(self.xq, self.tmp)
+            self.F.mult(self.tmp, self.xq)
+            self.ksp_M.solve(self.xq, self.yq)
+            self.yq.scale(-1.0)
+            y.array[:] = self.yq.array_r[self.order]
+            return
         self.ksp_M.solve(self.xq, self.yq)
         self.yq.scale(-float(self.solver.mu.value))
         self.ksp_L.solve(self.xq, self.tmp)
@@ -137,7 +176,7 @@ def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressur
     amg = "hypre" if has_hypre() else "gamg"
     defaults = {
         "ksp_type": "fgmres",
-        "ksp_rtol": 1e-8,
+        "ksp_rtol": 1e-10,
         "ksp_atol": 1e-14,
         "ksp_max_it": 500,
         "ksp_gmres_restart": 100,

@@ -10,8 +10,13 @@ from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
 
 
 def filter_steps(linear_solver, comm, n=4):
-    c = FilterChannel(U=0.885, ramp_time=0.002, comm=comm, linear_solver=linear_solver,
-                      geometry=FilterGeometry(h_filter=1e-3, h_coarse=8e-3))
+    c = FilterChannel(
+        U=0.885,
+        ramp_time=0.002,
+        comm=comm,
+        linear_solver=linear_solver,
+        geometry=FilterGeometry(h_filter=1e-3, h_coarse=8e-3),
+    )
     its = [c.solver.step(1e-3).iterations for _ in range(n)]
     return c.pressure_drop()["filter"], c.max_speed(), its
 

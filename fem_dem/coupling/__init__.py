@@ -1,0 +1,9 @@
+"""The only package that knows both dolfinx and the particle arrays: particle-mesh
+transfer (solid fraction, solid velocity) and mesh-particle point evaluation."""
+
+from __future__ import annotations
+
+from fem_dem.coupling.locate import CellLocator
+from fem_dem.coupling.projection import SolidProjector, particle_quadrature
+
+__all__ = ["CellLocator", "SolidProjector", "particle_quadrature"]

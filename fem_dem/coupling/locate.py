@@ -1,0 +1,172 @@
+"""Point location in an affine simplex mesh (numba): a uniform bin grid over the cells.
+
+The Python side unpacks the dolfinx mesh (geometry, cell-to-node map, global cell
+indices) into plain arrays once; the kernels take those arrays. Cells are the
+local ones, owned and ghost, so that a point on a partition boundary is found by
+every rank that holds a cell around it; ties (a point on a shared face) go to the
+cell with the smallest global index, the same on every rank.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["CellLocator"]
+
+
+@numba.njit(cache=True)
+def _affine_inverses(X, cells, gdim):
+    nc = cells.shape[0]
+    x0 = np.empty((nc, gdim))
+    invJ = np.empty((nc, gdim, gdim))
+    J = np.empty((gdim, gdim))
+    for c in range(nc):
+        for d in range(gdim):
+            x0[c, d] = X[cells[c, 0], d]
+        for k in range(gdim):
+            for d in range(gdim):
+                J[d, k] = X[cells[c, k + 1], d] - x0[c, d]
+        invJ[c] = np.linalg.inv(J)
+    return x0, invJ
+
+
+@numba.njit(cache=True)
+def _bin_range(X, cells, c, gdim, lo, h, nb):
+    blo = np.zeros(3, dtype=np.int64)
+    bhi = np.zeros(3, dtype=np.int64)
+    for d in range(gdim):
+        mn, mx = 1e300, -1e300
+        for v in range(cells.shape[1]):
+            mn = min(mn, X[cells[c, v], d])
+            mx = max(mx, X[cells[c, v], d])
+        blo[d] = max(0, min(nb[d] - 1, int((mn - lo[d]) / h)))
+        bhi[d] = max(0, min(nb[d] - 1, int((mx - lo[d]) / h)))
+    return blo, bhi
+
+
+@numba.njit(cache=True)
+def _build_bins(X, cells, gdim, lo, h, nb):
+    """CSR lists (start, members) of the cells whose bounding box meets each bin."""
+    nc = cells.shape[0]
+    nbin = nb[0] * nb[1] * nb[2]
+    start = np.zeros(nbin + 1, dtype=np.int64)
+    for c in range(nc):
+        blo, bhi = _bin_range(X, cells, c, gdim, lo, h, nb)
+        for bz in range(blo[2], bhi[2] + 1):
+            for by in range(blo[1], bhi[1] + 1):
+                for bx in range(blo[0], bhi[0] + 1):
+                    start[(bz * nb[1] + by) * nb[0] + bx + 1] += 1
+    for b in range(nbin):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    members = np.empty(start[nbin], dtype=np.int64)
+    for c in range(nc):
+        blo, bhi = _bin_range(X, cells, c, gdim, lo, h, nb)
+        for bz in range(blo[2], bhi[2] + 1):
+            for by in range(blo[1], bhi[1] + 1):
+                for bx in range(blo[0], bhi[0] + 1):
+                    b = (bz * nb[1] + by) * nb[0] + bx
+                    members[fill[b]] = c
+                    fill[b] += 1
+    return start, members
+
+
+@numba.njit(cache=True)
+def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
+    """Cell (local index) of each point, -1 if none; ties -> smallest global index.
+
+    Args:
+        p: points (n, gdim).
+    """
+    n, gdim = p.shape
+    out = np.full(n, -1, dtype=np.int64)
+    lam = np.empty(gdim)
+    for i in range(n):
+        bb = 0
+        ok = True
+        for d in range(gdim - 1, -1, -1):
+            k = int(np.floor((p[i, d] - lo[d]) / h))
+            if k < 0 or k >= nb[d]:
+                ok = False
+                break
+            bb = bb * nb[d] + k
+        if not ok:
+            continue
+        best = -1
+        for s in range(start[bb], start[bb + 1]):
+            c = members[s]
+            tot = 0.0
+            inside = True
+            for a in range(gdim):
+                acc = 0.0
+                for d in range(gdim):
+                    acc += invJ[c, a, d] * (p[i, d] - x0[c, d])
+                if acc < -eps:
+                    inside = False
+                    break
+                tot += acc
+            if inside and tot <= 1.0 + eps:
+                if best < 0 or gidx[c] < gidx[best]:
+                    best = c
+        out[i] = best
+    return out
+
+
+class CellLocator:
+    """Locate points in the local (owned + ghost) cells of an affine simplex mesh.
+
+    Args:
+        msh: dolfinx mesh with affine (degree-1) triangles or tetrahedra.
+    """
+
+    def __init__(self, msh):
+        if msh.geometry.cmap.degree != 1:
+            raise ValueError(
+                "the particle-mesh transfer needs an affine mesh (geometry degree 1); "
+                f"this mesh has degree {msh.geometry.cmap.degree}"
+            )
+        tdim = msh.topology.dim
+        gdim = msh.geometry.dim
+        if tdim != gdim:
+            raise ValueError("manifold meshes are not supported (tdim != gdim)")
+        imap = msh.topology.index_map(tdim)
+        self.num_owned = imap.size_local
+        self.num_cells = imap.size_local + imap.num_ghosts
+        self.gdim = gdim
+        X = np.ascontiguousarray(msh.geometry.x[:, :gdim])
+        cells = np.ascontiguousarray(msh.geometry.dofmap[: self.num_cells]).astype(np.int64)
+        self.X, self.cells = X, cells
+        self.gidx = imap.local_to_global(np.arange(self.num_cells, dtype=np.int32)).astype(np.int64)
+        self.x0, self.invJ = _affine_inverses(X, cells, gdim)
+        lo = X.min(axis=0) - 1e-12
+        hi = X.max(axis=0) + 1e-12
+        vol = np.prod(hi - lo)
+        h = (vol / max(self.num_cells, 1)) ** (1.0 / gdim) * 1.5
+        nb = np.ones(3, dtype=np.int64)
+        nb[:gdim] = np.maximum(1, np.ceil((hi - lo) / h)).astype(np.int64)
+        self.lo, self.h, self.nb = lo, h, nb
+        self.start, self.members = _build_bins(X, cells, gdim, lo, h, nb)
+        self.eps = 1e-12
+
+    def locate(self, points: np.ndarray) -> np.ndarray:
+        """Local cell index of each point (shape (n,)), -1 where no local cell has it."""
+        p = np.ascontiguousarray(np.asarray(points, dtype=float)[:, : self.gdim])
+        return locate_points(
+            p,
+            self.x0,
+            self.invJ,
+            self.gidx,
+            self.lo,
+            self.h,
+            self.nb,
+            self.start,
+            self.members,
+            self.eps,
+        )
+
+    def cell_volumes(self) -> np.ndarray:
+        """|cell| of the local cells (shape (num_cells,))."""
+        import math
+
+        return np.abs(np.linalg.det(np.linalg.inv(self.invJ))) / math.factorial(self.gdim)

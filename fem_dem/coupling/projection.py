@@ -1,0 +1,287 @@
+"""Particles -> mesh: the DG0 solid fraction chi_s and solid velocity u_s.
+
+``chi_s(cell) = sum_i |particle i inside cell| / |cell|``. In 2D the overlap areas are
+exact (disk-triangle intersection in closed form, by edges: sectors and triangles).
+In 3D, and for the velocity in both, a quadrature over each particle: polar (disk) or spherical product rules whose weights sum exactly
+to the particle's volume. Each node's weight goes to the cell that contains it, so
+
+* a particle wholly inside the domain deposits exactly its volume (to round-off),
+  whatever its size relative to the cells (smaller, similar, larger);
+* a particle cut by the boundary deposits the quadrature estimate of its inside part;
+* the split between cells converges with the quadrature order ``q`` (``q`` radial
+  nodes, ``2q`` azimuthal, and ``q`` polar in 3D).
+
+``u_s`` is the volume-weighted mean of ``v_i + w_i x (x - x_i)`` over the nodes in
+the cell, so a rigid motion is reproduced exactly. The rule's azimuth is turned by a
+fixed pseudo-random angle per particle id, so nodes do not line up with mesh faces.
+In parallel every rank holds every particle; a node counts on the rank owning its
+cell (ties on shared faces are broken by global cell index), and ghost values are
+then updated: a particle on a partition boundary contributes to both sides.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from dolfinx import fem
+
+from fem_dem.coupling.locate import CellLocator, locate_points
+
+__all__ = ["SolidProjector", "particle_quadrature"]
+
+
+def particle_quadrature(dim: int, q: int) -> tuple[np.ndarray, np.ndarray]:
+    """Reference rule on the unit disk/ball: nodes (m, 3) and weights (m,) summing to its
+    volume (pi or 4 pi / 3)."""
+    if q < 1:
+        raise ValueError(f"quadrature order must be >= 1, got {q}")
+    s, ws = np.polynomial.legendre.leggauss(q)
+    s, ws = 0.5 * (s + 1), 0.5 * ws  # on [0, 1]
+    nth = 2 * q
+    th = 2 * np.pi * (np.arange(nth) + 0.5) / nth
+    if dim == 2:
+        S, TH = np.meshgrid(s, th, indexing="ij")
+        W = np.outer(ws * s, np.full(nth, 2 * np.pi / nth))
+        pts = np.column_stack(
+            [(S * np.cos(TH)).ravel(), (S * np.sin(TH)).ravel(), np.zeros(S.size)]
+        )
+        return pts, W.ravel()
+    mu, wmu = np.polynomial.legendre.leggauss(q)
+    S, MU, TH = np.meshgrid(s, mu, th, indexing="ij")
+    W = (ws * s**2)[:, None, None] * wmu[None, :, None] * np.full(nth, 2 * np.pi / nth)[None, None]
+    sin = np.sqrt(1 - MU**2)
+    pts = np.column_stack(
+        [(S * sin * np.cos(TH)).ravel(), (S * sin * np.sin(TH)).ravel(), (S * MU).ravel()]
+    )
+    return pts, W.ravel()
+
+
+@numba.njit(cache=True)
+def _deposit(
+    x,
+    v,
+    w,
+    r,
+    ids,
+    ref_pts,
+    ref_w,
+    dim,
+    x0,
+    invJ,
+    gidx,
+    lo,
+    h,
+    nb,
+    start,
+    members,
+    eps,
+    num_owned,
+    vol,
+    us,
+):
+    """Add particle volumes (vol, (ncells,)) and volume x velocity (us, (ncells, 3))."""
+    n = x.shape[0]
+    m = ref_pts.shape[0]
+    gdim = x0.shape[1]
+    p = np.empty((1, gdim))
+    for i in range(n):
+        # fixed pseudo-random azimuth per particle id
+        a = (ids[i] * 0.6180339887498949) % 1.0 * 2.0 * np.pi
+        ca, sa = np.cos(a), np.sin(a)
+        scale = r[i] ** dim
+        for k in range(m):
+            px = ca * ref_pts[k, 0] - sa * ref_pts[k, 1]
+            py = sa * ref_pts[k, 0] + ca * ref_pts[k, 1]
+            pz = ref_pts[k, 2]
+            ox, oy, oz = r[i] * px, r[i] * py, r[i] * pz
+            p[0, 0] = x[i, 0] + ox
+            p[0, 1] = x[i, 1] + oy
+            if gdim == 3:
+                p[0, 2] = x[i, 2] + oz
+            c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
+            if c < 0 or c >= num_owned:
+                continue
+            wt = ref_w[k] * scale
+            vol[c] += wt
+            # rigid-body velocity at the node: v + w x (x_k - x_i)
+            us[c, 0] += wt * (v[i, 0] + w[i, 1] * oz - w[i, 2] * oy)
+            us[c, 1] += wt * (v[i, 1] + w[i, 2] * ox - w[i, 0] * oz)
+            us[c, 2] += wt * (v[i, 2] + w[i, 0] * oy - w[i, 1] * ox)
+
+
+@numba.njit(cache=True, inline="always")
+def _sector(ux, uy, vx, vy, r2):
+    return 0.5 * r2 * np.arctan2(ux * vy - uy * vx, ux * vx + uy * vy)
+
+
+@numba.njit(cache=True)
+def _edge_area(px, py, qx, qy, r):
+    """Signed area of (disk of radius r at 0) intersected with triangle (0, p, q)."""
+    r2 = r * r
+    dx, dy = qx - px, qy - py
+    a = dx * dx + dy * dy
+    if a == 0.0:
+        return 0.0
+    b = px * dx + py * dy
+    c = px * px + py * py - r2
+    disc = b * b - a * c
+    if disc <= 0.0:
+        return _sector(px, py, qx, qy, r2)
+    sq = np.sqrt(disc)
+    t1 = (-b - sq) / a
+    t2 = (-b + sq) / a
+    if t2 <= 0.0 or t1 >= 1.0:
+        return _sector(px, py, qx, qy, r2)
+    t1 = max(t1, 0.0)
+    t2 = min(t2, 1.0)
+    ax, ay = px + t1 * dx, py + t1 * dy
+    bx, by = px + t2 * dx, py + t2 * dy
+    return _sector(px, py, ax, ay, r2) + 0.5 * (ax * by - ay * bx) + _sector(bx, by, qx, qy, r2)
+
+
+@numba.njit(cache=True)
+def disk_triangle_area(cx, cy, r, tri):
+    """Exact area of the disk (cx, cy, r) intersected with the triangle tri (3, 2)."""
+    s = 0.0
+    for e in range(3):
+        p = tri[e]
+        q = tri[(e + 1) % 3]
+        s += _edge_area(p[0] - cx, p[1] - cy, q[0] - cx, q[1] - cy, r)
+    return abs(s)
+
+
+@numba.njit(cache=True)
+def _deposit_exact_2d(x, r, X, cells, lo, h, nb, start, members, num_owned, vol_ic, marks):
+    """Exact disk-triangle overlaps, particle by particle, over the candidate cells.
+
+    Returns CSR (offsets, cells, volumes) of the (particle, cell) overlaps on owned cells.
+    """
+    n = x.shape[0]
+    out_c = []
+    out_v = []
+    offs = np.zeros(n + 1, dtype=np.int64)
+    tri = np.empty((3, 2))
+    for i in range(n):
+        blo = np.zeros(2, dtype=np.int64)
+        bhi = np.zeros(2, dtype=np.int64)
+        for d in range(2):
+            blo[d] = max(0, min(nb[d] - 1, int(np.floor((x[i, d] - r[i] - lo[d]) / h))))
+            bhi[d] = max(0, min(nb[d] - 1, int(np.floor((x[i, d] + r[i] - lo[d]) / h))))
+        for by in range(blo[1], bhi[1] + 1):
+            for bx in range(blo[0], bhi[0] + 1):
+                b = by * nb[0] + bx
+                for s in range(start[b], start[b + 1]):
+                    c = members[s]
+                    if c >= num_owned or marks[c] == i:
+                        continue
+                    marks[c] = i
+                    for v in range(3):
+                        tri[v, 0] = X[cells[c, v], 0]
+                        tri[v, 1] = X[cells[c, v], 1]
+                    a = disk_triangle_area(x[i, 0], x[i, 1], r[i], tri)
+                    if a > 0.0:
+                        out_c.append(c)
+                        out_v.append(a)
+        offs[i + 1] = len(out_c)
+    return offs, np.array(out_c, dtype=np.int64), np.array(out_v)
+
+
+class SolidProjector:
+    """Projects particles onto the DG0 fields ``chi_s`` and ``u_s`` of a FluidSolver.
+
+    Args:
+        msh: the (affine) fluid mesh.
+        order: quadrature order q (q radial x 2q azimuthal [x q polar] nodes).
+        exact: in 2D, exact disk-triangle overlap areas for chi_s (the nodes then only
+            give the velocity's distribution); in 3D the volumes are the quadrature's.
+    """
+
+    def __init__(self, msh, order: int = 4, exact: bool = True):
+        self.msh = msh
+        self.exact = exact
+        self.loc = CellLocator(msh)
+        self.dim = msh.geometry.dim
+        self.ref_pts, self.ref_w = particle_quadrature(self.dim, order)
+        self.cell_volume = self.loc.cell_volumes()
+
+    def volumes(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """Particle volume (ncells,) and volume-weighted solid velocity (ncells, 3) per
+        owned cell (zero on ghosts). ``state`` is a ``fem_dem.dem.ParticleState``."""
+        L = self.loc
+        vol = np.zeros(L.num_cells)
+        us = np.zeros((L.num_cells, 3))
+        if state.dim != self.dim:
+            raise ValueError(f"particles are {state.dim}D but the mesh is {self.dim}D")
+        _deposit(
+            state.x,
+            state.v,
+            state.w,
+            state.r,
+            state.id,
+            self.ref_pts,
+            self.ref_w,
+            self.dim,
+            L.x0,
+            L.invJ,
+            L.gidx,
+            L.lo,
+            L.h,
+            L.nb,
+            L.start,
+            L.members,
+            L.eps,
+            L.num_owned,
+            vol,
+            us,
+        )
+        if self.dim == 2 and self.exact:
+            # exact disk-triangle volumes; the nodes' per-cell mean velocity is kept
+            marks = np.full(L.num_cells, -1, dtype=np.int64)
+            offs, cells, vols = _deposit_exact_2d(
+                state.x,
+                state.r,
+                L.X,
+                L.cells,
+                L.lo,
+                L.h,
+                L.nb,
+                L.start,
+                L.members,
+                L.num_owned,
+                None,
+                marks,
+            )
+            exact = np.zeros(L.num_cells)
+            np.add.at(exact, cells, vols)
+            has = vol > 0
+            us[has] *= (exact[has] / vol[has])[:, None]
+            # an overlap that no node hit: the rigid velocity at the cell's centroid
+            miss = (exact > 0) & ~has
+            if np.any(miss):
+                pid = np.repeat(np.arange(state.n), np.diff(offs))
+                for c in np.flatnonzero(miss):
+                    sel = cells == c
+                    xc = L.X[L.cells[c]].mean(axis=0)
+                    for i, vi in zip(pid[sel], vols[sel], strict=True):
+                        rel = np.array([xc[0] - state.x[i, 0], xc[1] - state.x[i, 1], 0.0])
+                        us[c] += vi * (state.v[i] + np.cross(state.w[i], rel))
+            vol = exact
+        return vol, us
+
+    def project(self, state, chi: fem.Function, u_s: fem.Function | None = None) -> float:
+        """Fill ``chi`` (DG0) with the solid fraction (clipped at 1) and ``u_s`` (DG0
+        vector) with the solid velocity; update ghosts. Returns the total particle
+        volume deposited on this rank's owned cells (sum it over ranks). Collective."""
+        vol, us = self.volumes(state)
+        n = self.loc.num_owned
+        frac = vol[:n] / self.cell_volume[:n]
+        chi.x.array[:n] = np.minimum(frac, 1.0)
+        chi.x.scatter_forward()
+        if u_s is not None:
+            g = self.dim
+            vel = np.zeros((n, g))
+            has = vol[:n] > 0
+            vel[has] = us[:n][has, :g] / vol[:n][has, None]
+            u_s.x.array[: n * g] = vel.ravel()
+            u_s.x.scatter_forward()
+        return float(vol[:n].sum())

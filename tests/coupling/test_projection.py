@@ -1,0 +1,195 @@
+"""Particles -> mesh: solid volume conservation, boundary cuts, rigid motion, MPI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dolfinx import fem
+from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
+from fem_dem.coupling import SolidProjector
+from fem_dem.dem import ParticleState
+from fem_dem.mesh import box, rectangle
+
+
+def particles(n, dim, d, lo, hi, seed=0, rotate=True):
+    rng = np.random.default_rng(seed)
+    x = np.zeros((n, 3))
+    x[:, :dim] = rng.uniform(lo, hi, (n, dim))
+    v = np.zeros((n, 3))
+    v[:, :dim] = rng.normal(size=(n, dim))
+    w = np.zeros((n, 3))
+    if rotate:
+        if dim == 2:
+            w[:, 2] = rng.normal(size=n)
+        else:
+            w[:] = rng.normal(size=(n, 3))
+    return ParticleState(x=x, v=v, w=w, r=np.full(n, d / 2), rho=2500.0, type=0, dim=dim)
+
+
+def total(P, state, comm):
+    vol, _ = P.volumes(state)
+    return comm.allreduce(vol[: P.loc.num_owned].sum(), op=MPI.SUM)
+
+
+@pytest.mark.parametrize("cells_per_d", [0.5, 1.0, 4.0, 10.0])
+def test_interior_particles_conserve_volume_2d(cells_per_d):
+    comm = MPI.COMM_WORLD
+    N = 20
+    d = cells_per_d / N
+    tm = rectangle(comm, (0, 0), (1, 1), (N, N))
+    s = particles(100, 2, d, 0.51 * d + 1e-3, 1 - 0.51 * d - 1e-3)
+    P = SolidProjector(tm.mesh, order=4)
+    assert total(P, s, comm) == pytest.approx(s.volume.sum(), rel=1e-12)
+
+
+@pytest.mark.parametrize("cells_per_d", [1.0, 4.0])
+def test_interior_particles_conserve_volume_3d(cells_per_d):
+    comm = MPI.COMM_WORLD
+    N = 8
+    d = cells_per_d / N
+    tm = box(comm, (0, 0, 0), (1, 1, 1), (N, N, N))
+    s = particles(30, 3, d, 0.51 * d + 1e-3, 1 - 0.51 * d - 1e-3)
+    P = SolidProjector(tm.mesh, order=4)
+    assert total(P, s, comm) == pytest.approx(s.volume.sum(), rel=1e-12)
+
+
+def inside_area(r, a):
+    """Area of a disk of radius r whose centre is at distance a (|a| < r) inside a wall."""
+    seg = r**2 * np.arccos(a / r) - a * np.sqrt(r**2 - a**2)
+    return np.pi * r**2 - seg
+
+
+@pytest.mark.validation
+def test_boundary_cut_exact_2d():
+    """A disk cut by the wall at 4 cells per diameter: exact inside area (2D overlaps are
+    closed-form), for any quadrature order."""
+    comm = MPI.COMM_WORLD
+    N, d = 40, 0.1  # h = 0.025 = d / 4
+    tm = rectangle(comm, (0, 0), (1, 1), (N, N))
+    a = 0.3 * d / 2  # centre inside, 0.3 r from the wall x = 0
+    s = ParticleState(
+        x=[[a, 0.5, 0]],
+        v=np.zeros((1, 3)),
+        w=np.zeros((1, 3)),
+        r=[d / 2],
+        rho=2500.0,
+        type=0,
+        dim=2,
+    )
+    exact = inside_area(d / 2, a)
+    for q in (2, 4):
+        assert total(SolidProjector(tm.mesh, order=q), s, comm) == pytest.approx(exact, rel=1e-12)
+
+
+def cut_errors(dim, orders):
+    comm = MPI.COMM_WORLD
+    if dim == 2:
+        tm, d = rectangle(comm, (0, 0), (1, 1), (40, 40)), 0.1
+    else:
+        tm, d = box(comm, (0, 0, 0), (1, 1, 1), (12, 12, 12)), 4 / 12
+    r, a = d / 2, 0.3 * d / 2
+    x = [[a, 0.5, 0]] if dim == 2 else [[a, 0.5, 0.5]]
+    s = ParticleState(
+        x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=[r], rho=2500.0, type=0, dim=dim
+    )
+    if dim == 2:
+        exact = inside_area(r, a)
+    else:
+        hcap = r - a
+        exact = 4 / 3 * np.pi * r**3 - np.pi * hcap**2 * (3 * r - hcap) / 3
+    return [
+        abs(total(SolidProjector(tm.mesh, order=q, exact=False), s, comm) / exact - 1)
+        for q in orders
+    ]
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("dim", [2, 3])
+def test_quadrature_volumes_converge_with_order(dim):
+    """The quadrature path (3D, or 2D with exact=False) converges with the order."""
+    errs = cut_errors(dim, (4, 8, 16))
+    print(f"{dim}D boundary-cut relative errors of the quadrature, q = 4, 8, 16:", errs)
+    assert errs[2] < errs[0] / 3
+
+
+@pytest.mark.validation
+def test_per_cell_fractions_converge_with_order():
+    comm = MPI.COMM_WORLD
+    tm = rectangle(comm, (0, 0), (1, 1), (20, 20))
+    s = particles(40, 2, 0.2, 0.15, 0.85, seed=3)
+    ref = SolidProjector(tm.mesh).volumes(s)[0]  # exact overlaps
+    errs = [
+        np.abs(SolidProjector(tm.mesh, order=q, exact=False).volumes(s)[0] - ref).sum()
+        for q in (2, 4, 8, 16, 32)
+    ]
+    errs = [comm.allreduce(e) / s.volume.sum() for e in errs]
+    print("per-cell L1 errors of the quadrature vs exact, q = 2..32:", errs)
+    assert all(e2 < e1 for e1, e2 in zip(errs, errs[1:], strict=False))
+
+
+def test_rigid_translation_gives_exact_u_s():
+    comm = MPI.COMM_WORLD
+    tm = rectangle(comm, (0, 0), (1, 1), (16, 16))
+    s = particles(10, 2, 0.15, 0.1, 0.9, rotate=False)
+    s.v[:] = [0.3, -0.7, 0.0]
+    V0 = fem.functionspace(tm.mesh, ("DG", 0))
+    V0v = fem.functionspace(tm.mesh, ("DG", 0, (2,)))
+    chi, us = fem.Function(V0), fem.Function(V0v)
+    SolidProjector(tm.mesh).project(s, chi, us)
+    covered = chi.x.array > 0
+    vals = us.x.array.reshape(-1, 2)[covered]
+    np.testing.assert_allclose(vals, np.tile([0.3, -0.7], (len(vals), 1)), atol=1e-13)
+
+
+@pytest.mark.validation
+def test_rigid_rotation_u_s_converges():
+    """One large rotating disk: in cells wholly inside it u_s -> w x (centroid - x_i).
+
+    The nodes' mean over a cell converges like a first-order rule (the nodes in a cell
+    are not a quadrature of that cell), so a factor 4 in q gives a factor ~2.6."""
+    comm = MPI.COMM_WORLD
+    tm = rectangle(comm, (0, 0), (1, 1), (16, 16))
+    msh = tm.mesh
+    s = ParticleState(
+        x=[[0.5, 0.5, 0]], v=np.zeros((1, 3)), w=[[0, 0, 2.0]], r=[0.4], rho=2500.0, type=0, dim=2
+    )
+    V0 = fem.functionspace(msh, ("DG", 0))
+    V0v = fem.functionspace(msh, ("DG", 0, (2,)))
+    n = msh.topology.index_map(2).size_local
+    mid = dmesh.compute_midpoints(msh, 2, np.arange(n, dtype=np.int32))
+    errs = []
+    for q in (8, 32):
+        chi, us = fem.Function(V0), fem.Function(V0v)
+        SolidProjector(msh, order=q).project(s, chi, us)
+        full = chi.x.array[:n] > 1 - 1e-9
+        exact = np.column_stack([-2.0 * (mid[:, 1] - 0.5), 2.0 * (mid[:, 0] - 0.5)])
+        e = np.abs(us.x.array.reshape(-1, 2)[:n][full] - exact[full]).max(initial=0.0)
+        errs.append(comm.allreduce(e, op=MPI.MAX))
+    print("rotation u_s max errors, q = 8, 32:", errs)
+    assert errs[1] < errs[0] / 2
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_parallel_projection_equals_serial():
+    """Particles straddling the partition boundary contribute on both ranks; cell by cell
+    the solid fraction equals the serial one."""
+
+    def chi_by_midpoint(comm):
+        tm = rectangle(comm, (0, 0), (1, 1), (24, 24))
+        s = particles(60, 2, 0.12, 0.07, 0.93, seed=5)
+        V0 = fem.functionspace(tm.mesh, ("DG", 0))
+        chi = fem.Function(V0)
+        SolidProjector(tm.mesh).project(s, chi)
+        n = tm.mesh.topology.index_map(2).size_local
+        mid = dmesh.compute_midpoints(tm.mesh, 2, np.arange(n, dtype=np.int32))
+        rows = np.column_stack([np.round(mid[:, :2], 12), chi.x.array[:n]])
+        rows = np.vstack(comm.allgather(rows))
+        return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
+
+    par = chi_by_midpoint(MPI.COMM_WORLD)
+    ser = chi_by_midpoint(MPI.COMM_SELF)
+    np.testing.assert_allclose(par, ser, atol=1e-13)
+    assert np.count_nonzero(par[:, 2]) > 50
