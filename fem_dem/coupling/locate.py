@@ -81,7 +81,6 @@ def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
     """
     n, gdim = p.shape
     out = np.full(n, -1, dtype=np.int64)
-    lam = np.empty(gdim)
     for i in range(n):
         bb = 0
         ok = True

@@ -2,8 +2,9 @@
 
 ``chi_s(cell) = sum_i |particle i inside cell| / |cell|``. In 2D the overlap areas are
 exact (disk-triangle intersection in closed form, by edges: sectors and triangles).
-In 3D, and for the velocity in both, a quadrature over each particle: polar (disk) or spherical product rules whose weights sum exactly
-to the particle's volume. Each node's weight goes to the cell that contains it, so
+In 3D, and for the velocity in both, a quadrature over each particle: polar (disk)
+or spherical product rules whose weights sum exactly to the particle's volume. Each
+node's weight goes to the cell that contains it, so
 
 * a particle wholly inside the domain deposits exactly its volume (to round-off),
   whatever its size relative to the cells (smaller, similar, larger);
