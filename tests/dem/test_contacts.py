@@ -211,3 +211,26 @@ def test_time_step_warning_and_bad_input():
         ParticleState(
             x=np.zeros((3, 4)), v=np.zeros((3, 3)), w=np.zeros((3, 3)), r=[R] * 3, rho=RHO, type=0
         )
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("e", [0.3, 0.8])
+def test_linear_spring_dashpot_restitution_and_duration(e):
+    """Linear model: e exact, contact time pi / sqrt(k/m* - (g/2m*)^2)."""
+    k = 200.0
+    s = pair_state(v0=0.2)
+    dem = DEM(
+        s,
+        [Material(E=E, nu=NU, restitution=e, friction=0.0)],
+        gravity=(0, 0, 0),
+        dt=1e-6,
+        model="linear",
+        k_linear=k,
+    )
+    tc = collide(dem)
+    ms = RHO * 4 / 3 * np.pi * R**3 / 2
+    beta = np.log(e) / np.sqrt(np.log(e) ** 2 + np.pi**2)
+    g = -2 * beta * np.sqrt(k * ms)
+    t_exact = np.pi / np.sqrt(k / ms - (g / (2 * ms)) ** 2)
+    assert (s.v[1, 0] - s.v[0, 0]) / 0.2 == pytest.approx(e, rel=1e-3)
+    assert tc == pytest.approx(t_exact, abs=2e-6)  # the end is seen to within a step (1e-6 s)

@@ -114,3 +114,37 @@ def test_bad_parameters_are_named():
     with pytest.raises(ValueError, match="time step"):
         s.step(0.0)
     assert isinstance(fem.Function(s.V), fem.Function)
+
+
+@pytest.mark.validation
+def test_symmetry_half_channel_is_poiseuille():
+    """Half a channel with a symmetry plane on its axis gives the exact half profile."""
+    from dolfinx import mesh as dmesh
+
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (L, H / 2), (12, 4))
+    msh, ft = tm.mesh, tm.facet_tags
+    top = dmesh.locate_entities_boundary(msh, 1, lambda x: np.isclose(x[1], H / 2))
+    values = ft.values.copy()
+    values[np.isin(ft.indices, top)] = 7
+    tm.facet_tags = dmesh.meshtags(msh, 1, ft.indices, values)
+
+    def half(x, t):
+        return np.vstack([6.0 * x[1] * (H - x[1]) / H**2, 0 * x[0]])
+
+    from fem_dem.fluid import Symmetry
+
+    bcs = {Tags.INLET: Inlet(profile=half), Tags.WALL: Wall(), Tags.OUTLET: Outlet(), 7: Symmetry()}
+    s = FluidSolver(tm, bcs, FluidParameters(rho=1.0, mu=0.01))
+    s.solve_steady()
+    assert max(poiseuille_errors(s)[:2]) < 1e-10
+
+
+def test_cfl_time_step():
+    s = poiseuille_solver(True)
+    s.solve_steady()
+    h_min = s.comm.allreduce(s.h.x.array.min(), op=MPI.MIN)
+    dt = s.cfl_time_step(cfl=0.5, dt_max=1.0)
+    # |u| <= 1.5 (parabola of mean 1), so dt >= 0.5 h_min / 1.5 and <= 0.5 h_max / max|u|
+    assert 0.5 * h_min / 1.5 * (1 - 1e-12) <= dt <= 1.0
+    s.step(dt)
+    assert s.cfl_time_step(cfl=10.0, dt_max=1.0) <= 1.2 * dt * (1 + 1e-12)  # growth limit
