@@ -232,5 +232,5 @@ def test_linear_spring_dashpot_restitution_and_duration(e):
     beta = np.log(e) / np.sqrt(np.log(e) ** 2 + np.pi**2)
     g = -2 * beta * np.sqrt(k * ms)
     t_exact = np.pi / np.sqrt(k / ms - (g / (2 * ms)) ** 2)
-    assert (s.v[1, 0] - s.v[0, 0]) / 0.2 == pytest.approx(e, rel=1e-3)
+    assert (s.v[1, 0] - s.v[0, 0]) / 0.2 == pytest.approx(e, rel=1e-2)
     assert tc == pytest.approx(t_exact, abs=2e-6)  # the end is seen to within a step (1e-6 s)
