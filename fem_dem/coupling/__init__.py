@@ -4,6 +4,7 @@ transfer (solid fraction, solid velocity) and mesh-particle point evaluation."""
 from __future__ import annotations
 
 from fem_dem.coupling.locate import CellLocator
+from fem_dem.coupling.probe import ParticleProbe
 from fem_dem.coupling.projection import SolidProjector, particle_quadrature
 
-__all__ = ["CellLocator", "SolidProjector", "particle_quadrature"]
+__all__ = ["CellLocator", "ParticleProbe", "SolidProjector", "particle_quadrature"]

@@ -1,0 +1,116 @@
+"""Mesh -> particles: fluid velocity and pressure gradient at the particle positions.
+
+Batched dolfinx point evaluation: each particle's cell is kept between calls and
+tried first (a numba barycentric test); particles that left it are located with
+dolfinx's bounding-box tree and ``compute_colliding_cells`` (the fallback), and the
+values come from ``Function.eval`` on the cells found. ``grad p`` of the P1 pressure
+is cell-wise constant on affine simplices and is read from a DG0 interpolation.
+Collective: every rank passes all particles and gets all values; a particle is
+evaluated by the lowest rank owning a cell that contains it.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import ufl
+from dolfinx import fem, geometry
+from mpi4py import MPI
+
+from fem_dem.coupling.locate import CellLocator
+
+__all__ = ["ParticleProbe"]
+
+
+@numba.njit(cache=True)
+def _still_inside(p, cells, x0, invJ, eps):
+    """True where p[i] is still in its cached cell (cells[i] >= 0)."""
+    n, gdim = p.shape
+    ok = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        c = cells[i]
+        if c < 0:
+            continue
+        tot = 0.0
+        inside = True
+        for a in range(gdim):
+            acc = 0.0
+            for d in range(gdim):
+                acc += invJ[c, a, d] * (p[i, d] - x0[c, d])
+            if acc < -eps:
+                inside = False
+                break
+            tot += acc
+        ok[i] = inside and tot <= 1.0 + eps
+    return ok
+
+
+class ParticleProbe:
+    """Fluid velocity and pressure gradient of a FluidSolver at particle positions.
+
+    Args:
+        solver: the FluidSolver (affine mesh).
+    """
+
+    def __init__(self, solver):
+        self.solver = solver
+        msh = solver.mesh
+        self.loc = CellLocator(msh)
+        self.tree = geometry.bb_tree(msh, msh.topology.dim)
+        self.gdim = msh.geometry.dim
+        V0v = fem.functionspace(msh, ("DG", 0, (self.gdim,)))
+        self.grad_p = fem.Function(V0v, name="grad_p")
+        p = ufl.split(solver.w)[1]
+        self._grad_expr = fem.Expression(ufl.grad(p), V0v.element.interpolation_points())
+        self.cells = np.zeros(0, dtype=np.int64)
+        self.n_fallback = 0  # particles located by the tree in the last call
+
+    def _locate(self, pts3):
+        n = len(pts3)
+        if len(self.cells) != n:
+            self.cells = np.full(n, -1, dtype=np.int64)
+        p = np.ascontiguousarray(pts3[:, : self.gdim])
+        ok = _still_inside(p, self.cells, self.loc.x0, self.loc.invJ, self.loc.eps)
+        ok &= self.cells < self.loc.num_owned  # a cached ghost cell: look for an owned one
+        todo = np.flatnonzero(~ok)
+        self.n_fallback = len(todo)
+        if len(todo):
+            msh = self.solver.mesh
+            cand = geometry.compute_collisions_points(self.tree, pts3[todo])
+            coll = geometry.compute_colliding_cells(msh, cand, pts3[todo])
+            nown = self.loc.num_owned
+            for k, i in enumerate(todo):
+                links = coll.links(k)
+                own = links[links < nown]
+                self.cells[i] = own[0] if len(own) else -1
+        return self.cells
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u and grad p at the points ``x`` (N, 3) or (N, gdim).
+
+        Returns:
+            (u, grad_p), each (N, gdim); NaN rows for points outside the mesh.
+        """
+        comm = self.solver.comm
+        n = len(x)
+        pts = np.zeros((n, 3))
+        pts[:, : np.shape(x)[1]] = x
+        cells = self._locate(pts)
+        g = self.gdim
+        owned = (cells >= 0) & (cells < self.loc.num_owned)
+        vals = np.zeros((n, 2 * g))
+        if owned.any():
+            u = self.solver.w.sub(0)
+            vals[owned, :g] = u.eval(pts[owned], cells[owned].astype(np.int32)).reshape(-1, g)
+            self.grad_p.interpolate(self._grad_expr)
+            vals[owned, g:] = self.grad_p.x.array.reshape(-1, g)[cells[owned]]
+        else:
+            self.grad_p.interpolate(self._grad_expr)
+        rank = np.where(owned, comm.rank, comm.size).astype(np.int32)
+        first = np.empty_like(rank)
+        comm.Allreduce(rank, first, op=MPI.MIN)
+        vals[first != comm.rank] = 0.0
+        out = np.empty_like(vals)
+        comm.Allreduce(vals, out, op=MPI.SUM)
+        out[first == comm.size] = np.nan
+        return out[:, :g], out[:, g:]
