@@ -86,6 +86,7 @@ class DEM:
         contact_point: torque lever arms to the middle of the overlap (exact angular
             momentum); False uses the radii, as LIGGGHTS does.
         rotation: False keeps every angular velocity at zero (sliding blocks).
+        pair_overrides: per-pair restitution/friction, see ``PairTable.build``.
     """
 
     def __init__(
@@ -106,6 +107,7 @@ class DEM:
         max_iterations: int = 1000,
         contact_point: bool = True,
         rotation: bool = True,
+        pair_overrides: dict | None = None,
     ):
         if contact not in ("soft", "nonsmooth"):
             raise ValueError(f"contact must be 'soft' or 'nonsmooth', got {contact!r}")
@@ -123,7 +125,7 @@ class DEM:
         self.state = state
         self.materials = list(materials)
         self.wall_material = wall_material or materials[0]
-        self.table = PairTable.build(self.materials, self.wall_material)
+        self.table = PairTable.build(self.materials, self.wall_material, pair_overrides)
         self.kn_lin = np.full_like(self.table.E_star, k_linear or 0.0)
         self.model = HERTZ if model == "hertz" else LINEAR
         self.contact = contact

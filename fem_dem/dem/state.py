@@ -59,7 +59,14 @@ class PairTable:
     mu_r: np.ndarray
 
     @classmethod
-    def build(cls, materials: list[Material], wall: Material) -> PairTable:
+    def build(cls, materials: list[Material], wall: Material, overrides: dict | None = None):
+        """Pair table of the particle types and the walls (last index).
+
+        Args:
+            overrides: ``{(a, b): {"restitution": e, "friction": mu_f,
+                "rolling_friction": mu_r}}`` for particle types a, b (b = "wall" for the
+                walls): per-pair values that replace the means.
+        """
         mats = [*materials, wall]
         n = len(mats)
         E_star, G_star, beta, mu_f, mu_r = (np.zeros((n, n)) for _ in range(5))
@@ -75,6 +82,23 @@ class PairTable:
                 beta[a, b] = le / np.sqrt(le**2 + np.pi**2)
                 mu_f[a, b] = 0.5 * (ma.friction + mb.friction)
                 mu_r[a, b] = 0.5 * (ma.rolling_friction + mb.rolling_friction)
+        for (a, b), vals in (overrides or {}).items():
+            b = n - 1 if b == "wall" else b
+            if not (0 <= a < n - 1 and 0 <= b < n):
+                raise ValueError(f"pair override {(a, b)} names a type that does not exist")
+            unknown = set(vals) - {"restitution", "friction", "rolling_friction"}
+            if unknown:
+                raise ValueError(f"pair override {(a, b)}: unknown keys {sorted(unknown)}")
+            for i, j in ((a, b), (b, a)):
+                if "restitution" in vals:
+                    e = vals["restitution"]
+                    if not 0 < e <= 1:
+                        raise ValueError(f"pair override {(a, b)}: restitution must be in (0, 1]")
+                    beta[i, j] = np.log(e) / np.sqrt(np.log(e) ** 2 + np.pi**2)
+                if "friction" in vals:
+                    mu_f[i, j] = vals["friction"]
+                if "rolling_friction" in vals:
+                    mu_r[i, j] = vals["rolling_friction"]
         return cls(E_star, G_star, beta, mu_f, mu_r)
 
 

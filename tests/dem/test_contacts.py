@@ -234,3 +234,19 @@ def test_linear_spring_dashpot_restitution_and_duration(e):
     t_exact = np.pi / np.sqrt(k / ms - (g / (2 * ms)) ** 2)
     assert (s.v[1, 0] - s.v[0, 0]) / 0.2 == pytest.approx(e, rel=1e-2)
     assert tc == pytest.approx(t_exact, abs=2e-6)  # the end is seen to within a step (1e-6 s)
+
+
+@pytest.mark.validation
+def test_two_types_with_a_pair_override():
+    """Type 0 - type 1 impacts use the pair's restitution; each type's own value otherwise."""
+    mats = [Material(E=E, nu=NU, restitution=0.9), Material(E=2 * E, nu=0.3, restitution=0.5)]
+    for types, e in (((0, 1), 0.3), ((1, 1), 0.5)):
+        s = pair_state()
+        s.type[:] = types
+        dem = DEM(
+            s, mats, gravity=(0, 0, 0), dt=2e-7, pair_overrides={(0, 1): {"restitution": 0.3}}
+        )
+        collide(dem)
+        assert s.v[1, 0] - s.v[0, 0] == pytest.approx(e, rel=1e-2)
+    with pytest.raises(ValueError, match="does not exist"):
+        DEM(pair_state(), mats, dt=2e-7, pair_overrides={(0, 5): {"friction": 0.1}})
