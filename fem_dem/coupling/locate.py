@@ -73,6 +73,21 @@ def _build_bins(X, cells, gdim, lo, h, nb):
 
 
 @numba.njit(cache=True)
+def in_cell(p, i, c, x0, invJ, eps):
+    """Whether point p[i] lies in the affine simplex c (barycentric test, tolerance eps)."""
+    gdim = p.shape[1]
+    tot = 0.0
+    for a in range(gdim):
+        acc = 0.0
+        for d in range(gdim):
+            acc += invJ[c, a, d] * (p[i, d] - x0[c, d])
+        if acc < -eps:
+            return False
+        tot += acc
+    return tot <= 1.0 + eps
+
+
+@numba.njit(cache=True)
 def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
     """Cell (local index) of each point, -1 if none; ties -> smallest global index.
 
@@ -95,19 +110,8 @@ def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
         best = -1
         for s in range(start[bb], start[bb + 1]):
             c = members[s]
-            tot = 0.0
-            inside = True
-            for a in range(gdim):
-                acc = 0.0
-                for d in range(gdim):
-                    acc += invJ[c, a, d] * (p[i, d] - x0[c, d])
-                if acc < -eps:
-                    inside = False
-                    break
-                tot += acc
-            if inside and tot <= 1.0 + eps:
-                if best < 0 or gidx[c] < gidx[best]:
-                    best = c
+            if in_cell(p, i, c, x0, invJ, eps) and (best < 0 or gidx[c] < gidx[best]):
+                best = c
         out[i] = best
     return out
 

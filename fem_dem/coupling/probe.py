@@ -15,9 +15,9 @@ import numba
 import numpy as np
 import ufl
 from dolfinx import fem, geometry
-from mpi4py import MPI
 
-from fem_dem.coupling.locate import CellLocator
+from fem_dem.coupling.locate import CellLocator, in_cell
+from fem_dem.fluid.probes import gather_from_owners
 
 __all__ = ["ParticleProbe"]
 
@@ -25,23 +25,10 @@ __all__ = ["ParticleProbe"]
 @numba.njit(cache=True)
 def _still_inside(p, cells, x0, invJ, eps):
     """True where p[i] is still in its cached cell (cells[i] >= 0)."""
-    n, gdim = p.shape
-    ok = np.zeros(n, dtype=np.bool_)
-    for i in range(n):
-        c = cells[i]
-        if c < 0:
-            continue
-        tot = 0.0
-        inside = True
-        for a in range(gdim):
-            acc = 0.0
-            for d in range(gdim):
-                acc += invJ[c, a, d] * (p[i, d] - x0[c, d])
-            if acc < -eps:
-                inside = False
-                break
-            tot += acc
-        ok[i] = inside and tot <= 1.0 + eps
+    ok = np.zeros(p.shape[0], dtype=np.bool_)
+    for i in range(p.shape[0]):
+        if cells[i] >= 0:
+            ok[i] = in_cell(p, i, cells[i], x0, invJ, eps)
     return ok
 
 
@@ -106,11 +93,5 @@ class ParticleProbe:
             vals[owned, g:] = self.grad_p.x.array.reshape(-1, g)[cells[owned]]
         else:
             self.grad_p.interpolate(self._grad_expr)
-        rank = np.where(owned, comm.rank, comm.size).astype(np.int32)
-        first = np.empty_like(rank)
-        comm.Allreduce(rank, first, op=MPI.MIN)
-        vals[first != comm.rank] = 0.0
-        out = np.empty_like(vals)
-        comm.Allreduce(vals, out, op=MPI.SUM)
-        out[first == comm.size] = np.nan
+        out = gather_from_owners(vals, owned, comm)
         return out[:, :g], out[:, g:]

@@ -12,7 +12,7 @@ import numpy as np
 from dolfinx import geometry
 from mpi4py import MPI
 
-__all__ = ["cross_section_mean", "evaluate"]
+__all__ = ["cross_section_mean", "evaluate", "gather_from_owners"]
 
 
 def evaluate(f, points: np.ndarray) -> np.ndarray:
@@ -44,11 +44,17 @@ def evaluate(f, points: np.ndarray) -> np.ndarray:
     found = cells >= 0
     if found.any():
         vals[found] = f.eval(pts[found], cells[found]).reshape(-1, vs)
-    # lowest rank holding each point wins
+    return gather_from_owners(vals, found, comm)
+
+
+def gather_from_owners(vals: np.ndarray, found: np.ndarray, comm) -> np.ndarray:
+    """Rows ``vals`` (n, k) computed where ``found`` on some ranks -> the same array on
+    every rank, each row from the lowest rank that found it, NaN where none did.
+    Collective."""
     owner = np.where(found, comm.rank, comm.size).astype(np.int32)
     first = np.empty_like(owner)
     comm.Allreduce(owner, first, op=MPI.MIN)
-    vals[first != comm.rank] = 0.0
+    vals = np.where((first == comm.rank)[:, None], vals, 0.0)
     out = np.empty_like(vals)
     comm.Allreduce(vals, out, op=MPI.SUM)
     out[first == comm.size] = np.nan
