@@ -87,6 +87,9 @@ class DEM:
             momentum); False uses the radii, as LIGGGHTS does.
         rotation: False keeps every angular velocity at zero (sliding blocks).
         pair_overrides: per-pair restitution/friction, see ``PairTable.build``.
+        fluid_density: density of a surrounding fluid (kg/m^3): gravity then acts as
+            the buoyant weight ``(m - rho_f V) g``. 0 (default) for dry particles, or
+            when the coupling puts buoyancy into ``f_ext`` itself.
     """
 
     def __init__(
@@ -108,6 +111,7 @@ class DEM:
         contact_point: bool = True,
         rotation: bool = True,
         pair_overrides: dict | None = None,
+        fluid_density: float = 0.0,
     ):
         if contact not in ("soft", "nonsmooth"):
             raise ValueError(f"contact must be 'soft' or 'nonsmooth', got {contact!r}")
@@ -132,6 +136,9 @@ class DEM:
         self.gravity = np.zeros(3)
         self.gravity[: len(gravity)] = gravity
         self.dt = float(dt)
+        if fluid_density < 0:
+            raise ValueError(f"fluid_density must be >= 0, got {fluid_density}")
+        self.fluid_density = float(fluid_density)
         dmin = 2.0 * state.r.min() if state.n else 1.0
         self.skin = float(skin) if skin is not None else 0.2 * dmin
         self.omega, self.tol, self.max_iterations = omega, tol, max_iterations
@@ -154,6 +161,7 @@ class DEM:
         s = self.state
         self.m = s.mass
         self.I = s.inertia
+        self.m_buoyant = self.m - self.fluid_density * s.volume
         self.F = np.zeros((s.n, 3))
         self.T = np.zeros((s.n, 3))
         self.wall_hist = np.zeros((s.n, len(self.wall_p), 3))
@@ -240,7 +248,7 @@ class DEM:
     def _compute_forces(self) -> None:
         s = self.state
         t0 = time.perf_counter()
-        _body_forces(self.F, self.T, self.m, self.gravity, s.f_ext, s.t_ext)
+        _body_forces(self.F, self.T, self.m_buoyant, self.gravity, s.f_ext, s.t_ext)
         tb = self.table
         self.n_contacts, self.max_overlap = contact_forces(
             s.x,
@@ -304,7 +312,7 @@ class DEM:
         for _ in range(n):
             self._maybe_rebuild()
             t0 = time.perf_counter()
-            _body_forces(self.F, self.T, self.m, self.gravity, s.f_ext, s.t_ext)
+            _body_forces(self.F, self.T, self.m_buoyant, self.gravity, s.f_ext, s.t_ext)
             _kick(s.v, s.w, self.F, self.T, self.m, self.I, self.dt, s.dim)
             self.timings.integration += time.perf_counter() - t0
             t0 = time.perf_counter()

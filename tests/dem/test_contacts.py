@@ -250,3 +250,14 @@ def test_two_types_with_a_pair_override():
         assert s.v[1, 0] - s.v[0, 0] == pytest.approx(e, rel=1e-2)
     with pytest.raises(ValueError, match="does not exist"):
         DEM(pair_state(), mats, dt=2e-7, pair_overrides={(0, 5): {"friction": 0.1}})
+
+
+def test_buoyant_weight():
+    """In a fluid of density rho_f the particle falls with (1 - rho_f/rho_p) g."""
+    for rho_f in (0.0, 998.0, RHO):
+        s = ParticleState(
+            x=[[0, 0, 0]], v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=[R], rho=RHO, type=0
+        )
+        dem = DEM(s, [Material()], gravity=(0, 0, -9.81), dt=1e-4, fluid_density=rho_f)
+        dem.step(100)
+        assert s.v[0, 2] == pytest.approx(-9.81 * (1 - rho_f / RHO) * 0.01, abs=1e-15)
