@@ -252,6 +252,7 @@ def test_two_types_with_a_pair_override():
         DEM(pair_state(), mats, dt=2e-7, pair_overrides={(0, 5): {"friction": 0.1}})
 
 
+@pytest.mark.filterwarnings("ignore:DEM time step")  # free fall: no contact to resolve
 def test_buoyant_weight():
     """In a fluid of density rho_f the particle falls with (1 - rho_f/rho_p) g."""
     for rho_f in (0.0, 998.0, RHO):
