@@ -5,25 +5,26 @@ Two defaults, each overridable through PETSc options (keys without prefix):
 * ``direct``: MUMPS LU. Robust, for small and medium problems (2D up to ~1e6 dofs).
 * ``iterative``: FGMRES with a block upper-triangular Schur-complement fieldsplit.
   The velocity block gets one BoomerAMG V-cycle (hypre; GAMG if PETSc has no hypre),
-  the Schur complement a Cahouet-Chabard-type approximation extended to the
-  Brinkman/Darcy resistance::
+  the Schur complement (option ``schur``) one of:
 
-      S^-1 ~ -( mu M_p^-1 + L_k^-1 ),   L_k = (k grad p, grad q),
-      k = 1 / (rho a0/dt + sigma + mu/L^2)
+  - ``"cc"`` (default): Cahouet-Chabard extended to the grad-div term and to the
+    Brinkman/Darcy resistance::
 
-  ``M_p`` is the pressure mass matrix (Jacobi-preconditioned CG, 5 iterations),
-  ``L_k`` the pressure Laplacian weighted by the inverse of the velocity block's
-  zeroth-order coefficient (one AMG V-cycle), zero on traction-free boundaries. The
-  mass part handles viscous-dominated cells, the Laplacian part inertia- and
-  penalty-dominated ones. This one is used for steady solves.
+        S^-1 ~ -( M_w^-1 + L_k^-1 ),  M_w = (p q / (mu + tau_C)),  L_k = (k grad p, grad q)
+        k = 1 / (rho a0/dt + sigma + mu/L^2)
 
-  For time steps the default is PCD (pressure convection-diffusion, Elman, Silvester
-  & Wathen): ``S^-1 ~ -M_p^-1 F_p A_p^-1`` with ``F_p`` the momentum operator
-  (inertia, convection by the extrapolated velocity, viscosity, resistance) on the
-  pressure space and ``A_p`` the pressure Laplacian (zero on traction-free
-  boundaries). Measured on the filter channel at U = 0.885 m/s it needs 37, 57 and
-  ~100 iterations on meshes of 5k, 20k and 76k dofs: it grows with refinement
-  (convection-dominated cells), and MUMPS is faster on these 2D problems.
+    ``M_w`` is the pressure mass matrix weighted by the inverse of the viscosity the
+    pressure sees, mu plus the grad-div coefficient tau_C (which dominates at high
+    cell Reynolds number); ``L_k`` the pressure Laplacian weighted by the inverse of
+    the velocity block's zeroth-order coefficient, zero on traction-free boundaries.
+    ``M_w``: 5 Jacobi-CG iterations; ``L_k``: one AMG V-cycle.
+  - ``"pcd"``: pressure convection-diffusion (Elman, Silvester & Wathen),
+    ``S^-1 ~ -M_p^-1 F_p A_p^-1`` with ``F_p`` the momentum operator on the pressure
+    space.
+
+  Measured on the filter channel at U = 0.885 m/s (steps 2-5): "cc" 21, 29, 38
+  iterations on 5k, 20k, 76k dofs; "pcd" 37, 57, 99. The count still grows by about
+  a third per refinement; on these 2D problems MUMPS is faster.
 """
 
 from __future__ import annotations
@@ -59,14 +60,30 @@ def _owned_global(W, local_indices: np.ndarray) -> np.ndarray:
 class SchurApproximation:
     """PETSc python PC applying ``-(mu M_p^-1 + L_k^-1)`` on the pressure space."""
 
-    def __init__(self, solver, order: np.ndarray, pcd: bool = True):
+    def __init__(self, solver, order: np.ndarray, pcd: bool = False):
+        from forms.navier_stokes import stabilization_parameters
+
         # PETSc's split holds the pressure dofs in increasing W-numbering; entry j of
         # it is the owned Q dof order[j].
         self.solver, self.order = solver, order
         Q = solver.Q
         p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
         msh = Q.mesh
-        self.M = fpetsc.assemble_matrix(fem.form(p * q * ufl.dx))
+        bdf = getattr(solver, "bdf", None)
+        # viscosity seen by the pressure: mu + the grad-div coefficient tau_C
+        nu_eff = solver.mu
+        if pcd and bdf is not None:
+            nu_eff = 1.0  # PCD uses the plain pressure mass matrix
+        elif solver.params.stabilization and bdf is not None:
+            b = bdf.extrapolation(ufl.split(solver.w_n)[0], ufl.split(solver.w_nm1)[0])
+            nu_eff = (
+                solver.mu
+                + stabilization_parameters(
+                    b, solver.h, solver.rho, solver.mu, solver.sigma, bdf.dt
+                )[1]
+            )
+        self._M_form = fem.form(p * q / nu_eff * ufl.dx)
+        self.M = fpetsc.assemble_matrix(self._M_form)
         self.M.assemble()
         self.ksp_M = PETSc.KSP().create(msh.comm)
         self.ksp_M.setOperators(self.M)
@@ -76,7 +93,6 @@ class SchurApproximation:
         self.ksp_M.setNormType(PETSc.KSP.NormType.NONE)
         # Pressure Laplacian weighted by 1/(rho a0/dt + sigma + mu/L^2).
         ext = msh.comm.allreduce(np.ptp(msh.geometry.x, axis=0).max(), op=MPI.MAX)
-        bdf = getattr(solver, "bdf", None)
         inertia = solver.rho * bdf.a0 / bdf.dt if bdf is not None else 0.0
         k = 1.0 / (inertia + solver.sigma + solver.mu / ext**2)
         self._L_form = fem.form(k * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
@@ -123,6 +139,11 @@ class SchurApproximation:
             if self._A_ready:
                 return
             self._A_ready = True
+        if not self.pcd:
+            self.M.zeroEntries()
+            fpetsc.assemble_matrix(self.M, self._M_form)
+            self.M.assemble()
+            self.ksp_M.setOperators(self.M)
         self.L.zeroEntries()
         fpetsc.assemble_matrix(self.L, self._L_form, bcs=self._bcs)
         self.L.assemble()
@@ -144,7 +165,7 @@ class SchurApproximation:
             y.array[:] = self.yq.array_r[self.order]
             return
         self.ksp_M.solve(self.xq, self.yq)
-        self.yq.scale(-float(self.solver.mu.value))
+        self.yq.scale(-1.0)
         self.ksp_L.solve(self.xq, self.tmp)
         self.yq.axpy(-1.0, self.tmp)
         y.array[:] = self.yq.array_r[self.order]
@@ -173,6 +194,10 @@ def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressur
         ksp.setFromOptions()
         return ksp
 
+    options = dict(options)
+    schur = options.pop("schur", "cc")
+    if schur not in ("pcd", "cc"):
+        raise ValueError(f"petsc option 'schur' must be 'pcd' or 'cc', got {schur!r}")
     amg = "hypre" if has_hypre() else "gamg"
     defaults = {
         "ksp_type": "fgmres",
@@ -206,6 +231,6 @@ def configure_ksp(ksp, solver, *, kind: str, options: dict, prefix: str, pressur
         _, ksp_p = pc.getFieldSplitSubKSP()
         pc_p = ksp_p.getPC()
         pc_p.setType(PETSc.PC.Type.PYTHON)
-        pc_p.setPythonContext(SchurApproximation(solver, order_p))
+        pc_p.setPythonContext(SchurApproximation(solver, order_p, pcd=schur == "pcd"))
         pc_p.setUp()
     return ksp
