@@ -48,6 +48,7 @@ def worker(h_filter: float, linear_solver: str) -> None:
         "assemble_s": float(np.mean([i.t_assemble for i in infos[1:]])),
         "solve_s": float(np.mean([i.t_solve for i in infos[1:]])),
         "iterations": float(np.mean([i.iterations for i in infos[1:]])),
+        "max_iterations": int(max(i.iterations for i in infos[1:])),
         "memory_MB": rss,
         "dp_filter_Pa": case.pressure_drop()["filter"],
     }
@@ -69,12 +70,17 @@ def run_case(name: str, solver: str, ranks: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="skip the fine mesh")
+    parser.add_argument("--solvers", default="direct,iterative", help="comma-separated")
+    parser.add_argument("--meshes", default=",".join(MESHES), help="comma-separated subset")
     parser.add_argument("--worker", nargs=2, metavar=("H_FILTER", "SOLVER"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker(float(args.worker[0]), args.worker[1])
         return
-    meshes = [m for m in MESHES if not (args.quick and m == "fine")]
+    meshes = [m for m in args.meshes.split(",") if not (args.quick and m == "fine")]
+    unknown = set(meshes) - set(MESHES)
+    if unknown:
+        parser.error(f"unknown meshes {sorted(unknown)}; choose from {list(MESHES)}")
     print(f"filter channel, U = 0.885 m/s, dt = 1 ms, means over steps 2-{STEPS}")
     head = (
         f"{'mesh':>7} {'dofs':>8} {'solver':>9} {'ranks':>5} {'assemble s':>10} "
@@ -83,7 +89,7 @@ def main() -> None:
     print(head)
     print("-" * len(head))
     for m in meshes:
-        for solver in ("direct", "iterative"):
+        for solver in args.solvers.split(","):
             for ranks in (1, 2):
                 r = run_case(m, solver, ranks)
                 print(
