@@ -152,7 +152,7 @@ def disk_triangle_area(cx, cy, r, tri):
 
 
 @numba.njit(cache=True)
-def _deposit_exact_2d(x, r, X, cells, lo, h, nb, start, members, num_owned, vol_ic, marks):
+def _deposit_exact_2d(x, r, X, cells, lo, h, nb, start, members, num_owned, marks):
     """Exact disk-triangle overlaps, particle by particle, over the candidate cells.
 
     Returns CSR (offsets, cells, volumes) of the (particle, cell) overlaps on owned cells.
@@ -249,7 +249,6 @@ class SolidProjector:
                 L.start,
                 L.members,
                 L.num_owned,
-                None,
                 marks,
             )
             exact = np.zeros(L.num_cells)
