@@ -3,8 +3,15 @@ transfer (solid fraction, solid velocity) and mesh-particle point evaluation."""
 
 from __future__ import annotations
 
+from fem_dem.coupling.forces import HydrodynamicForces
 from fem_dem.coupling.locate import CellLocator
 from fem_dem.coupling.probe import ParticleProbe
 from fem_dem.coupling.projection import SolidProjector, particle_quadrature
 
-__all__ = ["CellLocator", "ParticleProbe", "SolidProjector", "particle_quadrature"]
+__all__ = [
+    "CellLocator",
+    "HydrodynamicForces",
+    "ParticleProbe",
+    "SolidProjector",
+    "particle_quadrature",
+]

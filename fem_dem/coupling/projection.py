@@ -187,6 +187,26 @@ def _deposit_exact_2d(x, r, X, cells, lo, h, nb, start, members, num_owned, mark
     return offs, np.array(out_c, dtype=np.int64), np.array(out_v)
 
 
+@numba.njit(cache=True)
+def _node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, members, eps):
+    """Cell of every quadrature node of every particle, shape (n, m); -1 outside."""
+    n = x.shape[0]
+    m = ref_pts.shape[0]
+    gdim = x0.shape[1]
+    out = np.full((n, m), -1, dtype=np.int64)
+    p = np.empty((1, gdim))
+    for i in range(n):
+        a = (ids[i] * 0.6180339887498949) % 1.0 * 2.0 * np.pi
+        ca, sa = np.cos(a), np.sin(a)
+        for k in range(m):
+            p[0, 0] = x[i, 0] + r[i] * (ca * ref_pts[k, 0] - sa * ref_pts[k, 1])
+            p[0, 1] = x[i, 1] + r[i] * (sa * ref_pts[k, 0] + ca * ref_pts[k, 1])
+            if gdim == 3:
+                p[0, 2] = x[i, 2] + r[i] * ref_pts[k, 2]
+            out[i, k] = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
+    return out
+
+
 class SolidProjector:
     """Projects particles onto the DG0 fields ``chi_s`` and ``u_s`` of a FluidSolver.
 
@@ -267,6 +287,52 @@ class SolidProjector:
                         us[c] += vi * (state.v[i] + np.cross(state.w[i], rel))
             vol = exact
         return vol, us
+
+    def overlaps(self, state, subset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Volumes of the particles ``subset`` (indices) in each owned cell they touch.
+
+        Returns:
+            CSR ``(offsets (len(subset)+1,), cells, volumes)``: exact in 2D (``exact``),
+            the quadrature's in 3D, consistent with ``volumes``.
+        """
+        L = self.loc
+        subset = np.asarray(subset, dtype=np.int64)
+        x, r = np.ascontiguousarray(state.x[subset]), np.ascontiguousarray(state.r[subset])
+        if self.dim == 2 and self.exact:
+            marks = np.full(L.num_cells, -1, dtype=np.int64)
+            return _deposit_exact_2d(
+                x, r, L.X, L.cells, L.lo, L.h, L.nb, L.start, L.members, L.num_owned, marks
+            )
+        nc = _node_cells(
+            x,
+            r,
+            np.ascontiguousarray(state.id[subset]),
+            self.ref_pts,
+            self.dim,
+            L.x0,
+            L.invJ,
+            L.gidx,
+            L.lo,
+            L.h,
+            L.nb,
+            L.start,
+            L.members,
+            L.eps,
+        )
+        offs = [0]
+        cells, vols = [], []
+        for k in range(len(subset)):
+            ok = (nc[k] >= 0) & (nc[k] < L.num_owned)
+            c, inv = np.unique(nc[k][ok], return_inverse=True)
+            v = np.bincount(inv, weights=self.ref_w[ok] * r[k] ** self.dim, minlength=len(c))
+            cells.append(c)
+            vols.append(v)
+            offs.append(offs[-1] + len(c))
+        return (
+            np.array(offs, dtype=np.int64),
+            np.concatenate(cells + [np.zeros(0, np.int64)]),
+            np.concatenate(vols + [np.zeros(0)]),
+        )
 
     def project(self, state, chi: fem.Function, u_s: fem.Function | None = None) -> float:
         """Fill ``chi`` (DG0) with the solid fraction (clipped at 1) and ``u_s`` (DG0
