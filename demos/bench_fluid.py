@@ -84,18 +84,23 @@ def main() -> None:
     print(f"filter channel, U = 0.885 m/s, dt = 1 ms, means over steps 2-{STEPS}")
     head = (
         f"{'mesh':>7} {'dofs':>8} {'solver':>9} {'ranks':>5} {'assemble s':>10} "
-        f"{'solve s':>8} {'krylov':>6} {'memory MB':>9} {'dp filter Pa':>12}"
+        f"{'solve s':>8} {'krylov':>6} {'max':>5} {'memory MB':>9} {'dp filter Pa':>12}"
     )
     print(head)
     print("-" * len(head))
     for m in meshes:
         for solver in args.solvers.split(","):
             for ranks in (1, 2):
-                r = run_case(m, solver, ranks)
+                try:
+                    r = run_case(m, solver, ranks)
+                except RuntimeError as err:
+                    last = str(err).strip().splitlines()[-1]
+                    print(f"{m:>7} {'':>8} {solver:>9} {ranks:5d} failed: {last}", flush=True)
+                    continue
                 print(
                     f"{m:>7} {r['dofs']:8d} {solver:>9} {ranks:5d} {r['assemble_s']:10.3f} "
-                    f"{r['solve_s']:8.3f} {r['iterations']:6.1f} {r['memory_MB']:9.0f} "
-                    f"{r['dp_filter_Pa']:12.2f}",
+                    f"{r['solve_s']:8.3f} {r['iterations']:6.1f} {r['max_iterations']:5d} "
+                    f"{r['memory_MB']:9.0f} {r['dp_filter_Pa']:12.2f}",
                     flush=True,
                 )
 
