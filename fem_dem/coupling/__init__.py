@@ -7,11 +7,13 @@ from fem_dem.coupling.forces import HydrodynamicForces
 from fem_dem.coupling.locate import CellLocator
 from fem_dem.coupling.probe import ParticleProbe
 from fem_dem.coupling.projection import SolidProjector, particle_quadrature
+from fem_dem.coupling.simulation import Simulation
 
 __all__ = [
     "CellLocator",
     "HydrodynamicForces",
     "ParticleProbe",
+    "Simulation",
     "SolidProjector",
     "particle_quadrature",
 ]

@@ -282,6 +282,10 @@ class DEM:
 
     def step(self, n: int = 1) -> None:
         """Advance n time steps with the current external forces held fixed."""
+        if self.state.n == 0:  # every particle gone (e.g. through an outlet)
+            self.t += n * self.dt
+            self.timings.steps += n
+            return
         if self.contact == "soft":
             self._step_soft(n)
         else:
@@ -351,6 +355,41 @@ class DEM:
             self.timings.integration += time.perf_counter() - t0
             self.t += self.dt
             self.timings.steps += 1
+
+    def set_fluid_density(self, rho_f: float) -> None:
+        """Gravity acts as the buoyant weight ``(m - rho_f V) g`` from now on."""
+        if rho_f < 0:
+            raise ValueError(f"fluid density must be >= 0, got {rho_f}")
+        self.fluid_density = float(rho_f)
+        self.m_buoyant = self.m - self.fluid_density * self.state.volume
+        self._forces_ready = False
+
+    def remove(self, mask: np.ndarray) -> None:
+        """Remove the particles where ``mask`` is True (e.g. past an outlet).
+
+        The others keep their ids, contact histories and wall histories.
+        """
+        mask = np.asarray(mask, dtype=bool)
+        if not mask.any():
+            return
+        s = self.state
+        keep = ~mask
+        new_index = np.full(s.n, -1, dtype=np.int64)
+        new_index[keep] = np.arange(int(keep.sum()))
+        for name in ("x", "v", "w", "r", "rho", "type", "id", "f_ext", "t_ext"):
+            setattr(s, name, np.ascontiguousarray(getattr(s, name)[keep]))
+        for name in ("m", "I", "m_buoyant", "F", "T", "wall_hist", "f_wall", "x_ref"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
+        alive = keep[self.pi] & keep[self.pj]
+        ni, nj = new_index[self.pi[alive]], new_index[self.pj[alive]]
+        keys = ni * s.n + nj
+        order = np.argsort(keys, kind="mergesort")
+        self.pi = ni[order].astype(np.int32)
+        self.pj = nj[order].astype(np.int32)
+        self.keys = keys[order]
+        self.hist = np.ascontiguousarray(self.hist[alive][order])
+        self.f_pair = np.ascontiguousarray(self.f_pair[alive][order])
+        self._forces_ready = False
 
     # ------------------------------------------------------------ diagnostics
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray]:

@@ -262,3 +262,25 @@ def test_buoyant_weight():
         dem = DEM(s, [Material()], gravity=(0, 0, -9.81), dt=1e-4, fluid_density=rho_f)
         dem.step(100)
         assert s.v[0, 2] == pytest.approx(-9.81 * (1 - rho_f / RHO) * 0.01, abs=1e-15)
+
+
+def test_remove_keeps_the_others_and_their_history():
+    s, dem, L = box_gas(e=0.5, mu=0.4)
+    s.x[:, 0] *= 0.5
+    dem.step(300)
+    keep_ids = s.id[5:]
+    hist_before = {
+        (int(s.id[i]), int(s.id[j])): h.copy()
+        for i, j, h in zip(dem.pi, dem.pj, dem.hist, strict=True)
+        if i >= 5 and j >= 5
+    }
+    mask = np.zeros(s.n, dtype=bool)
+    mask[:5] = True
+    dem.remove(mask)
+    assert list(s.id) == list(keep_ids)
+    hist_after = {
+        (int(s.id[i]), int(s.id[j])): h for i, j, h in zip(dem.pi, dem.pj, dem.hist, strict=True)
+    }
+    for k, h in hist_before.items():
+        np.testing.assert_array_equal(hist_after[k], h)
+    dem.step(10)  # and it goes on

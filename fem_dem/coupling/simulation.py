@@ -1,0 +1,109 @@
+"""The coupled Brinkman CFD-DEM time loop (METHOD.md section 6).
+
+One coupled step of size ``dt``:
+
+1. particles -> mesh: chi_s and u_s on DG0 (``SolidProjector``);
+2. fluid step t^n -> t^{n+1} (``FluidSolver.step``);
+3. mesh -> particles: u(x_i), grad p(x_i), hydrodynamic force and torque
+   (``HydrodynamicForces``), stored in ``state.f_ext``/``state.t_ext``;
+4. ``n_sub`` DEM sub-steps of ``dt / n_sub`` with that force held fixed;
+5. particles past the outlet plane are removed and counted.
+
+The DEM gets the fluid density, so its gravity is the buoyant weight
+``(m - rho_f V) g`` (``p`` is the hydrodynamic pressure). Collective.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fem_dem.coupling.forces import HydrodynamicForces
+from fem_dem.coupling.probe import ParticleProbe
+from fem_dem.coupling.projection import SolidProjector
+
+__all__ = ["Simulation"]
+
+
+class Simulation:
+    """Brinkman-coupled fluid and particles.
+
+    Args:
+        fluid: FluidSolver (affine mesh).
+        dem: DEM on the particles; its ``dt`` must be ``dt / n_sub``.
+        dt: fluid (coupling) time step (s).
+        n_sub: DEM sub-steps per fluid step.
+        drag_law, resolved_ratio: see ``HydrodynamicForces``.
+        outlet_x: particles whose centre passes x > outlet_x are removed (None: never).
+        order: quadrature order of the solid-fraction projection.
+    """
+
+    def __init__(
+        self,
+        fluid,
+        dem,
+        dt: float,
+        n_sub: int = 1,
+        drag_law: str = "schiller-naumann",
+        resolved_ratio: float = 2.0,
+        outlet_x: float | None = None,
+        order: int = 4,
+    ):
+        if not (dt > 0 and n_sub >= 1):
+            raise ValueError(f"need dt > 0 and n_sub >= 1, got dt={dt}, n_sub={n_sub}")
+        if abs(dem.dt * n_sub - dt) > 1e-12 * dt:
+            raise ValueError(
+                f"the DEM step {dem.dt:g} s times n_sub = {n_sub} must equal the fluid step "
+                f"{dt:g} s: create the DEM with dt = dt_fluid / n_sub"
+            )
+        if dem.state.dim != fluid.mesh.geometry.dim:
+            raise ValueError(
+                f"particles are {dem.state.dim}D but the fluid mesh is "
+                f"{fluid.mesh.geometry.dim}D"
+            )
+        self.fluid, self.dem, self.dt, self.n_sub = fluid, dem, dt, n_sub
+        self.outlet_x = outlet_x
+        self.projector = SolidProjector(fluid.mesh, order=order)
+        self.probe = ParticleProbe(fluid)
+        self.forces = HydrodynamicForces(
+            fluid, self.projector, self.probe, drag_law, resolved_ratio
+        )
+        dem.set_fluid_density(float(fluid.rho.value))
+        self.removed = 0
+        self.last_report = None
+
+    @property
+    def t(self) -> float:
+        return self.fluid.t
+
+    def step(self) -> None:
+        """One coupled step (METHOD.md section 6)."""
+        s = self.dem.state
+        if s.n == 0:  # no particles left: the fluid alone
+            self.fluid.chi.x.array[:] = 0.0
+            self.fluid.step(self.dt)
+            self.dem.step(self.n_sub)
+            return
+        self.projector.project(s, self.fluid.chi, self.fluid.u_s)
+        self.fluid.step(self.dt)
+        F, T, rep = self.forces.compute(s)
+        s.f_ext[:] = F
+        s.t_ext[:] = T
+        self.last_report = rep
+        self.dem.step(self.n_sub)
+        if self.outlet_x is not None:
+            out = s.x[:, 0] > self.outlet_x
+            if out.any():
+                self.removed += int(out.sum())
+                self.dem.remove(out)
+
+    def run(self, t_end: float, callback=None) -> None:
+        """Step until ``t >= t_end``; ``callback(sim)`` after every step."""
+        while self.t < t_end - 1e-12 * self.dt:
+            self.step()
+            if callback is not None:
+                callback(self)
+
+    @staticmethod
+    def particle_velocity_stats(state) -> dict:
+        sp = np.linalg.norm(state.v, axis=1)
+        return {"n": state.n, "max_speed": float(sp.max(initial=0.0))}

@@ -1,0 +1,54 @@
+"""The coupled loop: mechanics (checks, outlet removal) and a neutrally buoyant tracer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fem_dem.coupling import Simulation
+from fem_dem.dem import DEM, Material, ParticleState
+from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
+from fem_dem.mesh import Tags, rectangle
+
+
+def channel(comm=MPI.COMM_WORLD):
+    tm = rectangle(comm, (0, 0), (0.04, 0.01), (40, 10))
+    bcs = {Tags.INLET: Inlet(U=0.01, profile="parabolic"), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
+    fl = FluidSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3, K=1e-8))
+    fl.solve_steady()
+    return fl
+
+
+def tracers(ys, rho=998.0, d=2e-4):
+    n = len(ys)
+    x = np.column_stack([np.full(n, 0.005), ys, np.zeros(n)])
+    return ParticleState(
+        x=x, v=np.zeros((n, 3)), w=np.zeros((n, 3)), r=np.full(n, d / 2), rho=rho, type=0, dim=2
+    )
+
+
+def test_step_sizes_must_match():
+    fl = channel()
+    dem = DEM(tracers([0.005]), [Material()], gravity=(0, 0, 0), dt=1e-3, contact="nonsmooth")
+    with pytest.raises(ValueError, match="n_sub"):
+        Simulation(fl, dem, dt=1e-3, n_sub=4)
+
+
+@pytest.mark.validation
+def test_neutral_tracers_follow_streamlines_and_leave_through_the_outlet():
+    """Small neutrally buoyant particles in Poiseuille flow keep their height, move at the
+    local fluid speed, and are removed (and counted) at the outlet."""
+    fl = channel()
+    ys = np.array([0.003, 0.005, 0.0065])
+    st = tracers(ys)
+    dem = DEM(st, [Material()], gravity=(0, -9.81, 0), dt=2e-3, contact="nonsmooth")
+    sim = Simulation(fl, dem, dt=2e-3, outlet_x=0.035)
+    for _ in range(250):  # 0.5 s: the tracers have relaxed to the flow
+        sim.step()
+    u_exact = 6 * 0.01 * ys * (0.01 - ys) / 0.01**2
+    assert not sim.last_report.resolved.any()
+    np.testing.assert_allclose(st.v[:, 0], u_exact, rtol=2e-2)
+    np.testing.assert_allclose(st.x[:, 1], ys, atol=1e-2 * 2e-4)
+    sim.run(sim.t + 3.0)
+    assert st.n == 0 and sim.removed == 3
