@@ -26,7 +26,9 @@ def test_iterative_equals_direct():
     i = filter_steps("iterative", MPI.COMM_WORLD)
     print("direct", d, "iterative", i)
     np.testing.assert_allclose(i[:2], d[:2], rtol=1e-6)
-    assert max(i[2]) < 150
+    # the start from rest (BDF1, no convection yet) costs 120-230 iterations; once the
+    # flow is established the count is what the benchmark reports (~30 on this mesh)
+    assert max(i[2][1:]) < 60
 
 
 @pytest.mark.mpi
