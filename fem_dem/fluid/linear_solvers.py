@@ -23,8 +23,8 @@ Two defaults, each overridable through PETSc options (keys without prefix):
     space.
 
   Measured on the filter channel at U = 0.885 m/s (steps 2-5): "cc" 21, 29, 38
-  iterations on 5k, 20k, 76k dofs; "pcd" 37, 57, 99. The count still grows by about
-  a third per refinement; on these 2D problems MUMPS is faster.
+  iterations on 5k, 20k, 76k dofs (~110 on 294k); "pcd" 37, 57, 99. The count still
+  grows under refinement; on these 2D problems MUMPS is faster.
 """
 
 from __future__ import annotations
