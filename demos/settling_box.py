@@ -1,0 +1,152 @@
+"""Particles settling in a liquid-filled box: the Brinkman CFD-DEM loop end to end.
+
+A 2D box of water (20 mm x 40 mm, no-slip walls all round) holds a loose cloud of
+glass disks (d = 1 mm, rho = 2500 kg/m^3) that settles under gravity onto the floor.
+
+    fluid:     rho_f (du/dt + u.grad u) = -grad p + mu lap u - chi^2 mu/K (u - u_s)
+    particles: m dv/dt = (m - rho_f V) g + F_drag + F_p + contacts (non-smooth, inelastic)
+
+Each coupled step projects the disks onto the DG0 solid fraction and solid velocity
+(exact disk-triangle overlaps), advances the fluid (Taylor-Hood, BDF2), evaluates
+u and grad p at the disks and the drag (Schiller-Naumann, 2D-equivalent area), and
+advances the particles with perfectly inelastic hard contacts, whose time step is
+the fluid's. The particle permeability K = 1e-8 m^2 is a case parameter: see the
+README's note on the unresolved regime.
+
+    tools/run python3 demos/settling_box.py [--particles N] [--t-end T]
+
+Outputs in output/settling/: fields.xdmf (+ .h5: u, p, chi_s over time, for ParaView),
+particles_NNNN.vtp (particle positions, radii, velocities; ParaView), snapshot_NNNN.png
+(solid fraction and particles, rendered off-screen), and series.csv (t, particle count,
+mean and max particle speed, bed height).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem.coupling import Simulation
+from fem_dem.dem import DEM, Material, ParticleState
+from fem_dem.fluid import FluidParameters, FluidSolver, Wall
+from fem_dem.io import FieldWriter, TimeSeries
+from fem_dem.mesh import Tags, rectangle
+
+W, H, H_CELL = 0.02, 0.04, 1e-3  # box (m), cell size (m)
+D, RHO_P = 1e-3, 2500.0  # particles
+RHO_F, MU, K = 998.0, 1e-3, 1e-8  # water; particle permeability (penalty)
+DT = 2e-3  # coupled (fluid = DEM) time step (s)
+OUT = Path("output/settling")  # relative to the working directory (the checkout)
+
+
+def initial_cloud(n: int, seed: int = 0) -> ParticleState:
+    """n disks on a jittered lattice in the upper half of the box, at rest."""
+    rng = np.random.default_rng(seed)
+    nx = int((W - D) / (1.3 * D))
+    ny = int(np.ceil(n / nx))
+    if ny * 1.3 * D > 0.5 * H:
+        raise SystemExit(f"{n} particles do not fit the upper half of the box: use fewer")
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    x = np.zeros((nx * ny, 3))
+    x[:, 0] = D + i.ravel() * 1.3 * D + 0.2 * D * rng.random(nx * ny)
+    x[:, 1] = H - D - j.ravel() * 1.3 * D - 0.2 * D * rng.random(nx * ny)
+    x = x[:n]
+    return ParticleState(
+        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=2
+    )
+
+
+def snapshot(sim, path: Path) -> None:
+    """Solid fraction on the mesh and the particles as circles, off-screen with pyvista."""
+    import pyvista
+    from dolfinx import plot
+
+    grid = pyvista.UnstructuredGrid(*plot.vtk_mesh(sim.fluid.mesh))
+    grid.cell_data["chi_s"] = sim.fluid.chi.x.array[: grid.n_cells]
+    s = sim.dem.state
+    pl = pyvista.Plotter(off_screen=True, window_size=(500, 900))
+    pl.add_mesh(grid, scalars="chi_s", cmap="Blues", clim=(0, 1), show_edges=False)
+    for k in range(s.n):
+        disc = pyvista.Disc(center=(s.x[k, 0], s.x[k, 1], 1e-5), inner=0, outer=s.r[k], c_res=24)
+        pl.add_mesh(disc, color="orange")
+    pl.view_xy()
+    pl.camera.zoom(1.5)
+    pl.add_text(f"t = {sim.t:.2f} s, N = {s.n}", font_size=10)
+    pl.screenshot(str(path))
+    pl.close()
+
+
+def write_particles(state, path: Path) -> None:
+    import pyvista
+
+    cloud = pyvista.PolyData(state.x.copy())
+    cloud["radius"] = state.r
+    cloud["velocity"] = state.v
+    cloud.save(str(path))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--particles", type=int, default=200)
+    parser.add_argument("--t-end", type=float, default=0.6)
+    parser.add_argument("--every", type=int, default=50, help="output every N steps")
+    parser.add_argument("--out", type=Path, default=OUT, help="output folder")
+    args = parser.parse_args()
+    if args.particles < 1 or args.t_end <= 0:
+        parser.error("need --particles >= 1 and --t-end > 0")
+    comm = MPI.COMM_WORLD
+    out = args.out
+    tm = rectangle(comm, (0, 0), (W, H), (round(W / H_CELL), round(H / H_CELL)))
+    fluid = FluidSolver(
+        tm,
+        {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()},
+        FluidParameters(rho=RHO_F, mu=MU, K=K),
+    )
+    state = initial_cloud(args.particles)
+    dem = DEM(
+        state,
+        [Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)],
+        gravity=(0, -9.81, 0),
+        dt=DT,
+        contact="nonsmooth",
+    )
+    dem.add_box((0, 0), (W, H))
+    sim = Simulation(fluid, dem, DT)
+    if comm.rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    series = TimeSeries(out / "series.csv", ["t", "n", "mean_speed", "max_speed", "bed_top"], comm)
+    step = 0
+    with FieldWriter(fluid, out / "fields.xdmf") as fields:
+        while sim.t < args.t_end - 1e-12:
+            sim.step()
+            step += 1
+            sp = np.linalg.norm(state.v, axis=1)
+            series.write(
+                t=sim.t,
+                n=state.n,
+                mean_speed=sp.mean(),
+                max_speed=sp.max(),
+                bed_top=(state.x[:, 1] + state.r).max(),
+            )
+            if step % args.every == 0 or sim.t >= args.t_end - 1e-12:
+                fields.write(sim.t)
+                if comm.rank == 0:
+                    write_particles(state, out / f"particles_{step:04d}.vtp")
+                    if comm.size == 1:
+                        snapshot(sim, out / f"snapshot_{step:04d}.png")
+                    print(
+                        f"t = {sim.t:.3f} s: mean speed {sp.mean():.4f} m/s, max "
+                        f"{sp.max():.4f} m/s, top of the particles {(state.x[:, 1]).max():.4f} m,"
+                        f" contact solver {dem.last_nonsmooth[0]} iterations",
+                        flush=True,
+                    )
+    series.close()
+    if comm.rank == 0:
+        print(f"wrote {out}/fields.xdmf, particles_*.vtp, snapshot_*.png, series.csv")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+"""The demos run and their results hold physics (small versions)."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.validation
+def test_settling_box_comes_to_rest(tmp_path):
+    """60 disks settle onto the floor of a water-filled box and come to rest."""
+    cmd = [
+        sys.executable,
+        str(ROOT / "demos" / "settling_box.py"),
+        "--particles",
+        "60",
+        "--t-end",
+        "0.5",
+        "--every",
+        "250",
+        "--out",
+        str(tmp_path),
+    ]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    rows = list(csv.DictReader(open(tmp_path / "series.csv")))
+    first, last = rows[0], rows[-1]
+    assert int(last["n"]) == 60
+    assert float(last["max_speed"]) < 1e-3  # at rest (non-smooth: no bouncing)
+    # from the upper half to a bed of 60 disks of 1 mm in a 20 mm box: ~4 layers
+    assert float(last["bed_top"]) < 0.006 < float(first["bed_top"])
+    assert (tmp_path / "fields.xdmf").exists() and list(tmp_path.glob("particles_*.vtp"))
+    assert list(tmp_path.glob("snapshot_*.png"))
