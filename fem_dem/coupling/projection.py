@@ -57,6 +57,23 @@ def particle_quadrature(dim: int, q: int) -> tuple[np.ndarray, np.ndarray]:
     return pts, W.ravel()
 
 
+@numba.njit(cache=True, inline="always")
+def _azimuth(pid):
+    """cos, sin of the fixed pseudo-random azimuth of the rule for particle id pid."""
+    a = (pid * 0.6180339887498949) % 1.0 * 2.0 * np.pi
+    return np.cos(a), np.sin(a)
+
+
+@numba.njit(cache=True, inline="always")
+def _node_offset(ca, sa, r, ref_pts, k):
+    """Offset of node k from the particle centre: the reference node turned and scaled."""
+    return (
+        r * (ca * ref_pts[k, 0] - sa * ref_pts[k, 1]),
+        r * (sa * ref_pts[k, 0] + ca * ref_pts[k, 1]),
+        r * ref_pts[k, 2],
+    )
+
+
 @numba.njit(cache=True)
 def _deposit(
     x,
@@ -86,15 +103,10 @@ def _deposit(
     gdim = x0.shape[1]
     p = np.empty((1, gdim))
     for i in range(n):
-        # fixed pseudo-random azimuth per particle id
-        a = (ids[i] * 0.6180339887498949) % 1.0 * 2.0 * np.pi
-        ca, sa = np.cos(a), np.sin(a)
+        ca, sa = _azimuth(ids[i])
         scale = r[i] ** dim
         for k in range(m):
-            px = ca * ref_pts[k, 0] - sa * ref_pts[k, 1]
-            py = sa * ref_pts[k, 0] + ca * ref_pts[k, 1]
-            pz = ref_pts[k, 2]
-            ox, oy, oz = r[i] * px, r[i] * py, r[i] * pz
+            ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
             p[0, 0] = x[i, 0] + ox
             p[0, 1] = x[i, 1] + oy
             if gdim == 3:
@@ -196,13 +208,13 @@ def _node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, membe
     out = np.full((n, m), -1, dtype=np.int64)
     p = np.empty((1, gdim))
     for i in range(n):
-        a = (ids[i] * 0.6180339887498949) % 1.0 * 2.0 * np.pi
-        ca, sa = np.cos(a), np.sin(a)
+        ca, sa = _azimuth(ids[i])
         for k in range(m):
-            p[0, 0] = x[i, 0] + r[i] * (ca * ref_pts[k, 0] - sa * ref_pts[k, 1])
-            p[0, 1] = x[i, 1] + r[i] * (sa * ref_pts[k, 0] + ca * ref_pts[k, 1])
+            ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
+            p[0, 0] = x[i, 0] + ox
+            p[0, 1] = x[i, 1] + oy
             if gdim == 3:
-                p[0, 2] = x[i, 2] + r[i] * ref_pts[k, 2]
+                p[0, 2] = x[i, 2] + oz
             out[i, k] = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
     return out
 
