@@ -52,3 +52,24 @@ def test_neutral_tracers_follow_streamlines_and_leave_through_the_outlet():
     np.testing.assert_allclose(st.x[:, 1], ys, atol=1e-2 * 2e-4)
     sim.run(sim.t + 3.0)
     assert st.n == 0 and sim.removed == 3
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_coupled_run_parallel_equals_serial():
+    """Settling disks in the channel flow, 20 coupled steps: 2 ranks = serial."""
+
+    def run(comm):
+        fl = channel(comm)
+        st = tracers(np.array([0.003, 0.005, 0.007]), rho=2500.0, d=5e-4)
+        dem = DEM(st, [Material()], gravity=(0, -9.81, 0), dt=2e-3, contact="nonsmooth")
+        dem.add_box((0, 0), (0.04, 0.01))
+        sim = Simulation(fl, dem, dt=2e-3)
+        for _ in range(20):
+            sim.step()
+        return st.x.copy(), st.v.copy()
+
+    xp, vp = run(MPI.COMM_WORLD)
+    xs, vs = run(MPI.COMM_SELF)
+    np.testing.assert_allclose(xp, xs, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(vp, vs, rtol=1e-8, atol=1e-10)
