@@ -291,12 +291,12 @@ class SolidProjector:
             miss = (exact > 0) & ~has
             if np.any(miss):
                 pid = np.repeat(np.arange(state.n), np.diff(offs))
-                for c in np.flatnonzero(miss):
-                    sel = cells == c
-                    xc = L.X[L.cells[c]].mean(axis=0)
-                    for i, vi in zip(pid[sel], vols[sel], strict=True):
-                        rel = np.array([xc[0] - state.x[i, 0], xc[1] - state.x[i, 1], 0.0])
-                        us[c] += vi * (state.v[i] + np.cross(state.w[i], rel))
+                sel = miss[cells]
+                c, i, vi = cells[sel], pid[sel], vols[sel]
+                rel = np.zeros((len(c), 3))
+                rel[:, :2] = L.X[L.cells[c]].mean(axis=1)[:, :2] - state.x[i, :2]
+                vel = state.v[i] + np.cross(state.w[i], rel)
+                np.add.at(us, c, vi[:, None] * vel)
             vol = exact
         return vol, us
 

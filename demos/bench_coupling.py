@@ -1,0 +1,103 @@
+"""Coupling cost benchmark: particles -> mesh and mesh -> particles against particle count.
+
+On a 2D box (200 x 200 cells, 80k triangles) with the fluid at rest plus a swirl, for
+N = 1e2 .. 1e5 disks of d = 0.6 h (unresolved) placed at random, it times per coupled
+step: the solid-fraction projection (``SolidProjector.project``), the point evaluation
+(``ParticleProbe.evaluate``, after a small move so that the cached cells are used),
+the force computation (``HydrodynamicForces.compute``, which evaluates again), and one
+fluid step, and prints the coupling's share of the full step and its cost per particle.
+
+    tools/run python3 demos/bench_coupling.py [--max-n 100000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem.coupling import HydrodynamicForces, ParticleProbe, SolidProjector
+from fem_dem.dem import ParticleState
+from fem_dem.fluid import FluidParameters, FluidSolver, Wall
+from fem_dem.mesh import Tags, rectangle
+
+NCELL = 200
+L = 0.2  # m
+
+
+def best_of(fn, repeat=3):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--max-n", type=int, default=100000)
+    args = parser.parse_args()
+    comm = MPI.COMM_WORLD
+    tm = rectangle(comm, (0, 0), (L, L), (NCELL, NCELL))
+    fl = FluidSolver(
+        tm,
+        {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()},
+        FluidParameters(rho=998.0, mu=1e-3, K=1e-8),
+    )
+    u = fl.w.sub(0).collapse()
+    u.interpolate(lambda x: np.vstack([np.sin(np.pi * x[1] / L), -np.sin(np.pi * x[0] / L)]))
+    fl.w.x.array[fl._V_to_W] = u.x.array
+    fl.w.x.scatter_forward()
+    t_fluid = best_of(lambda: fl.step(1e-3), repeat=2)
+    h = L / NCELL
+    d = 0.6 * h
+    proj = SolidProjector(fl.mesh)
+    probe = ParticleProbe(fl)
+    forces = HydrodynamicForces(fl, proj, probe)
+    rng = np.random.default_rng(0)
+    print(
+        f"mesh {NCELL}x{NCELL} (x2 triangles), {fl.W.dofmap.index_map.size_global} dofs; "
+        f"one fluid step {t_fluid:.3f} s; disks d = 0.6 h; {comm.size} rank(s)"
+    )
+    print(
+        f"{'N':>7} {'project s':>10} {'evaluate s':>10} {'forces s':>9} "
+        f"{'us/particle':>11} {'coupling share':>14}"
+    )
+    n = 100
+    warm = True
+    while n <= args.max_n:
+        x = np.zeros((n, 3))
+        x[:, :2] = rng.uniform(d, L - d, (n, 2))
+        st = ParticleState(
+            x=x,
+            v=np.zeros_like(x),
+            w=np.zeros_like(x),
+            r=np.full(n, d / 2),
+            rho=2500.0,
+            type=0,
+            dim=2,
+        )
+        if warm:  # compile the numba kernels outside the timings
+            proj.project(st, fl.chi, fl.u_s)
+            forces.compute(st)
+            warm = False
+        probe.evaluate(st.x)  # fill the cell cache
+        t_proj = best_of(lambda st=st: proj.project(st, fl.chi, fl.u_s))
+        st.x[:, :2] += 0.05 * h
+        t_eval = best_of(lambda st=st: probe.evaluate(st.x))
+        t_forc = best_of(lambda st=st: forces.compute(st))
+        coupling = t_proj + t_forc  # compute() includes the evaluation
+        if comm.rank == 0:
+            print(
+                f"{n:7d} {t_proj:10.4f} {t_eval:10.4f} {t_forc:9.4f} "
+                f"{1e6 * coupling / n:11.2f} {coupling / (coupling + t_fluid):14.1%}",
+                flush=True,
+            )
+        n *= 10
+
+
+if __name__ == "__main__":
+    main()
