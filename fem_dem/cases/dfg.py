@@ -24,7 +24,6 @@ from mpi4py import MPI
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
 from fem_dem.fluid.probes import evaluate
 from fem_dem.mesh import Tags, dfg_channel
-from forms.navier_stokes import navier_stokes_residual
 
 __all__ = ["REFERENCE", "DFGResult", "reaction_forces", "run_dfg"]
 
@@ -68,21 +67,7 @@ def reaction_forces(solver, tag: int) -> np.ndarray:
         dofs = fem.locate_dofs_topological((solver.V.sub(k), Vk), fdim, facets)[0]
         w.x.array[dofs] = 1.0
         w.x.scatter_forward()
-        R = navier_stokes_residual(
-            u,
-            p,
-            w,
-            zero,
-            rho=solver.rho,
-            mu=solver.mu,
-            sigma=solver.sigma,
-            u_s=solver.u_s,
-            f=solver.f,
-            h=solver.h,
-            b=u,
-            stabilization=solver.params.stabilization,
-            dx=solver.dx,
-        )
+        R = solver.residual(u, p, w, zero, b=u)
         out[k] = -msh.comm.allreduce(fem.assemble_scalar(fem.form(R)), op=MPI.SUM)
     return out
 

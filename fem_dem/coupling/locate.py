@@ -151,22 +151,23 @@ class CellLocator:
         self.lo, self.h, self.nb = lo, h, nb
         self.start, self.members = _build_bins(X, cells, gdim, lo, h, nb)
         self.eps = 1e-12
-
-    def locate(self, points: np.ndarray) -> np.ndarray:
-        """Local cell index of each point (shape (n,)), -1 where no local cell has it."""
-        p = np.ascontiguousarray(np.asarray(points, dtype=float)[:, : self.gdim])
-        return locate_points(
-            p,
+        # the arrays the numba kernels take, in locate_points' order
+        self.kernel_args = (
             self.x0,
             self.invJ,
             self.gidx,
-            self.lo,
-            self.h,
-            self.nb,
+            lo,
+            h,
+            nb,
             self.start,
             self.members,
             self.eps,
         )
+
+    def locate(self, points: np.ndarray) -> np.ndarray:
+        """Local cell index of each point (shape (n,)), -1 where no local cell has it."""
+        p = np.ascontiguousarray(np.asarray(points, dtype=float)[:, : self.gdim])
+        return locate_points(p, *self.kernel_args)
 
     def cell_volumes(self) -> np.ndarray:
         """|cell| of the local cells (shape (num_cells,))."""

@@ -252,6 +252,27 @@ class FluidSolver:
             f = f + (s(ufl.SpatialCoordinate(msh), self.t_const) if callable(s) else s)
         return f
 
+    def residual(self, u, p, v, q, b=None, dudt=None, dt=None):
+        """The weak residual of ``forms.navier_stokes`` with this solver's coefficients,
+        stabilization switch and quadrature (no outlet tractions)."""
+        return navier_stokes_residual(
+            u,
+            p,
+            v,
+            q,
+            rho=self.rho,
+            mu=self.mu,
+            sigma=self.sigma,
+            u_s=self.u_s,
+            f=self.f,
+            h=self.h,
+            b=b,
+            dudt=dudt,
+            dt=dt,
+            stabilization=self.params.stabilization,
+            dx=self.dx,
+        )
+
     def _traction_terms(self, v):
         """``-sum_outlets (g, v)_ds`` for outlets with a prescribed traction g."""
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
@@ -268,23 +289,8 @@ class FluidSolver:
         c = lambda v: fem.Constant(self.mesh, default_scalar_type(v))  # noqa: E731
         self.bdf = BDFCoefficients(dt=c(1.0), a0=c(1.0), a1=c(1.0), a2=c(0.0), e1=c(1.0), e2=c(0.0))
         b = self.bdf.extrapolation(u_n, u_nm1)
-        F = navier_stokes_residual(
-            u,
-            p,
-            v,
-            q,
-            rho=self.rho,
-            mu=self.mu,
-            sigma=self.sigma,
-            u_s=self.u_s,
-            f=self.f,
-            h=self.h,
-            b=b,
-            dudt=self.bdf.time_derivative(u, u_n, u_nm1),
-            dt=self.bdf.dt,
-            stabilization=self.params.stabilization,
-            dx=self.dx,
-        ) + self._traction_terms(v)
+        dudt = self.bdf.time_derivative(u, u_n, u_nm1)
+        F = self.residual(u, p, v, q, b=b, dudt=dudt, dt=self.bdf.dt) + self._traction_terms(v)
         self._a_form = fem.form(ufl.lhs(F))
         self._L_form = fem.form(ufl.rhs(F))
         self._A = fpetsc.create_matrix(self._a_form)
@@ -403,21 +409,7 @@ class FluidSolver:
         self.update_boundary_data(self.t, steady=True)
         u, p = ufl.split(self.w)
         v, q = ufl.TestFunctions(self.W)
-        F = navier_stokes_residual(
-            u,
-            p,
-            v,
-            q,
-            rho=self.rho,
-            mu=self.mu,
-            sigma=self.sigma,
-            u_s=self.u_s,
-            f=self.f,
-            h=self.h,
-            b=u if convection else None,
-            stabilization=self.params.stabilization,
-            dx=self.dx,
-        ) + self._traction_terms(v)
+        F = self.residual(u, p, v, q, b=u if convection else None) + self._traction_terms(v)
         J = ufl.derivative(F, self.w, ufl.TrialFunction(self.W))
         Fc, Jc = fem.form(F), fem.form(J)
         self._L_form = Fc
