@@ -46,13 +46,15 @@ class FieldWriter:
             self.file.write_mesh(msh)
 
     def write(self, t: float) -> None:
-        """Append u, p and chi_s at time t."""
+        """Append u, p, chi_s (penalized solid fraction) and solid_fraction (all
+        particles) at time t."""
         s = self.solver
         self.u_out.interpolate(s.w.sub(0))
         self.p_out.interpolate(s.w.sub(1))
         self.file.write_function(self.u_out, t)
         self.file.write_function(self.p_out, t)
         self.file.write_function(s.chi, t)
+        self.file.write_function(s.phi, t)
 
     def close(self) -> None:
         self.file.close()

@@ -6,9 +6,10 @@ Everything is dimension-agnostic (triangles and tetrahedra).
 The strong form, with the resistance ``sigma = chi^eta mu/K + 1_filter mu/K_f``::
 
     div u = 0
-    rho (du/dt + (b . grad) u) = -grad p + mu lap u - sigma (u - u_s) + f
+    rho (du/dt + (b . grad) u) = -grad p + mu lap u - sigma (u - u_s) - (beta u - m) + f
 
-where ``b`` is the convective velocity: ``u`` itself for a steady Newton solve,
+(``beta u - m``: the implicit drag reaction of unresolved particles, optional), where
+``b`` is the convective velocity: ``u`` itself for a steady Newton solve,
 the extrapolation ``(1 + w) u^n - w u^{n-1}`` (``w = dt_n/dt_{n-1}``) for the
 linearised BDF2 step, ``u^n`` for BDF1, and ``None`` for Stokes.
 
@@ -16,7 +17,7 @@ The weak form (Laplace form of the viscous term, so the natural boundary conditi
 is the "do-nothing" traction ``mu grad(u) n - p n = 0``) is::
 
     F = (rho (dudt + (b.grad)u), v) + (mu grad u, grad v) - (p, div v) - (q, div u)
-        + (sigma (u - u_s), v) - (f, v)
+        + (sigma (u - u_s) + beta u - m, v) - (f, v)
         + SUPG:     sum_K (tau_M (b.grad) v, R(u, p))_K
         + grad-div: (tau_C div u, div v)
 
@@ -33,10 +34,12 @@ import ufl
 
 __all__ = [
     "BDFCoefficients",
+    "Exchange",
     "brinkman_resistance",
     "darcy_resistance",
     "momentum_residual",
     "navier_stokes_residual",
+    "sink",
     "stabilization_parameters",
     "viscous_traction",
 ]
@@ -110,14 +113,42 @@ def stabilization_parameters(b, h, rho, mu, sigma, dt=None, c_inv=36.0):
     return tau_m, tau_c
 
 
-def momentum_residual(u, p, *, b, rho, mu, sigma, u_s, f, dudt=None):
+@dataclass
+class Exchange:
+    """An implicit momentum sink ``beta u - m`` (N/m^3) with a resistance field ``beta``
+    (kg/m^3/s) and a momentum field ``m`` (N/m^3): the reaction of the drag on
+    unresolved particles, ``sum_i beta_i (u(x_i) - v_i) delta(x - x_i)``, held as
+    cell-wise polynomials whose weak form reproduces the point forces exactly
+    (``fem_dem.coupling.point_sink``).
+
+    Attributes:
+        beta: scalar field (e.g. DG 2k), tested exactly by ``dx``.
+        m: vector field (DG k).
+        beta_mean: a non-negative cell-wise resistance (DG0), for the stabilization.
+        dx: measure exact for ``beta u . v`` (degree 4k).
+    """
+
+    beta: object
+    m: object
+    beta_mean: object
+    dx: object
+
+
+def sink(u, sigma, u_s, exchange=None):
+    """The momentum sink ``sigma (u - u_s)`` (N/m^3), without the exchange term."""
+    return sigma * (u - u_s)
+
+
+def momentum_residual(u, p, *, b, rho, mu, sigma, u_s, f, dudt=None, exchange=None):
     """Strong momentum residual.
 
-    ``R = rho (dudt + (b.grad)u) - mu lap u + grad p + sigma (u - u_s) - f``;
+    ``R = rho (dudt + (b.grad)u) - mu lap u + grad p + sigma (u - u_s) [+ beta u - m] - f``;
 
     ``div(grad(u))`` is evaluated cell-wise (exact for P2 on affine cells).
     """
-    r = -mu * ufl.div(ufl.grad(u)) + ufl.grad(p) + sigma * (u - u_s) - f
+    r = -mu * ufl.div(ufl.grad(u)) + ufl.grad(p) + sink(u, sigma, u_s) - f
+    if exchange is not None:
+        r = r + exchange.beta * u - exchange.m
     if dudt is not None:
         r = r + rho * dudt
     if b is not None:
@@ -142,6 +173,7 @@ def navier_stokes_residual(
     dt=None,
     stabilization=True,
     dx=None,
+    exchange=None,
 ):
     """Weak residual ``F(u, p; v, q)`` of the Navier-Stokes-Brinkman-Darcy equations.
 
@@ -162,23 +194,30 @@ def navier_stokes_residual(
         dt: time step Constant (used by the stabilization scale), or None.
         stabilization: add the SUPG and grad-div terms.
         dx: integration measure (default: dx on the test function's mesh).
+        exchange: an ``Exchange`` (implicit sink ``beta u - m``: the drag reaction of
+            unresolved particles), or None.
     """
     dx = dx or ufl.Measure("dx", domain=ufl.domain.extract_unique_domain(v))
     F = (
         mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * dx
         - p * ufl.div(v) * dx
         - q * ufl.div(u) * dx
-        + sigma * ufl.inner(u - u_s, v) * dx
+        + ufl.inner(sink(u, sigma, u_s), v) * dx
         - ufl.inner(f, v) * dx
     )
+    if exchange is not None:
+        F += ufl.inner(exchange.beta * u - exchange.m, v) * exchange.dx
     if dudt is not None:
         F += rho * ufl.inner(dudt, v) * dx
     if b is not None:
         F += rho * ufl.inner(ufl.dot(ufl.grad(u), b), v) * dx
     if stabilization:
-        tau_m, tau_c = stabilization_parameters(b, h, rho, mu, sigma, dt)
+        resistance = sigma if exchange is None else sigma + exchange.beta_mean
+        tau_m, tau_c = stabilization_parameters(b, h, rho, mu, resistance, dt)
         if b is not None:
-            R = momentum_residual(u, p, b=b, rho=rho, mu=mu, sigma=sigma, u_s=u_s, f=f, dudt=dudt)
+            R = momentum_residual(
+                u, p, b=b, rho=rho, mu=mu, sigma=sigma, u_s=u_s, f=f, dudt=dudt, exchange=exchange
+            )
             F += tau_m * ufl.inner(ufl.dot(ufl.grad(v), b), R) * dx
             F += tau_c * ufl.div(u) * ufl.div(v) * dx
     return F

@@ -26,6 +26,7 @@ __all__ = [
     "cd_dallavalle",
     "cd_schiller_naumann",
     "di_felice_force",
+    "drag_coefficient",
     "drag_force",
     "gidaspow_beta",
     "reference_area",
@@ -45,6 +46,14 @@ def cd_dallavalle(Re):
 
 _LAWS = {"schiller-naumann": cd_schiller_naumann, "dallavalle": cd_dallavalle}
 
+# C_D Re, finite at Re = 0 (so the drag coefficient beta is too)
+_CD_RE = {
+    "schiller-naumann": lambda Re: np.where(
+        Re < 1000.0, 24.0 * (1.0 + 0.15 * Re**0.687), 0.44 * Re
+    ),
+    "dallavalle": lambda Re: (0.63 * np.sqrt(Re) + 4.8) ** 2,
+}
+
 
 def reference_area(r, dim: int):
     """Drag reference area (m^2; per unit depth in 2D, see the module docstring)."""
@@ -52,15 +61,26 @@ def reference_area(r, dim: int):
     return np.pi * r**2 if dim == 3 else 0.75 * np.pi * r
 
 
-def drag_force(v_rel, r, rho_f: float, mu: float, dim: int, law: str = "schiller-naumann"):
-    """``F_d = -1/2 rho_f A C_D(Re) |v_r| v_r`` for slip velocities ``v_rel = v - u`` (N, k)."""
+def check_law(law: str) -> None:
     if law not in _LAWS:
         raise ValueError(f"unknown drag law {law!r}: choose one of {sorted(_LAWS)}")
+
+
+def drag_coefficient(speed, r, rho_f: float, mu: float, dim: int, law: str = "schiller-naumann"):
+    """``beta = 1/2 rho_f A C_D(Re) |v_r|`` (kg/s; per unit depth in 2D), so that
+    ``F_d = -beta v_r``; finite at zero slip (the Stokes value)."""
+    check_law(law)
+    r = np.asarray(r, dtype=float)
+    Re = rho_f * np.asarray(speed, dtype=float) * 2.0 * r / mu
+    # 1/2 rho A C_D |v| = A mu / (2 d) * (C_D Re)
+    return reference_area(r, dim) * mu / (4.0 * r) * _CD_RE[law](Re)
+
+
+def drag_force(v_rel, r, rho_f: float, mu: float, dim: int, law: str = "schiller-naumann"):
+    """``F_d = -1/2 rho_f A C_D(Re) |v_r| v_r`` for slip velocities ``v_rel = v - u`` (N, k)."""
     v_rel = np.asarray(v_rel, dtype=float)
     speed = np.linalg.norm(v_rel, axis=1)
-    Re = rho_f * speed * 2.0 * np.asarray(r) / mu
-    cd = _LAWS[law](Re)
-    return -0.5 * rho_f * (reference_area(r, dim) * cd * speed)[:, None] * v_rel
+    return -drag_coefficient(speed, r, rho_f, mu, dim, law)[:, None] * v_rel
 
 
 def di_felice_force(w, alpha, r, rho_f: float, mu: float):

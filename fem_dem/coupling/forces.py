@@ -1,18 +1,40 @@
-"""Hydrodynamic force and torque on the particles (METHOD.md section 4, Brinkman method).
+"""Hydrodynamic force and torque on the particles, and the particles' sink in the fluid
+(METHOD.md section 4, Brinkman method).
 
 Two regimes, chosen per particle by ``d / h`` (h: the size of the cell that holds
 the particle's centre) against ``resolved_ratio`` (default 2):
 
-* unresolved (``d/h <= ratio``): drag law on the slip velocity at the centre plus the
-  pressure-gradient force, ``F = -1/2 rho_f A C_D |v_r| v_r - V grad p(x_i)``,
-  ``v_r = v_i - u(x_i)``;
-* resolved (``d/h > ratio``): the penalty force integrated over the particle,
-  ``F_i = sum_c s_ic int_c sigma_B (u - u_s) dx`` and the matching torque
+* resolved (``d/h > ratio``): the particle's volume enters the DG0 solid fraction
+  ``chi_s`` and the fluid feels the Brinkman penalty ``sigma_B (u - u_s)``,
+  ``sigma_B = chi_s^eta mu / K``. The particle gets the penalty force integrated over
+  it, ``F_i = sum_c s_ic int_c sigma_B (u - u_s) dx`` and the matching torque
   ``T_i = sum_c s_ic int_c (x - x_i) x sigma_B (u - u_s) dx``, where
-  ``s_ic = V_ic / sum_j V_jc`` is particle i's share of the solid in cell c and
-  ``sigma_B = chi^eta mu / K``. These are exactly the reaction of the fluid's Brinkman
-  sink in the cells the resolved particles occupy: momentum is conserved to round-off.
+  ``s_ic = V_ic / sum_j V_jc`` is particle i's share of the penalized solid in cell c.
+* unresolved (``d/h <= ratio``): the drag law plus the pressure-gradient force,
+  ``F_i = beta_i (u_i - v_i) - V_i grad p(x_i)``, ``beta_i = 1/2 rho_f A C_D(Re) |v_r|``.
 
+How the unresolved particles act on the fluid is ``unresolved_sink``:
+
+* ``"drag"`` (default): the reaction of their drag as point forces
+  ``-beta_i (u(x_i) - v_i) delta(x - x_i)``, implicit in the fluid step
+  (``point_sink``: cell-wise polynomial fields whose weak form is exactly the adjoint
+  of point evaluation). ``beta_i`` is evaluated with the slip at the start of the step
+  (lagged coefficient), ``u(x_i)`` is the new velocity at the particle, so the fluid's
+  sink integrates to ``sum_i beta_i (u(x_i) - v_i)``, minus the sum of the drag
+  forces, to round-off; with the resolved particles' penalty force the particles'
+  exchange forces (without the pressure-gradient force, whose reaction is the
+  fluid's own pressure field) balance the whole fluid sink, and the exchange only
+  dissipates. A particle drags the fluid around it along: with the force on a point
+  of a mesh of size h the drag law sees a slip smaller than the undisturbed one by a
+  fraction that grows with ``d/h`` (the self-induced velocity of unresolved CFD-DEM;
+  ``demos/settling_unresolved.py`` measures it); keep ``d/h`` small where the
+  single-particle drag matters.
+* ``"penalty"``: the unresolved particles' volume enters ``chi_s`` like the resolved
+  ones and their drag uses the point value ``u(x_i)``; the fluid then feels
+  ``chi_s^eta mu/K`` instead of the drag reaction (the third law does not hold for
+  them).
+
+``solver.phi`` ("solid_fraction") always holds the solid fraction of all particles.
 Buoyancy is not here: give the DEM ``fluid_density`` (buoyant weight ``(m - rho_f V) g``),
 since ``p`` is the hydrodynamic pressure.
 """
@@ -26,29 +48,36 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
-from fem_dem.coupling.drag import drag_force
+from fem_dem.coupling.drag import check_law, drag_coefficient, drag_force
+from fem_dem.coupling.point_sink import PointSink
+from fem_dem.fluid.probes import first_owner
 from forms.navier_stokes import brinkman_resistance
 
 __all__ = ["ForceReport", "HydrodynamicForces"]
 
+SINKS = ("drag", "penalty")
+
 
 @dataclass
 class ForceReport:
-    """Which particles were treated as resolved (bool (N,)) and their local d/h."""
+    """Per particle: resolved (bool), local d/h, and the exchange part of the force (the
+    drag or penalty force, without the pressure-gradient force), (N, 3)."""
 
     resolved: np.ndarray
     d_over_h: np.ndarray
+    exchange: np.ndarray
 
 
 class HydrodynamicForces:
-    """Computes ``(F, T)`` (N, 3) on the particles from a FluidSolver's solution.
+    """Particles' sink in the fluid (``prepare``) and forces on them (``compute``).
 
     Args:
-        solver: FluidSolver (its chi, u_s already projected from the same state).
+        solver: FluidSolver.
         projector: SolidProjector on the solver's mesh.
         probe: ParticleProbe on the solver.
         drag_law: "schiller-naumann" or "dallavalle".
-        resolved_ratio: d/h above which the penalty force is integrated.
+        resolved_ratio: d/h above which a particle is resolved (penalty force).
+        unresolved_sink: "drag" or "penalty" (module docstring).
     """
 
     def __init__(
@@ -58,11 +87,16 @@ class HydrodynamicForces:
         probe,
         drag_law: str = "schiller-naumann",
         resolved_ratio: float = 2.0,
+        unresolved_sink: str = "drag",
     ):
         if not resolved_ratio > 0:
             raise ValueError(f"resolved_ratio must be > 0, got {resolved_ratio}")
+        if unresolved_sink not in SINKS:
+            raise ValueError(f"unresolved_sink must be one of {SINKS}, got {unresolved_sink!r}")
+        check_law(drag_law)
         self.solver, self.projector, self.probe = solver, projector, probe
         self.drag_law, self.resolved_ratio = drag_law, resolved_ratio
+        self.sink = unresolved_sink
         msh = solver.mesh
         g = msh.geometry.dim
         self.gdim = g
@@ -74,64 +108,118 @@ class HydrodynamicForces:
         # per cell: int_c f dx, and the moments int_c x_a f_b dx (for the torque)
         self._F_form = fem.form(ufl.inner(f, v0) * ufl.dx)
         self._M_forms = [fem.form(ufl.inner(x[a] * f, v0) * ufl.dx) for a in range(g)]
-        self.V0 = V0
+        self._prepared = None
+        self.point_sink = PointSink(solver, projector.loc) if unresolved_sink == "drag" else None
 
+    # ----------------------------------------------------------------- helpers
     def _cell_vectors(self, form):
         vec = fem.assemble_vector(form)
-        n = self.solver.mesh.topology.index_map(self.solver.mesh.topology.dim).size_local
+        n = self.projector.loc.num_owned
         return vec.array.reshape(-1, self.gdim)[:n].copy()
 
+    def _classify(self, state):
+        s, comm = self.solver, self.solver.comm
+        pts = np.zeros((state.n, 3))
+        pts[:, : self.gdim] = state.x[:, : self.gdim]
+        cells = self.probe.locate(pts)
+        owned = (cells >= 0) & (cells < self.probe.loc.num_owned)
+        h_loc = np.zeros(state.n)
+        h_loc[owned] = s.h.x.array[cells[owned]]
+        h = np.empty_like(h_loc)
+        comm.Allreduce(h_loc, h, op=MPI.SUM)  # each particle is owned by one rank
+        resolved = (2 * state.r > self.resolved_ratio * h) & (h > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(h > 0, 2 * state.r / h, np.nan)
+        return resolved, ratio
+
+    # ------------------------------------------------------------------- steps
+    def prepare(self, state) -> None:
+        """Before the fluid step: classify the particles and fill the solver's DG0
+        fields (``phi``, ``chi``, ``u_s``, and the exchange for the drag sink).
+        Collective."""
+        s, P, comm, g = self.solver, self.projector, self.solver.comm, self.gdim
+        n_own = P.loc.num_owned
+        resolved, ratio = self._classify(state)
+        vol_all, us_all = P.volumes(state)
+        s.phi.x.array[:n_own] = np.minimum(vol_all[:n_own] / P.cell_volume[:n_own], 1.0)
+        s.phi.x.scatter_forward()
+        pen = np.arange(state.n) if self.sink == "penalty" else np.flatnonzero(resolved)
+        if len(pen) == state.n:
+            vols = (vol_all, us_all)
+        else:
+            vols = P.volumes(state, pen)
+        P.project(state, s.chi, s.u_s, volumes=vols)
+        unres = ~resolved
+        ex = None
+        if self.sink == "drag":
+            # beta_i from the slip at the start of the step (point values of u^n)
+            u_n, _ = self.probe.evaluate(state.x)
+            cells = self.probe.cells
+            found = (cells >= 0) & (cells < P.loc.num_owned)
+            mine = found & (first_owner(found, comm) == comm.rank) & unres
+            inside = ~np.isnan(u_n[:, 0])
+            beta_i = np.zeros(state.n)
+            sel = unres & inside
+            if sel.any():
+                speed = np.linalg.norm(state.v[sel, :g] - u_n[sel], axis=1)
+                rho_f, mu = float(s.rho.value), float(s.mu.value)
+                beta_i[sel] = drag_coefficient(speed, state.r[sel], rho_f, mu, g, self.drag_law)
+            self.point_sink.set(state.x[mine], cells[mine], beta_i[mine], state.v[mine])
+            ex = beta_i
+        self._prepared = dict(n=state.n, resolved=resolved, ratio=ratio, pen_vol=vols[0], ex=ex)
+
     def compute(self, state) -> tuple[np.ndarray, np.ndarray, ForceReport]:
-        """Force and torque on every particle (N, 3), the same on every rank. Collective."""
-        s = self.solver
-        comm = s.comm
+        """After the fluid step: force and torque on every particle (N, 3), the same on
+        every rank. Calls ``prepare`` first if it has not been called for this state.
+        Collective."""
+        if self._prepared is None or self._prepared["n"] != state.n:
+            self.prepare(state)
+        pr = self._prepared
+        self._prepared = None
+        s, g = self.solver, self.gdim
         n = state.n
-        g = self.gdim
         F = np.zeros((n, 3))
         T = np.zeros((n, 3))
+        Fx = np.zeros((n, 3))  # exchange part
+        resolved = pr["resolved"]
         u, gradp = self.probe.evaluate(state.x)
-        cells = self.probe.cells
-        owned = (cells >= 0) & (cells < self.probe.loc.num_owned)
-        h_loc = np.zeros(n)
-        h_loc[owned] = s.h.x.array[cells[owned]]
-        h_all = np.empty_like(h_loc)
-        comm.Allreduce(h_loc, h_all, op=MPI.SUM)  # each particle is owned by one rank
-        d = 2 * state.r
-        resolved = (d > self.resolved_ratio * h_all) & (h_all > 0)
         inside = ~np.isnan(u[:, 0])
         unres = ~resolved & inside
         if unres.any():
+            F[unres, :g] -= state.volume[unres, None] * gradp[unres]
+        if self.sink == "drag" and unres.any():
+            beta_i = pr["ex"][unres]
+            Fx[unres, :g] = beta_i[:, None] * (u[unres] - state.v[unres, :g])
+        elif self.sink == "penalty" and unres.any():
             rho_f, mu = float(s.rho.value), float(s.mu.value)
             v_rel = state.v[unres, :g] - u[unres]
-            F[unres, :g] = drag_force(v_rel, state.r[unres], rho_f, mu, g, self.drag_law)
-            F[unres, :g] -= state.volume[unres, None] * gradp[unres]
+            Fx[unres, :g] = drag_force(v_rel, state.r[unres], rho_f, mu, g, self.drag_law)
         idx = np.flatnonzero(resolved)
         if len(idx):
-            offs, ocells, ovols = self.projector.overlaps(state, idx)
-            # every particle's share of each cell: all particles, not only the resolved
-            all_vol, _ = self.projector.volumes(state)
-            share = ovols / np.maximum(all_vol[ocells], 1e-300)
-            Fc = self._cell_vectors(self._F_form)
-            Mc = [self._cell_vectors(f) for f in self._M_forms]  # Mc[a][c, b] = int x_a f_b
-            pid = np.repeat(np.arange(len(idx)), np.diff(offs))
-            Fi = np.zeros((len(idx), 3))
-            Ti = np.zeros((len(idx), 3))
-            np.add.at(Fi[:, :g], pid, share[:, None] * Fc[ocells])
-            xi = state.x[idx]
-            for k in range(len(ocells)):
-                c, i, w = ocells[k], pid[k], share[k]
-                # int (x - x_i) x f = M - x_i x F, with M_ab = int x_a f_b
-                if g == 2:
-                    mz = Mc[0][c, 1] - Mc[1][c, 0]
-                    Ti[i, 2] += w * (mz - (xi[i, 0] * Fc[c, 1] - xi[i, 1] * Fc[c, 0]))
-                else:
-                    for a, b, e in ((1, 2, 0), (2, 0, 1), (0, 1, 2)):
-                        m = Mc[a][c, b] - Mc[b][c, a]
-                        Ti[i, e] += w * (m - (xi[i, a] * Fc[c, b] - xi[i, b] * Fc[c, a]))
-            Fi_all, Ti_all = np.empty_like(Fi), np.empty_like(Ti)
-            comm.Allreduce(Fi, Fi_all, op=MPI.SUM)
-            comm.Allreduce(Ti, Ti_all, op=MPI.SUM)
-            F[idx], T[idx] = Fi_all, Ti_all
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(h_all > 0, d / h_all, np.nan)
-        return F, T, ForceReport(resolved, ratio)
+            Fi, Ti = self._penalty_forces(state, idx, pr["pen_vol"])
+            Fx[idx], T[idx] = Fi, Ti
+        F += Fx
+        return F, T, ForceReport(resolved, pr["ratio"], Fx)
+
+    def _penalty_forces(self, state, idx, pen_vol):
+        """Integrated penalty force and torque on the resolved particles ``idx``."""
+        g, comm = self.gdim, self.solver.comm
+        offs, ocells, ovols = self.projector.overlaps(state, idx)
+        share = ovols / np.maximum(pen_vol[ocells], 1e-300)
+        Fc = self._cell_vectors(self._F_form)
+        Mc = [self._cell_vectors(f) for f in self._M_forms]  # Mc[a][c, b] = int x_a f_b
+        pid = np.repeat(np.arange(len(idx)), np.diff(offs))
+        Fi = np.zeros((len(idx), 3))
+        Ti = np.zeros((len(idx), 3))
+        np.add.at(Fi[:, :g], pid, share[:, None] * Fc[ocells])
+        xi = state.x[idx][pid]
+        # int (x - x_i) x f = M - x_i x F, with M_ab = int x_a f_b
+        comps = [(0, 1, 2)] if g == 2 else [(1, 2, 0), (2, 0, 1), (0, 1, 2)]
+        for a, b, e in comps:
+            m = Mc[a][ocells, b] - Mc[b][ocells, a]
+            m -= xi[:, a] * Fc[ocells, b] - xi[:, b] * Fc[ocells, a]
+            np.add.at(Ti[:, e], pid, share * m)
+        Fi_all, Ti_all = np.empty_like(Fi), np.empty_like(Ti)
+        comm.Allreduce(Fi, Fi_all, op=MPI.SUM)
+        comm.Allreduce(Ti, Ti_all, op=MPI.SUM)
+        return Fi_all, Ti_all

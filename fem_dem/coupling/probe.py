@@ -52,7 +52,8 @@ class ParticleProbe:
         self.cells = np.zeros(0, dtype=np.int64)
         self.n_fallback = 0  # particles located by the tree in the last call
 
-    def _locate(self, pts3):
+    def locate(self, pts3: np.ndarray) -> np.ndarray:
+        """Owned cell of each point (N, 3), -1 where no owned cell holds it (cached)."""
         n = len(pts3)
         if len(self.cells) != n:
             self.cells = np.full(n, -1, dtype=np.int64)
@@ -82,7 +83,7 @@ class ParticleProbe:
         n = len(x)
         pts = np.zeros((n, 3))
         pts[:, : np.shape(x)[1]] = x
-        cells = self._locate(pts)
+        cells = self.locate(pts)
         g = self.gdim
         owned = (cells >= 0) & (cells < self.loc.num_owned)
         vals = np.zeros((n, 2 * g))

@@ -219,6 +219,16 @@ def _node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, membe
     return out
 
 
+class _Subset:
+    """The arrays of some particles of a ParticleState (what the kernels read)."""
+
+    def __init__(self, state, idx):
+        idx = np.asarray(idx, dtype=np.int64)
+        self.dim, self.n = state.dim, len(idx)
+        for name in ("x", "v", "w", "r", "id"):
+            setattr(self, name, np.ascontiguousarray(getattr(state, name)[idx]))
+
+
 class SolidProjector:
     """Projects particles onto the DG0 fields ``chi_s`` and ``u_s`` of a FluidSolver.
 
@@ -237,10 +247,13 @@ class SolidProjector:
         self.ref_pts, self.ref_w = particle_quadrature(self.dim, order)
         self.cell_volume = self.loc.cell_volumes()
 
-    def volumes(self, state) -> tuple[np.ndarray, np.ndarray]:
+    def volumes(self, state, subset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Particle volume (ncells,) and volume-weighted solid velocity (ncells, 3) per
-        owned cell (zero on ghosts). ``state`` is a ``fem_dem.dem.ParticleState``."""
+        owned cell (zero on ghosts). ``state`` is a ``fem_dem.dem.ParticleState``;
+        ``subset``: indices of the particles to count (None: all)."""
         L = self.loc
+        if subset is not None:
+            state = _Subset(state, subset)
         vol = np.zeros(L.num_cells)
         us = np.zeros((L.num_cells, 3))
         if state.dim != self.dim:
@@ -315,26 +328,31 @@ class SolidProjector:
             self.dim,
             *L.kernel_args,
         )
-        offs = [0]
-        cells, vols = [], []
-        for k in range(len(subset)):
-            ok = (nc[k] >= 0) & (nc[k] < L.num_owned)
-            c, inv = np.unique(nc[k][ok], return_inverse=True)
-            v = np.bincount(inv, weights=self.ref_w[ok] * r[k] ** self.dim, minlength=len(c))
-            cells.append(c)
-            vols.append(v)
-            offs.append(offs[-1] + len(c))
-        return (
-            np.array(offs, dtype=np.int64),
-            np.concatenate(cells + [np.zeros(0, np.int64)]),
-            np.concatenate(vols + [np.zeros(0)]),
-        )
+        n, m = nc.shape
+        cflat = nc.ravel()
+        pid = np.repeat(np.arange(n, dtype=np.int64), m)
+        wts = (self.ref_w[None, :] * r[:, None] ** self.dim).ravel()
+        ok = (cflat >= 0) & (cflat < L.num_owned)
+        key, inv = np.unique(pid[ok] * L.num_cells + cflat[ok], return_inverse=True)
+        vols = np.bincount(inv, weights=wts[ok], minlength=len(key))
+        offs = np.searchsorted(key // L.num_cells, np.arange(n + 1)).astype(np.int64)
+        return offs, (key % L.num_cells).astype(np.int64), vols
 
-    def project(self, state, chi: fem.Function, u_s: fem.Function | None = None) -> float:
+    def project(
+        self,
+        state,
+        chi: fem.Function,
+        u_s: fem.Function | None = None,
+        subset: np.ndarray | None = None,
+        volumes: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> float:
         """Fill ``chi`` (DG0) with the solid fraction (clipped at 1) and ``u_s`` (DG0
         vector) with the solid velocity; update ghosts. Returns the total particle
-        volume deposited on this rank's owned cells (sum it over ranks). Collective."""
-        vol, us = self.volumes(state)
+        volume deposited on this rank's owned cells (sum it over ranks). Collective.
+
+        ``subset``: only these particles; ``volumes``: the output of ``volumes`` for
+        them, if already computed."""
+        vol, us = volumes if volumes is not None else self.volumes(state, subset)
         n = self.loc.num_owned
         frac = vol[:n] / self.cell_volume[:n]
         chi.x.array[:n] = np.minimum(frac, 1.0)

@@ -2,7 +2,9 @@
 
 One coupled step of size ``dt``:
 
-1. particles -> mesh: chi_s and u_s on DG0 (``SolidProjector``);
+1. particles -> mesh: the DG0 fields of the particles' sink (``HydrodynamicForces.prepare``):
+   chi_s and u_s of the resolved particles' Brinkman penalty, and the drag-reaction
+   coefficient beta and velocity u_p of the unresolved ones;
 2. fluid step t^n -> t^{n+1} (``FluidSolver.step``);
 3. mesh -> particles: u(x_i), grad p(x_i), hydrodynamic force and torque
    (``HydrodynamicForces``), stored in ``state.f_ext``/``state.t_ext``;
@@ -32,7 +34,7 @@ class Simulation:
         dem: DEM on the particles; its ``dt`` must be ``dt / n_sub``.
         dt: fluid (coupling) time step (s).
         n_sub: DEM sub-steps per fluid step.
-        drag_law, resolved_ratio: see ``HydrodynamicForces``.
+        drag_law, resolved_ratio, unresolved_sink: see ``HydrodynamicForces``.
         outlet_x: particles whose centre passes x > outlet_x are removed (None: never).
         order: quadrature order of the solid-fraction projection.
     """
@@ -45,6 +47,7 @@ class Simulation:
         n_sub: int = 1,
         drag_law: str = "schiller-naumann",
         resolved_ratio: float = 2.0,
+        unresolved_sink: str = "drag",
         outlet_x: float | None = None,
         order: int = 4,
     ):
@@ -65,7 +68,7 @@ class Simulation:
         self.projector = SolidProjector(fluid.mesh, order=order)
         self.probe = ParticleProbe(fluid)
         self.forces = HydrodynamicForces(
-            fluid, self.projector, self.probe, drag_law, resolved_ratio
+            fluid, self.projector, self.probe, drag_law, resolved_ratio, unresolved_sink
         )
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0
@@ -79,11 +82,12 @@ class Simulation:
         """One coupled step (METHOD.md section 6)."""
         s = self.dem.state
         if s.n == 0:  # no particles left: the fluid alone
-            self.fluid.chi.x.array[:] = 0.0
+            for f in (self.fluid.chi, self.fluid.phi, self.fluid.beta):
+                f.x.array[:] = 0.0
             self.fluid.step(self.dt)
             self.dem.step(self.n_sub)
             return
-        self.projector.project(s, self.fluid.chi, self.fluid.u_s)
+        self.forces.prepare(s)
         self.fluid.step(self.dt)
         F, T, rep = self.forces.compute(s)
         s.f_ext[:] = F

@@ -79,7 +79,7 @@ class SchurApproximation:
             nu_eff = (
                 solver.mu
                 + stabilization_parameters(
-                    b, solver.h, solver.rho, solver.mu, solver.sigma, bdf.dt
+                    b, solver.h, solver.rho, solver.mu, solver.resistance, bdf.dt
                 )[1]
             )
         self._M_form = fem.form(p * q / nu_eff * ufl.dx)
@@ -94,7 +94,7 @@ class SchurApproximation:
         # Pressure Laplacian weighted by 1/(rho a0/dt + sigma + mu/L^2).
         ext = msh.comm.allreduce(np.ptp(msh.geometry.x, axis=0).max(), op=MPI.MAX)
         inertia = solver.rho * bdf.a0 / bdf.dt if bdf is not None else 0.0
-        k = 1.0 / (inertia + solver.sigma + solver.mu / ext**2)
+        k = 1.0 / (inertia + solver.resistance + solver.mu / ext**2)
         self._L_form = fem.form(k * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
         fdim = msh.topology.dim - 1
         natural = solver.natural_facets
@@ -120,7 +120,7 @@ class SchurApproximation:
             u_n, u_nm1 = ufl.split(solver.w_n)[0], ufl.split(solver.w_nm1)[0]
             b = bdf.extrapolation(u_n, u_nm1)
             self._F_form = fem.form(
-                (solver.rho * bdf.a0 / bdf.dt + solver.sigma) * p * q * ufl.dx
+                (solver.rho * bdf.a0 / bdf.dt + solver.resistance) * p * q * ufl.dx
                 + solver.rho * ufl.dot(b, ufl.grad(p)) * q * ufl.dx
                 + solver.mu * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx
             )

@@ -47,13 +47,20 @@ def evaluate(f, points: np.ndarray) -> np.ndarray:
     return gather_from_owners(vals, found, comm)
 
 
-def gather_from_owners(vals: np.ndarray, found: np.ndarray, comm) -> np.ndarray:
-    """Rows ``vals`` (n, k) computed where ``found`` on some ranks -> the same array on
-    every rank, each row from the lowest rank that found it, NaN where none did.
+def first_owner(found: np.ndarray, comm) -> np.ndarray:
+    """The lowest rank where ``found`` (bool (n,)) holds, ``comm.size`` where none.
     Collective."""
     owner = np.where(found, comm.rank, comm.size).astype(np.int32)
     first = np.empty_like(owner)
     comm.Allreduce(owner, first, op=MPI.MIN)
+    return first
+
+
+def gather_from_owners(vals: np.ndarray, found: np.ndarray, comm) -> np.ndarray:
+    """Rows ``vals`` (n, k) computed where ``found`` on some ranks -> the same array on
+    every rank, each row from the lowest rank that found it, NaN where none did.
+    Collective."""
+    first = first_owner(found, comm)
     vals = np.where((first == comm.rank)[:, None], vals, 0.0)
     out = np.empty_like(vals)
     comm.Allreduce(vals, out, op=MPI.SUM)

@@ -24,6 +24,7 @@ from fem_dem.fluid.boundary import build_dirichlet
 from fem_dem.fluid.linear_solvers import configure_ksp
 from forms.navier_stokes import (
     BDFCoefficients,
+    Exchange,
     brinkman_resistance,
     darcy_resistance,
     navier_stokes_residual,
@@ -123,6 +124,14 @@ class FluidSolver:
         # Fields the coupling writes: solid fraction and solid velocity (DG0).
         self.chi = fem.Function(DG0, name="chi_s")
         self.u_s = fem.Function(DG0v, name="u_s")
+        # Drag reaction of unresolved particles as the implicit sink beta_h u - m_p
+        # (point forces held as cell-wise polynomials, fem_dem.coupling.point_sink);
+        # beta: its cell mean (stabilization, output). phi: the solid fraction of all
+        # particles (output; equals chi_s when every particle is penalized).
+        # (created by enable_exchange, so that the fluid alone pays nothing for them).
+        self.exchange = None
+        self.beta = fem.Function(DG0, name="beta")
+        self.phi = fem.Function(DG0, name="solid_fraction")
         self.filter_indicator = fem.Function(DG0, name="filter")
         if filter_tag is not None:
             if tmesh.cell_tags is None:
@@ -149,11 +158,13 @@ class FluidSolver:
         self.sigma = brinkman_resistance(self.chi, self.eta, self.mu, self.K) + darcy_resistance(
             self.filter_indicator, self.mu, self.K_f
         )
+        self.resistance = self.sigma + self.beta  # what the u-block sees (preconditioners)
         self.t_const = c(0.0)
         self.source = source
         # Quadrature: exact for the Galerkin terms on affine cells (3k), enough for the
         # stabilization's rational terms, whose default UFL estimate is needlessly high.
         self.dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 3 * degree})
+        self.degree = degree
 
         self.bcs, self._inlets, self.natural_facets, self._tractions = build_dirichlet(
             self.W, self.V, tmesh.facet_tags, conditions, self.comm
@@ -181,6 +192,21 @@ class FluidSolver:
     def p(self):
         """Pressure (collapsed copy of the newest solution, in Q)."""
         return self.w.sub(1).collapse()
+
+    def enable_exchange(self) -> Exchange:
+        """Add the drag-reaction sink ``beta_h u - m_p`` to the momentum equation (the
+        fields start at zero). Call before the first step or steady solve."""
+        if self.exchange is None:
+            if self._transient is not None:
+                raise RuntimeError("enable_exchange must be called before the first step")
+            msh, k = self.mesh, self.degree
+            self.beta_h = fem.Function(fem.functionspace(msh, ("DG", 2 * k)), name="beta_h")
+            self.m_p = fem.Function(
+                fem.functionspace(msh, ("DG", k, (msh.geometry.dim,))), name="m_p"
+            )
+            dxe = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 4 * k})
+            self.exchange = Exchange(self.beta_h, self.m_p, self.beta, dxe)
+        return self.exchange
 
     def set_solid(self, chi: np.ndarray | None = None, u_s: np.ndarray | None = None) -> None:
         """Set the solid fraction and solid velocity on the local cells (owned + ghosts).
@@ -271,6 +297,7 @@ class FluidSolver:
             dt=dt,
             stabilization=self.params.stabilization,
             dx=self.dx,
+            exchange=self.exchange,
         )
 
     def _traction_terms(self, v):

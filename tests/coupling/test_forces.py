@@ -17,7 +17,7 @@ from fem_dem.mesh import Tags, box, rectangle
 from forms.navier_stokes import brinkman_resistance
 
 
-def setup(comm, dim, d, centres):
+def setup(comm, dim, d, centres, sink="drag"):
     n = len(centres)
     tm = (
         rectangle(comm, (0, 0), (1, 1), (32, 32))
@@ -45,31 +45,38 @@ def setup(comm, dim, d, centres):
     w = rng.normal(size=(n, 3))
     if dim == 2:
         w[:, :2] = 0
-    state = ParticleState(x=x, v=v, w=w, r=np.full(n, d / 2), rho=2500.0, type=0, dim=dim)
+    r = np.broadcast_to(np.asarray(d, dtype=float) / 2, (n,)).copy()
+    state = ParticleState(x=x, v=v, w=w, r=r, rho=2500.0, type=0, dim=dim)
     proj = SolidProjector(s.mesh, order=8)
-    proj.project(state, s.chi, s.u_s)
-    return s, state, HydrodynamicForces(s, proj, ParticleProbe(s))
+    hf = HydrodynamicForces(s, proj, ParticleProbe(s), unresolved_sink=sink)
+    hf.prepare(state)
+    return s, state, hf
 
 
 def sink_integrals(s):
-    """int sigma_B (u - u_s) dx and int x x sigma_B (u - u_s) dx over the domain."""
+    """int f dx and int x x f dx over the domain, f the fluid's whole particle sink:
+    sigma_B (u - u_s) (solver quadrature) + beta_h u - m_p (the exchange's rule)."""
     u = ufl.split(s.w)[0]
-    f = brinkman_resistance(s.chi, s.eta, s.mu, s.K) * (u - s.u_s)
     x = ufl.SpatialCoordinate(s.mesh)
     g = s.mesh.geometry.dim
+    ex = s.exchange
+    parts = [(brinkman_resistance(s.chi, s.eta, s.mu, s.K) * (u - s.u_s), s.dx)]
+    if ex is not None:
+        parts.append((ex.beta * u - ex.m, ex.dx))
 
-    def integ(e):
-        return s.comm.allreduce(fem.assemble_scalar(fem.form(e * ufl.dx)), op=MPI.SUM)
+    def integ(fun):
+        val = sum(fem.assemble_scalar(fem.form(fun(f) * dx)) for f, dx in parts)
+        return s.comm.allreduce(val, op=MPI.SUM)
 
-    F = np.array([integ(f[k]) for k in range(g)])
+    F = np.array([integ(lambda f, k=k: f[k]) for k in range(g)])
     if g == 2:
-        L = np.array([0.0, 0.0, integ(x[0] * f[1] - x[1] * f[0])])
+        L = np.array([0.0, 0.0, integ(lambda f: x[0] * f[1] - x[1] * f[0])])
     else:
         L = np.array(
             [
-                integ(x[1] * f[2] - x[2] * f[1]),
-                integ(x[2] * f[0] - x[0] * f[2]),
-                integ(x[0] * f[1] - x[1] * f[0]),
+                integ(lambda f: x[1] * f[2] - x[2] * f[1]),
+                integ(lambda f: x[2] * f[0] - x[0] * f[2]),
+                integ(lambda f: x[0] * f[1] - x[1] * f[0]),
             ]
         )
     return F, L
@@ -92,23 +99,49 @@ def test_resolved_forces_balance_the_sink(dim):
     np.testing.assert_allclose(L, sink_L, rtol=0, atol=1e-10 * np.abs(sink_L).max())
 
 
-def test_unresolved_particles_follow_the_drag_law():
+@pytest.mark.validation
+@pytest.mark.parametrize("dim", [2, 3])
+def test_mixed_forces_balance_the_sink(dim):
+    """Resolved (penalty) and unresolved (drag-reaction point forces) particles together:
+    their exchange forces sum to the fluid's whole sink, force and angular momentum."""
+    d = [0.3, 0.02, 0.02, 0.03, 0.3] if dim == 2 else [0.35, 0.03, 0.03, 0.05, 0.35]
+    centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.45, 0.75, 0.4], [0.8, 0.8, 0.2]]
+    centres.append([0.62, 0.68, 0.7])
+    s, state, hf = setup(MPI.COMM_WORLD, dim, d, centres)
+    F, T, rep = hf.compute(state)
+    np.testing.assert_array_equal(rep.resolved, [True, False, False, False, True])
+    sink_F, sink_L = sink_integrals(s)
+    Fx = rep.exchange[:, :dim]
+    scale = np.abs(Fx).sum()
+    np.testing.assert_allclose(Fx.sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
+    L = T.sum(axis=0) + np.cross(state.x, rep.exchange).sum(axis=0)
+    np.testing.assert_allclose(L, sink_L, rtol=0, atol=1e-10 * np.abs(sink_L).max())
+    # the unresolved exchange alone is a drag law's share: not a negligible part
+    assert np.abs(Fx[1:4]).sum() > 1e-3 * scale
+
+
+@pytest.mark.parametrize("sink", ["drag", "penalty"])
+def test_unresolved_particles_follow_the_drag_law(sink):
     centres = [[0.31, 0.52, 0], [0.66, 0.27, 0]]
-    s, state, hf = setup(MPI.COMM_WORLD, 2, 0.02, centres)  # d/h = 0.64
+    s, state, hf = setup(MPI.COMM_WORLD, 2, 0.02, centres, sink)  # d/h = 0.64
     F, T, rep = hf.compute(state)
     assert not rep.resolved.any()
     u, gp = hf.probe.evaluate(state.x)
     ref = drag_force(state.v[:, :2] - u, state.r, 1000.0, 1e-3, 2) - state.volume[:, None] * gp
     np.testing.assert_allclose(F[:, :2], ref, rtol=1e-12)
     assert np.all(T == 0)
+    # "penalty": the particles' volume is in chi_s; "drag": only in the solid fraction
+    assert (s.chi.x.array.max() > 0) == (sink == "penalty")
+    assert s.phi.x.array.max() > 0
 
 
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_forces_parallel_equal_serial():
-    centres = [[0.3, 0.3, 0], [0.7, 0.5, 0], [0.5, 0.8, 0], [0.2, 0.7, 0]]
-    par = setup(MPI.COMM_WORLD, 2, 0.25, centres)
-    ser = setup(MPI.COMM_SELF, 2, 0.25, centres)
+    centres = [[0.3, 0.3, 0], [0.7, 0.5, 0], [0.5, 0.8, 0], [0.2, 0.7, 0], [0.5, 0.5, 0]]
+    d = [0.25, 0.02, 0.25, 0.03, 0.02]  # resolved and unresolved, one on a partition face
+    par = setup(MPI.COMM_WORLD, 2, d, centres)
+    ser = setup(MPI.COMM_SELF, 2, d, centres)
     Fp, Tp, _ = par[2].compute(par[1])
     Fs, Ts, _ = ser[2].compute(ser[1])
     np.testing.assert_allclose(Fp, Fs, rtol=1e-10, atol=1e-14)

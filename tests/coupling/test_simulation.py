@@ -41,12 +41,15 @@ def test_neutral_tracers_follow_streamlines_and_leave_through_the_outlet():
     local fluid speed, and are removed (and counted) at the outlet."""
     fl = channel()
     ys = np.array([0.003, 0.005, 0.0065])
+    u_exact = 6 * 0.01 * ys * (0.01 - ys) / 0.01**2
     st = tracers(ys)
+    # released with the local fluid velocity (a particle released at rest pushes the
+    # fluid back, and then travels with the disturbance it made: it drifts by 0.1 d)
+    st.v[:, 0] = u_exact
     dem = DEM(st, [Material()], gravity=(0, -9.81, 0), dt=2e-3, contact="nonsmooth")
     sim = Simulation(fl, dem, dt=2e-3, outlet_x=0.035)
-    for _ in range(250):  # 0.5 s: the tracers have relaxed to the flow
+    for _ in range(250):  # 0.5 s
         sim.step()
-    u_exact = 6 * 0.01 * ys * (0.01 - ys) / 0.01**2
     assert not sim.last_report.resolved.any()
     np.testing.assert_allclose(st.v[:, 0], u_exact, rtol=2e-2)
     np.testing.assert_allclose(st.x[:, 1], ys, atol=1e-2 * 2e-4)
