@@ -35,6 +35,7 @@ import ufl
 __all__ = [
     "BDFCoefficients",
     "Exchange",
+    "exchange_residual",
     "brinkman_resistance",
     "darcy_resistance",
     "momentum_residual",
@@ -125,13 +126,20 @@ class Exchange:
         beta: scalar field (e.g. DG 2k), tested exactly by ``dx``.
         m: vector field (DG k).
         beta_mean: a non-negative cell-wise resistance (DG0), for the stabilization.
-        dx: measure exact for ``beta u . v`` (degree 4k).
+        degree: quadrature degree exact for ``beta u . v`` (4k).
     """
 
     beta: object
     m: object
     beta_mean: object
-    dx: object
+    degree: int
+
+
+def exchange_residual(u, v, exchange: Exchange, dx):
+    """Weak form ``(beta u - m, v)`` of an ``Exchange`` on the measure ``dx`` (which
+    should carry ``exchange.degree``). It is not part of the SUPG residual: it stands
+    for point forces, not for a term of the strong equations."""
+    return ufl.inner(exchange.beta * u - exchange.m, v) * dx
 
 
 def sink(u, sigma, u_s, exchange=None):
@@ -139,16 +147,14 @@ def sink(u, sigma, u_s, exchange=None):
     return sigma * (u - u_s)
 
 
-def momentum_residual(u, p, *, b, rho, mu, sigma, u_s, f, dudt=None, exchange=None):
+def momentum_residual(u, p, *, b, rho, mu, sigma, u_s, f, dudt=None):
     """Strong momentum residual.
 
-    ``R = rho (dudt + (b.grad)u) - mu lap u + grad p + sigma (u - u_s) [+ beta u - m] - f``;
+    ``R = rho (dudt + (b.grad)u) - mu lap u + grad p + sigma (u - u_s) - f``;
 
     ``div(grad(u))`` is evaluated cell-wise (exact for P2 on affine cells).
     """
     r = -mu * ufl.div(ufl.grad(u)) + ufl.grad(p) + sink(u, sigma, u_s) - f
-    if exchange is not None:
-        r = r + exchange.beta * u - exchange.m
     if dudt is not None:
         r = r + rho * dudt
     if b is not None:
@@ -173,7 +179,7 @@ def navier_stokes_residual(
     dt=None,
     stabilization=True,
     dx=None,
-    exchange=None,
+    tau_resistance=None,
 ):
     """Weak residual ``F(u, p; v, q)`` of the Navier-Stokes-Brinkman-Darcy equations.
 
@@ -194,8 +200,9 @@ def navier_stokes_residual(
         dt: time step Constant (used by the stabilization scale), or None.
         stabilization: add the SUPG and grad-div terms.
         dx: integration measure (default: dx on the test function's mesh).
-        exchange: an ``Exchange`` (implicit sink ``beta u - m``: the drag reaction of
-            unresolved particles), or None.
+        tau_resistance: a further resistance the SUPG scale should see (the cell mean
+            of an ``Exchange``), or None. The exchange's own term is
+            ``exchange_residual``.
     """
     dx = dx or ufl.Measure("dx", domain=ufl.domain.extract_unique_domain(v))
     F = (
@@ -205,19 +212,15 @@ def navier_stokes_residual(
         + ufl.inner(sink(u, sigma, u_s), v) * dx
         - ufl.inner(f, v) * dx
     )
-    if exchange is not None:
-        F += ufl.inner(exchange.beta * u - exchange.m, v) * exchange.dx
     if dudt is not None:
         F += rho * ufl.inner(dudt, v) * dx
     if b is not None:
         F += rho * ufl.inner(ufl.dot(ufl.grad(u), b), v) * dx
     if stabilization:
-        resistance = sigma if exchange is None else sigma + exchange.beta_mean
+        resistance = sigma if tau_resistance is None else sigma + tau_resistance
         tau_m, tau_c = stabilization_parameters(b, h, rho, mu, resistance, dt)
         if b is not None:
-            R = momentum_residual(
-                u, p, b=b, rho=rho, mu=mu, sigma=sigma, u_s=u_s, f=f, dudt=dudt, exchange=exchange
-            )
+            R = momentum_residual(u, p, b=b, rho=rho, mu=mu, sigma=sigma, u_s=u_s, f=f, dudt=dudt)
             F += tau_m * ufl.inner(ufl.dot(ufl.grad(v), b), R) * dx
             F += tau_c * ufl.div(u) * ufl.div(v) * dx
     return F

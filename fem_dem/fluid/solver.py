@@ -27,6 +27,7 @@ from forms.navier_stokes import (
     Exchange,
     brinkman_resistance,
     darcy_resistance,
+    exchange_residual,
     navier_stokes_residual,
 )
 
@@ -204,9 +205,23 @@ class FluidSolver:
             self.m_p = fem.Function(
                 fem.functionspace(msh, ("DG", k, (msh.geometry.dim,))), name="m_p"
             )
-            dxe = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 4 * k})
-            self.exchange = Exchange(self.beta_h, self.m_p, self.beta, dxe)
+            self.exchange = Exchange(self.beta_h, self.m_p, self.beta, 4 * k)
+            self.exchange_cells = np.zeros(0, dtype=np.int32)
         return self.exchange
+
+    def _exchange_forms(self):
+        """Bilinear and linear forms of the exchange on the cells that hold point forces
+        (``exchange_cells``, owned), rebuilt each step (the compiled code is cached)."""
+        ex = self.exchange
+        dxe = ufl.Measure(
+            "dx",
+            domain=self.mesh,
+            subdomain_data=[(1, self.exchange_cells)],
+            metadata={"quadrature_degree": ex.degree},
+        )
+        (u, _), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
+        F = exchange_residual(u, v, ex, dxe(1))
+        return fem.form(ufl.lhs(F)), fem.form(ufl.rhs(F))
 
     def set_solid(self, chi: np.ndarray | None = None, u_s: np.ndarray | None = None) -> None:
         """Set the solid fraction and solid velocity on the local cells (owned + ghosts).
@@ -297,7 +312,7 @@ class FluidSolver:
             dt=dt,
             stabilization=self.params.stabilization,
             dx=self.dx,
-            exchange=self.exchange,
+            tau_resistance=self.beta,
         )
 
     def _traction_terms(self, v):
@@ -362,11 +377,19 @@ class FluidSolver:
         A, b = self._A, self._b
         A.zeroEntries()
         fpetsc.assemble_matrix(A, self._a_form, bcs=self.bcs)
+        ex_forms = self._exchange_forms() if self.exchange is not None else None
+        if ex_forms is not None:  # adds; bc rows/cols skipped, their diagonal re-inserted
+            A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)  # the diagonal was inserted
+            A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
+            fpetsc.assemble_matrix(A, ex_forms[0], bcs=self.bcs, diagonal=1.0)
         A.assemble()
         with b.localForm() as loc:
             loc.set(0.0)
         fpetsc.assemble_vector(b, self._L_form)
         fpetsc.apply_lifting(b, [self._a_form], bcs=[self.bcs])
+        if ex_forms is not None:
+            fpetsc.assemble_vector(b, ex_forms[1])
+            fpetsc.apply_lifting(b, [ex_forms[0]], bcs=[self.bcs])
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fpetsc.set_bc(b, self.bcs)
         ns = self._pressure_nullspace(A)
@@ -437,6 +460,9 @@ class FluidSolver:
         u, p = ufl.split(self.w)
         v, q = ufl.TestFunctions(self.W)
         F = self.residual(u, p, v, q, b=u if convection else None) + self._traction_terms(v)
+        if self.exchange is not None:
+            md = {"quadrature_degree": self.exchange.degree}
+            F += exchange_residual(u, v, self.exchange, ufl.Measure("dx", self.mesh, metadata=md))
         J = ufl.derivative(F, self.w, ufl.TrialFunction(self.W))
         Fc, Jc = fem.form(F), fem.form(J)
         self._L_form = Fc

@@ -62,7 +62,8 @@ def sink_integrals(s):
     ex = s.exchange
     parts = [(brinkman_resistance(s.chi, s.eta, s.mu, s.K) * (u - s.u_s), s.dx)]
     if ex is not None:
-        parts.append((ex.beta * u - ex.m, ex.dx))
+        md = {"quadrature_degree": ex.degree}
+        parts.append((ex.beta * u - ex.m, ufl.Measure("dx", s.mesh, metadata=md)))
 
     def integ(fun):
         val = sum(fem.assemble_scalar(fem.form(fun(f) * dx)) for f, dx in parts)

@@ -1,0 +1,78 @@
+"""Unresolved settling: one particle in a closed water-filled box, coupled two ways
+(Brinkman method, drag law + drag reaction as point forces), against the drag-law ODE.
+
+    tools/run python3 demos/settling_unresolved.py            # the table of the note
+    tools/run python3 demos/settling_unresolved.py --quick    # 2D only, seconds
+
+For each case (dimension, particle density, diameter d, cells per box side) it prints
+d/h, the drag-law terminal velocity v_t, the coupled speed relative to the ODE's at
+the same time after 4, 8 and 16 particle response times tau (from 8 tau on the ODE is
+within 0.03 % of v_t), whether the speed at 8 tau is within 2 % of v_t, and the run
+time. The excess over v_t is the
+liquid the particle sets moving around itself (its self-induced velocity): in 3D it
+grows like d/h and settles; in 2D (a disk of unit depth stands for a row of beads
+across the depth, whose drag per unit depth does not depend on d) it grows with time
+and like (d/h)^2 (METHOD.md section 8 wants 2 % for the unresolved regime: the
+"pass" column). Writes output/settling_unresolved.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem.cases.settling import run_settling
+
+CASES_2D = [(2, rho, 2e-4, n, 0.08) for rho in (2500.0, 1200.0) for n in (2, 4, 8, 16)]
+CASES_3D = [(3, rho, d, n, 0.04) for rho in (2500.0, 1200.0) for d, n in ((2e-4, 4), (2e-4, 8))]
+CASES_3D += [(3, 2500.0, d, 4, 0.04) for d in (5e-4, 1e-3, 2e-3)]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="2D cases only")
+    ap.add_argument("--out", default="output/settling_unresolved.csv")
+    args = ap.parse_args()
+    cases = CASES_2D if args.quick else CASES_2D + CASES_3D
+    comm = MPI.COMM_WORLD
+    rows = []
+    head = f"{'dim':>3} {'rho_p':>6} {'d mm':>6} {'n':>3} {'d/h':>7} {'v_t m/s':>9}"
+    head += f" {'4 tau':>8} {'8 tau':>8} {'16 tau':>8} {'pass':>5} {'time s':>7}"
+    if comm.rank == 0:
+        print("one particle settling in a closed water box: coupled speed / ODE speed - 1")
+        print(head)
+        print("-" * len(head))
+    for dim, rho, d, n, L in cases:
+        t0 = time.perf_counter()
+        r = run_settling(dim=dim, d=d, rho_p=rho, n_cells=n, box_size=L, n_tau=16, comm=comm)
+        el = time.perf_counter() - t0
+        errs = [float(np.interp(k * r.tau, r.t, r.v / r.v_ode)) - 1 for k in (4, 8, 16)]
+        v8 = float(np.interp(8 * r.tau, r.t, r.v))
+        ok = abs(v8 / r.v_terminal - 1) <= 0.02
+        row = dict(dim=dim, rho_p=rho, d=d, n=n, d_over_h=r.d_over_h, v_t=r.v_terminal)
+        row.update(err_4tau=errs[0], err_8tau=errs[1], err_16tau=errs[2], seconds=el)
+        rows.append(row)
+        if comm.rank == 0:
+            print(
+                f"{dim:3d} {rho:6.0f} {d * 1e3:6.2f} {n:3d} {r.d_over_h:7.4f} {r.v_terminal:9.5f}"
+                f" {errs[0]:+8.4f} {errs[1]:+8.4f} {errs[2]:+8.4f} {'yes' if ok else 'no':>5}"
+                f" {el:7.1f}",
+                flush=True,
+            )
+    if comm.rank == 0:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with out.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

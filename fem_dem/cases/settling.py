@@ -1,0 +1,150 @@
+"""One particle settling in a closed, liquid-filled box: the coupled Brinkman method in
+the unresolved regime against the drag-law ODE (METHOD.md section 8).
+
+The reference is the particle's own equation of motion in a quiescent liquid,
+``m dv/dt = (m - rho_f V) g - beta(|v|) v`` (``beta = 1/2 rho_f A C_D(Re) |v|``, the
+same drag law, no added mass: the code has none), integrated with RK4 on a fine
+step, and its terminal velocity, the root of ``(m - rho_f V) g = beta(v) v``.
+
+The coupled run differs from it only through the fluid's response to the particle:
+the drag's reaction sets the liquid around the particle in motion (the self-induced
+velocity of unresolved CFD-DEM), so the slip, hence the drag, is smaller and the
+particle falls faster. In 3D the excess grows like ``d/h``. In 2D a disk of unit
+depth stands for a row of beads across the depth (METHOD.md "2D equivalence") whose
+drag per unit depth, ``(9/2) pi mu v`` in the Stokes limit, does not depend on d: the
+liquid it sets moving spreads by diffusion and, while its width ``sqrt(nu t)`` is
+below the cell size, the excess is about ``(9/2) pi nu t / h^2``. Both are measured by
+``demos/settling_unresolved.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem.coupling import Simulation
+from fem_dem.coupling.drag import drag_coefficient
+from fem_dem.dem import DEM, Material, ParticleState
+from fem_dem.fluid import FluidParameters, FluidSolver, Wall
+from fem_dem.mesh import Tags, box, rectangle
+
+__all__ = ["SettlingResult", "drag_law_ode", "run_settling", "terminal_velocity"]
+
+G = 9.81
+
+
+def _mass_volume(d, rho_p, dim):
+    r = d / 2
+    vol = np.pi * r**2 if dim == 2 else 4.0 / 3.0 * np.pi * r**3
+    return rho_p * vol, vol
+
+
+def terminal_velocity(d, rho_p, rho_f, mu, dim, law="schiller-naumann") -> float:
+    """Root of ``(m - rho_f V) g = beta(v) v`` (bisection), m/s."""
+    m, vol = _mass_volume(d, rho_p, dim)
+    w = (m - rho_f * vol) * G
+    if w <= 0:
+        raise ValueError("the particle must be heavier than the liquid it displaces")
+    lo, hi = 0.0, 1.0
+    while drag_coefficient(hi, d / 2, rho_f, mu, dim, law) * hi < w:
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if drag_coefficient(mid, d / 2, rho_f, mu, dim, law) * mid < w:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def drag_law_ode(t, d, rho_p, rho_f, mu, dim, law="schiller-naumann", substeps=200):
+    """Settling speed v(t) (positive downwards) of the ODE at the times ``t`` (from rest)."""
+    m, vol = _mass_volume(d, rho_p, dim)
+    w = (m - rho_f * vol) * G
+
+    def acc(v):
+        return (w - drag_coefficient(abs(v), d / 2, rho_f, mu, dim, law) * v) / m
+
+    out = np.zeros(len(t))
+    v, t0 = 0.0, 0.0
+    for k, t1 in enumerate(t):
+        h = (t1 - t0) / substeps
+        for _ in range(substeps if t1 > t0 else 0):
+            k1 = acc(v)
+            k2 = acc(v + 0.5 * h * k1)
+            k3 = acc(v + 0.5 * h * k2)
+            k4 = acc(v + h * k3)
+            v += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[k], t0 = v, t1
+    return out
+
+
+@dataclass
+class SettlingResult:
+    t: np.ndarray  # coupled step times (s)
+    v: np.ndarray  # particle's settling speed (m/s, positive down)
+    v_ode: np.ndarray  # drag-law ODE at the same times
+    v_terminal: float  # drag-law terminal velocity
+    d_over_h: float  # the particle's d / (its cell's size h)
+    tau: float  # particle response time m / beta(v_terminal)
+    fluid_speed: float  # max |u| at the end (m/s): the liquid the particle set moving
+
+    @property
+    def error(self) -> float:
+        """Relative difference of the final speed from the terminal velocity."""
+        return float(self.v[-1] / self.v_terminal - 1)
+
+
+def run_settling(
+    dim: int = 3,
+    d: float = 2e-4,
+    rho_p: float = 2500.0,
+    box_size: float = 0.04,
+    n_cells: int = 8,
+    n_tau: float = 8.0,
+    steps_per_tau: float = 4.0,
+    rho_f: float = 998.0,
+    mu: float = 1.0e-3,
+    drag_law: str = "schiller-naumann",
+    unresolved_sink: str = "drag",
+    comm=MPI.COMM_WORLD,
+) -> SettlingResult:
+    """Release one particle at rest at the centre of a closed box of side ``box_size``
+    (``n_cells`` per side) and couple for ``n_tau`` response times."""
+    vt = terminal_velocity(d, rho_p, rho_f, mu, dim, drag_law)
+    m, _ = _mass_volume(d, rho_p, dim)
+    tau = m / drag_coefficient(vt, d / 2, rho_f, mu, dim, drag_law)
+    dt = tau / steps_per_tau
+    n_steps = int(np.ceil(n_tau * steps_per_tau))
+    L = box_size
+    if dim == 2:
+        tm = rectangle(comm, (0, 0), (L, L), (n_cells, n_cells))
+    else:
+        tm = box(comm, (0, 0, 0), (L, L, L), (n_cells,) * 3)
+    walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
+    fluid = FluidSolver(tm, walls, FluidParameters(rho=rho_f, mu=mu))
+    x = np.zeros((1, 3))
+    # off the mesh's faces and edges: a generic point of a cell
+    x[0, :dim] = 0.5 * L + np.array([0.0123, 0.0311, 0.0217])[:dim] * L / n_cells
+    state = ParticleState(
+        x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim
+    )
+    dem = DEM(state, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
+    sim = Simulation(fluid, dem, dt, drag_law=drag_law, unresolved_sink=unresolved_sink)
+    t, v = np.zeros(n_steps), np.zeros(n_steps)
+    for k in range(n_steps):
+        sim.step()
+        t[k], v[k] = sim.t, -state.v[0, 1]
+    if sim.last_report.resolved.any():
+        raise ValueError(f"the particle is resolved (d/h = {sim.last_report.d_over_h[0]:.2f})")
+    return SettlingResult(
+        t,
+        v,
+        drag_law_ode(t, d, rho_p, rho_f, mu, dim, drag_law),
+        vt,
+        float(sim.last_report.d_over_h[0]),
+        tau,
+        fluid.comm.allreduce(float(np.abs(fluid.w.x.array[fluid._V_to_W]).max()), op=MPI.MAX),
+    )

@@ -1,0 +1,48 @@
+"""Unresolved regime: one particle settling in a closed water box, coupled both ways,
+reaches the terminal velocity of its drag-law ODE (METHOD.md section 8: within 2 %),
+in 2D and 3D, for two density ratios; the excess is the particle's self-induced
+velocity and grows with d/h (demos/settling_unresolved.py gives the table)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fem_dem.cases.settling import drag_law_ode, run_settling, terminal_velocity
+from fem_dem.coupling.drag import drag_coefficient
+
+
+def test_reference_ode():
+    """The reference: the terminal velocity balances the buoyant weight, the ODE
+    approaches it, and in the Stokes limit v_t = (rho_p - rho_f) g d^2 / (18 mu)."""
+    d, rho_p, rho_f, mu = 2e-4, 2500.0, 998.0, 1e-3
+    vt = terminal_velocity(d, rho_p, rho_f, mu, 3)
+    w = (rho_p - rho_f) * 9.81 * np.pi * d**3 / 6
+    assert drag_coefficient(vt, d / 2, rho_f, mu, 3) * vt == pytest.approx(w, rel=1e-12)
+    v = drag_law_ode(np.array([0.01, 0.05, 0.2]), d, rho_p, rho_f, mu, 3)
+    assert np.all(np.diff(v) > 0) and v[-1] == pytest.approx(vt, rel=1e-6)
+    small = 2e-6  # Re = 7e-6: the Schiller-Naumann correction is 4e-5
+    stokes = (rho_p - rho_f) * 9.81 * small**2 / (18 * mu)
+    assert terminal_velocity(small, rho_p, rho_f, mu, 3) == pytest.approx(stokes, rel=1e-3)
+    # a 2D disk stands for beads of the same diameter: the same terminal velocity
+    assert terminal_velocity(d, rho_p, rho_f, mu, 2) == pytest.approx(vt, rel=1e-12)
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("rho_p", [2500.0, 1200.0])
+@pytest.mark.parametrize("dim, n_cells, box_size", [(2, 4, 0.08), (3, 4, 0.04)], ids=["2D", "3D"])
+def test_unresolved_settling_reaches_terminal_velocity(dim, n_cells, box_size, rho_p):
+    r = run_settling(dim=dim, d=2e-4, rho_p=rho_p, n_cells=n_cells, box_size=box_size)
+    print(f"{dim}D rho_p {rho_p}: d/h {r.d_over_h:.4f}, v / v_t - 1 = {r.error:+.4f}")
+    assert r.d_over_h < 0.02
+    assert abs(r.error) < 0.02
+    assert r.fluid_speed > 1e-4 * r.v_terminal  # the liquid does feel the particle
+
+
+@pytest.mark.validation
+def test_self_induced_velocity_grows_with_d_over_h():
+    """2D: the liquid the particle drags along makes it fall faster, more so on finer
+    meshes (its impulse is shared with less liquid)."""
+    errs = [run_settling(dim=2, d=2e-4, n_cells=n, box_size=0.08).error for n in (4, 8)]
+    print("2D errors at d/h = 0.007, 0.014:", errs)
+    assert 0 < errs[0] < errs[1]
