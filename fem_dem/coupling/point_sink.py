@@ -12,8 +12,8 @@ its weak form, tested with the velocity test function ``w``, is
 (the L2 projection of the point masses, one small solve per cell with the reference
 mass matrix) gives ``int beta_h u . w dx = sum_i beta_i u(x_i) . w(x_i)`` exactly
 (integrated with a degree-4k rule, on the cells that hold particles only). Likewise
-``m_p`` in DG_k (vector) with ``int_c m_p . w = sum_i beta_i v_i . w(x_i)``. The fluid step then carries the implicit
-sink ``beta_h u - m_p``; its integral (``w`` = a constant vector) is
+``m_p`` in DG_k (vector) with ``int_c m_p . w = sum_i beta_i v_i . w(x_i)``. The fluid
+step then carries the implicit sink ``beta_h u - m_p``; its integral (``w`` = a constant vector) is
 ``sum_i beta_i (u(x_i) - v_i)``: minus the sum of the drag forces on the particles,
 evaluated with the same new ``u`` at the same points, to round-off. ``beta_h`` itself
 oscillates inside a cell (it stands for a Dirac mass); only its moments are
