@@ -3,19 +3,21 @@
 A 2D box of water (20 mm x 40 mm, no-slip walls all round) holds a loose cloud of
 glass disks (d = 1 mm, rho = 2500 kg/m^3) that settles under gravity onto the floor.
 
-    fluid:     rho_f (du/dt + u.grad u) = -grad p + mu lap u - chi^2 mu/K (u - u_s)
+    fluid:     rho_f (du/dt + u.grad u) = -grad p + mu lap u - sum_i F_drag,i delta(x - x_i)
     particles: m dv/dt = (m - rho_f V) g + F_drag + F_p + contacts (non-smooth, inelastic)
 
-Each coupled step projects the disks onto the DG0 solid fraction and solid velocity
-(exact disk-triangle overlaps), advances the fluid (Taylor-Hood, BDF2), evaluates
-u and grad p at the disks and the drag (Schiller-Naumann, 2D-equivalent area), and
-advances the particles with perfectly inelastic hard contacts, whose time step is
-the fluid's. The particle permeability K = 1e-8 m^2 is a case parameter: see the
-README's note on the unresolved regime.
+The disks (d/h = 0.7) are unresolved: each coupled step projects them onto the DG0
+solid fraction (exact disk-triangle overlaps, an output here), evaluates u and grad p
+at the disks, turns the drag law (Schiller-Naumann, 2D-equivalent area) into point
+forces on the fluid (implicit, their reaction exactly), advances the fluid
+(Taylor-Hood, BDF2) and then the particles with perfectly inelastic hard contacts,
+whose time step is the fluid's. Particles larger than two cells would be penalized
+(chi_s^2 mu/K (u - u_s)) instead.
 
     tools/run python3 demos/settling_box.py [--particles N] [--t-end T]
 
-Outputs in output/settling/: fields.xdmf (+ .h5: u, p, chi_s over time, for ParaView),
+Outputs in output/settling/: fields.xdmf (+ .h5: u, p, chi_s (penalized solid, zero
+here) and solid_fraction over time, for ParaView),
 particles_NNNN.vtp (particle positions, radii, velocities; ParaView), snapshot_NNNN.png
 (solid fraction and particles, rendered off-screen), and series.csv (t, particle count,
 mean and max particle speed, bed height).
@@ -65,10 +67,10 @@ def snapshot(sim, path: Path) -> None:
     from dolfinx import plot
 
     grid = pyvista.UnstructuredGrid(*plot.vtk_mesh(sim.fluid.mesh))
-    grid.cell_data["chi_s"] = sim.fluid.chi.x.array[: grid.n_cells]
+    grid.cell_data["solid_fraction"] = sim.fluid.phi.x.array[: grid.n_cells]
     s = sim.dem.state
     pl = pyvista.Plotter(off_screen=True, window_size=(500, 900))
-    pl.add_mesh(grid, scalars="chi_s", cmap="Blues", clim=(0, 1), show_edges=False)
+    pl.add_mesh(grid, scalars="solid_fraction", cmap="Blues", clim=(0, 1), show_edges=False)
     for k in range(s.n):
         disc = pyvista.Disc(center=(s.x[k, 0], s.x[k, 1], 1e-5), inner=0, outer=s.r[k], c_res=24)
         pl.add_mesh(disc, color="orange")

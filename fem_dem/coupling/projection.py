@@ -25,6 +25,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 from dolfinx import fem
+from mpi4py import MPI
 
 from fem_dem.coupling.locate import CellLocator, locate_points
 
@@ -94,17 +95,19 @@ def _deposit(
     members,
     eps,
     num_owned,
+    wscale,
     vol,
     us,
 ):
-    """Add particle volumes (vol, (ncells,)) and volume x velocity (us, (ncells, 3))."""
+    """Add particle volumes (vol, (ncells,)) and volume x velocity (us, (ncells, 3));
+    particle i's node weights are multiplied by wscale[i]."""
     n = x.shape[0]
     m = ref_pts.shape[0]
     gdim = x0.shape[1]
     p = np.empty((1, gdim))
     for i in range(n):
         ca, sa = _azimuth(ids[i])
-        scale = r[i] ** dim
+        scale = r[i] ** dim * wscale[i]
         for k in range(m):
             ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
             p[0, 0] = x[i, 0] + ox
@@ -120,6 +123,99 @@ def _deposit(
             us[c, 0] += wt * (v[i, 0] + w[i, 1] * oz - w[i, 2] * oy)
             us[c, 1] += wt * (v[i, 1] + w[i, 2] * ox - w[i, 0] * oz)
             us[c, 2] += wt * (v[i, 2] + w[i, 0] * oy - w[i, 1] * ox)
+
+
+@numba.njit(cache=True)
+def _inside_weight(
+    x, r, ids, ref_pts, ref_w, dim, x0, invJ, gidx, lo, h, nb, start, members, eps, num_owned
+):
+    """Sum of the node weights of each particle that fall in owned cells (n,)."""
+    n = x.shape[0]
+    out = np.zeros(n)
+    p = np.empty((1, x0.shape[1]))
+    for i in range(n):
+        ca, sa = _azimuth(ids[i])
+        for k in range(ref_pts.shape[0]):
+            ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
+            p[0, 0] = x[i, 0] + ox
+            p[0, 1] = x[i, 1] + oy
+            p[0, 2] = x[i, 2] + oz
+            c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
+            if c >= 0 and c < num_owned:
+                out[i] += ref_w[k] * r[i] ** dim
+    return out
+
+
+@numba.njit(cache=True)
+def _planes_hit(x, r, normals, offsets, blo, bhi):
+    """Per sphere: how many boundary planes cut it (within their facets' bounding box)
+    and the signed distance (positive inside) of the centre to the last one."""
+    n = x.shape[0]
+    count = np.zeros(n, dtype=np.int64)
+    dist = np.zeros(n)
+    for i in range(n):
+        for k in range(normals.shape[0]):
+            sd = offsets[k] - (
+                normals[k, 0] * x[i, 0] + normals[k, 1] * x[i, 1] + normals[k, 2] * x[i, 2]
+            )
+            if abs(sd) >= r[i]:
+                continue
+            d2 = 0.0
+            for a in range(3):
+                e = max(blo[k, a] - x[i, a], 0.0, x[i, a] - bhi[k, a])
+                d2 += e * e
+            if d2 < r[i] * r[i]:
+                count[i] += 1
+                dist[i] = sd
+    return count, dist
+
+
+def boundary_planes(msh, tol: float = 1e-9):
+    """The distinct planes of the boundary facets of a 3D mesh, on every rank:
+    unit outward normals (P, 3), offsets (P,) (``n . x = offset`` on the plane) and the
+    bounding box of the facets on each plane (P, 3), (P, 3). Collective."""
+    from dolfinx.mesh import entities_to_geometry, exterior_facet_indices
+
+    tdim = msh.topology.dim
+    fdim = tdim - 1
+    msh.topology.create_connectivity(fdim, tdim)
+    facets = exterior_facet_indices(msh.topology)
+    nloc = msh.topology.index_map(fdim).size_local
+    facets = facets[facets < nloc]  # owned: each facet once
+    X = msh.geometry.x
+    fx = X[entities_to_geometry(msh, fdim, facets)]  # (F, 3, 3)
+    f2c = msh.topology.connectivity(fdim, tdim)
+    cells = np.array([f2c.links(f)[0] for f in facets], dtype=np.int32)
+    cx = X[entities_to_geometry(msh, tdim, cells)].mean(axis=1) if len(cells) else fx[:, 0]
+    nrm = np.cross(fx[:, 1] - fx[:, 0], fx[:, 2] - fx[:, 0])
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    cen = fx.mean(axis=1)
+    flip = np.einsum("ij,ij->i", nrm, cen - cx) < 0
+    nrm[flip] *= -1
+    off = np.einsum("ij,ij->i", nrm, cen)
+    allg = msh.comm.allgather((nrm, off, fx.min(axis=1), fx.max(axis=1)))
+    nrm = np.concatenate([a[0] for a in allg])
+    off = np.concatenate([a[1] for a in allg])
+    lo = np.concatenate([a[2] for a in allg])
+    hi = np.concatenate([a[3] for a in allg])
+    size = float(np.max(np.ptp(np.concatenate([lo, hi]), axis=0), initial=1.0))
+    key = np.round(np.column_stack([nrm, off / size]) / tol).astype(np.int64)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.ravel()
+    P = group.max(initial=-1) + 1
+    pn, po = np.zeros((P, 3)), np.zeros(P)
+    plo, phi = np.full((P, 3), np.inf), np.full((P, 3), -np.inf)
+    pn[group], po[group] = nrm, off
+    np.minimum.at(plo, group, lo)
+    np.maximum.at(phi, group, hi)
+    return pn, po, plo, phi
+
+
+def cap_inside_volume(r, s):
+    """Volume of a sphere of radius r on the inside of a plane at signed distance s
+    (positive: centre inside): the sphere minus the cap of height r - s."""
+    hc = np.clip(r - s, 0.0, 2 * r)
+    return 4.0 / 3.0 * np.pi * r**3 - np.pi * hc**2 * (3 * r - hc) / 3.0
 
 
 @numba.njit(cache=True, inline="always")
@@ -246,6 +342,40 @@ class SolidProjector:
         self.dim = msh.geometry.dim
         self.ref_pts, self.ref_w = particle_quadrature(self.dim, order)
         self.cell_volume = self.loc.cell_volumes()
+        self.comm = msh.comm
+        self._planes = boundary_planes(msh) if self.dim == 3 and exact else None
+
+    def weight_scales(self, state) -> np.ndarray:
+        """Per particle, the factor on its node weights (3D, ``exact``): for a sphere
+        cut by a single planar boundary, exact inside volume / quadrature inside volume,
+        so that its deposited total is exact; 1 otherwise (whole spheres are exact
+        anyway; at edges and curved boundaries the quadrature stands). Collective."""
+        scale = np.ones(state.n)
+        if self._planes is None or state.n == 0:
+            return scale
+        pn, po, plo, phi = self._planes
+        x3 = np.ascontiguousarray(state.x)
+        count, dist = _planes_hit(x3, np.ascontiguousarray(state.r), pn, po, plo, phi)
+        one = np.flatnonzero(count == 1)
+        if self.comm.allreduce(len(one), op=MPI.MAX) == 0:
+            return scale
+        L = self.loc
+        quad_loc = _inside_weight(
+            x3[one],
+            np.ascontiguousarray(state.r[one]),
+            np.ascontiguousarray(state.id[one]),
+            self.ref_pts,
+            self.ref_w,
+            self.dim,
+            *L.kernel_args,
+            L.num_owned,
+        )
+        quad = np.empty_like(quad_loc)
+        self.comm.Allreduce(quad_loc, quad, op=MPI.SUM)
+        exact = cap_inside_volume(state.r[one], dist[one])
+        ok = quad > 0
+        scale[one[ok]] = exact[ok] / quad[ok]
+        return scale
 
     def volumes(self, state, subset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Particle volume (ncells,) and volume-weighted solid velocity (ncells, 3) per
@@ -258,6 +388,7 @@ class SolidProjector:
         us = np.zeros((L.num_cells, 3))
         if state.dim != self.dim:
             raise ValueError(f"particles are {state.dim}D but the mesh is {self.dim}D")
+        wscale = self.weight_scales(state) if self.dim == 3 else np.ones(state.n)
         _deposit(
             state.x,
             state.v,
@@ -269,6 +400,7 @@ class SolidProjector:
             self.dim,
             *L.kernel_args,
             L.num_owned,
+            wscale,
             vol,
             us,
         )
@@ -331,7 +463,8 @@ class SolidProjector:
         n, m = nc.shape
         cflat = nc.ravel()
         pid = np.repeat(np.arange(n, dtype=np.int64), m)
-        wts = (self.ref_w[None, :] * r[:, None] ** self.dim).ravel()
+        ws = self.weight_scales(_Subset(state, subset))
+        wts = (self.ref_w[None, :] * (ws * r**self.dim)[:, None]).ravel()
         ok = (cflat >= 0) & (cflat < L.num_owned)
         key, inv = np.unique(pid[ok] * L.num_cells + cflat[ok], return_inverse=True)
         vols = np.bincount(inv, weights=wts[ok], minlength=len(key))

@@ -83,6 +83,38 @@ def test_boundary_cut_exact_2d():
         assert total(SolidProjector(tm.mesh, order=q), s, comm) == pytest.approx(exact, rel=1e-12)
 
 
+@pytest.mark.validation
+def test_boundary_cut_exact_3d():
+    """Spheres cut by one planar wall at 4 cells per diameter (centre inside, near and
+    outside the wall, on walls x = 0 and z = 1): the deposited total is the exact
+    spherical-cap volume for q >= 4; spheres at an edge keep the quadrature's."""
+    comm = MPI.COMM_WORLD
+    tm = box(comm, (0, 0, 0), (1, 1, 1), (12, 12, 12))
+    r = 2 / 12
+    cases = [([0.3 * r, 0.5, 0.5], 0.3 * r), ([-0.5 * r, 0.4, 0.6], -0.5 * r)]
+    cases.append(([0.55, 0.45, 1 - 0.9 * r], 0.9 * r))
+    for x, a in cases:
+        s = ParticleState(
+            x=[x], v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=[r], rho=2500.0, type=0, dim=3
+        )
+        hcap = r - a
+        exact = 4 / 3 * np.pi * r**3 - np.pi * hcap**2 * (3 * r - hcap) / 3
+        for q in (4, 8):
+            assert total(SolidProjector(tm.mesh, order=q), s, comm) == pytest.approx(
+                exact, rel=1e-12
+            )
+    edge = ParticleState(
+        x=[[0.3 * r, 0.3 * r, 0.5]],
+        v=np.zeros((1, 3)),
+        w=np.zeros((1, 3)),
+        r=[r],
+        rho=2500.0,
+        type=0,
+        dim=3,
+    )
+    np.testing.assert_array_equal(SolidProjector(tm.mesh, order=4).weight_scales(edge), [1.0])
+
+
 def cut_errors(dim, orders):
     comm = MPI.COMM_WORLD
     if dim == 2:
