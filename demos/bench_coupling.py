@@ -2,10 +2,12 @@
 
 On a 2D box (200 x 200 cells, 80k triangles) with the fluid at rest plus a swirl, for
 N = 1e2 .. 1e5 disks of d = 0.6 h (unresolved) placed at random, it times per coupled
-step: the solid-fraction projection (``SolidProjector.project``), the point evaluation
-(``ParticleProbe.evaluate``, after a small move so that the cached cells are used),
-the force computation (``HydrodynamicForces.compute``, which evaluates again), and one
-fluid step, and prints the coupling's share of the full step and its cost per particle.
+step: the particles -> mesh part (``HydrodynamicForces.prepare``: the solid-fraction
+projection, a point evaluation for the drag coefficients, and the point-force fields of
+the drag reaction), one point evaluation alone (``ParticleProbe.evaluate``, after a
+small move so that the cached cells are used), the forces (``HydrodynamicForces.compute``,
+which evaluates again), and the fluid step with those point forces in it; it prints the
+coupling's cost per particle and its share of the full coupled step.
 
     tools/run python3 demos/bench_coupling.py [--max-n 100000]
 """
@@ -51,19 +53,19 @@ def main() -> None:
     u.interpolate(lambda x: np.vstack([np.sin(np.pi * x[1] / L), -np.sin(np.pi * x[0] / L)]))
     fl.w.x.array[fl._V_to_W] = u.x.array
     fl.w.x.scatter_forward()
-    t_fluid = best_of(lambda: fl.step(1e-3), repeat=2)
     h = L / NCELL
     d = 0.6 * h
     proj = SolidProjector(fl.mesh)
     probe = ParticleProbe(fl)
     forces = HydrodynamicForces(fl, proj, probe)
+    t_fluid = best_of(lambda: fl.step(1e-3), repeat=2)
     rng = np.random.default_rng(0)
     print(
         f"mesh {NCELL}x{NCELL} (x2 triangles), {fl.W.dofmap.index_map.size_global} dofs; "
-        f"one fluid step {t_fluid:.3f} s; disks d = 0.6 h; {comm.size} rank(s)"
+        f"fluid step without particles {t_fluid:.3f} s; disks d = 0.6 h; {comm.size} rank(s)"
     )
     print(
-        f"{'N':>7} {'project s':>10} {'evaluate s':>10} {'forces s':>9} "
+        f"{'N':>7} {'prepare s':>10} {'evaluate s':>10} {'forces s':>9} {'fluid s':>8} "
         f"{'us/particle':>11} {'coupling share':>14}"
     )
     n = 100
@@ -81,19 +83,22 @@ def main() -> None:
             dim=2,
         )
         if warm:  # compile the numba kernels outside the timings
-            proj.project(st, fl.chi, fl.u_s)
+            forces.prepare(st)
             forces.compute(st)
             warm = False
         probe.evaluate(st.x)  # fill the cell cache
-        t_proj = best_of(lambda st=st: proj.project(st, fl.chi, fl.u_s))
+        t_prep = best_of(lambda st=st: forces.prepare(st))
         st.x[:, :2] += 0.05 * h
         t_eval = best_of(lambda st=st: probe.evaluate(st.x))
-        t_forc = best_of(lambda st=st: forces.compute(st))
-        coupling = t_proj + t_forc  # compute() includes the evaluation
+        t_both = best_of(lambda st=st: (forces.prepare(st), forces.compute(st)))
+        t_forc = t_both - t_prep
+        forces.prepare(st)
+        t_step = best_of(lambda: fl.step(1e-3), repeat=2)
+        coupling = t_both
         if comm.rank == 0:
             print(
-                f"{n:7d} {t_proj:10.4f} {t_eval:10.4f} {t_forc:9.4f} "
-                f"{1e6 * coupling / n:11.2f} {coupling / (coupling + t_fluid):14.1%}",
+                f"{n:7d} {t_prep:10.4f} {t_eval:10.4f} {t_forc:9.4f} {t_step:8.3f} "
+                f"{1e6 * coupling / n:11.2f} {coupling / (coupling + t_step):14.1%}",
                 flush=True,
             )
         n *= 10

@@ -32,7 +32,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fem_dem.coupling import Simulation
-from fem_dem.dem import DEM, Material, ParticleState
+from fem_dem.dem import DEM, Material, ParticleState, rayleigh_time
 from fem_dem.fluid import FluidParameters, FluidSolver, Wall
 from fem_dem.io import FieldWriter, TimeSeries
 from fem_dem.mesh import Tags, rectangle
@@ -96,6 +96,13 @@ def main() -> None:
     parser.add_argument("--t-end", type=float, default=0.6)
     parser.add_argument("--every", type=int, default=50, help="output every N steps")
     parser.add_argument("--out", type=Path, default=OUT, help="output folder")
+    parser.add_argument(
+        "--contact",
+        choices=("nonsmooth", "soft"),
+        default="nonsmooth",
+        help="non-smooth (one DEM step per fluid step) or soft Hertz-Mindlin (DEM sub-steps "
+        "of a fifth of the Rayleigh time)",
+    )
     args = parser.parse_args()
     if args.particles < 1 or args.t_end <= 0:
         parser.error("need --particles >= 1 and --t-end > 0")
@@ -108,15 +115,13 @@ def main() -> None:
         FluidParameters(rho=RHO_F, mu=MU, K=K),
     )
     state = initial_cloud(args.particles)
-    dem = DEM(
-        state,
-        [Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)],
-        gravity=(0, -9.81, 0),
-        dt=DT,
-        contact="nonsmooth",
-    )
+    glass = Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)
+    n_sub = 1
+    if args.contact == "soft":  # sub-steps of at most 0.2 Rayleigh times
+        n_sub = int(np.ceil(DT / (0.2 * rayleigh_time(state.r.min(), RHO_P, glass))))
+    dem = DEM(state, [glass], gravity=(0, -9.81, 0), dt=DT / n_sub, contact=args.contact)
     dem.add_box((0, 0), (W, H))
-    sim = Simulation(fluid, dem, DT)
+    sim = Simulation(fluid, dem, DT, n_sub=n_sub)
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
     series = TimeSeries(out / "series.csv", ["t", "n", "mean_speed", "max_speed", "bed_top"], comm)
@@ -142,7 +147,11 @@ def main() -> None:
                     print(
                         f"t = {sim.t:.3f} s: mean speed {sp.mean():.4f} m/s, max "
                         f"{sp.max():.4f} m/s, top of the particles {(state.x[:, 1]).max():.4f} m,"
-                        f" contact solver {dem.last_nonsmooth[0]} iterations",
+                        + (
+                            f" contact solver {dem.last_nonsmooth[0]} iterations"
+                            if args.contact == "nonsmooth"
+                            else f" {n_sub} DEM sub-steps"
+                        ),
                         flush=True,
                     )
     series.close()

@@ -29,8 +29,10 @@ from mpi4py import MPI
 from fem_dem.cases.settling import run_settling
 
 CASES_2D = [(2, rho, 2e-4, n, 0.08) for rho in (2500.0, 1200.0) for n in (2, 4, 8, 16)]
-CASES_3D = [(3, rho, d, n, 0.04) for rho in (2500.0, 1200.0) for d, n in ((2e-4, 4), (2e-4, 8))]
-CASES_3D += [(3, 2500.0, d, 4, 0.04) for d in (5e-4, 1e-3, 2e-3)]
+# 3D: 4 cells per side, the box (and so h) shrinking; one 8-cell box of the same h as
+# the 20 mm one (the box size at fixed h)
+CASES_3D = [(3, rho, 2e-4, 4, L) for rho in (2500.0, 1200.0) for L in (0.04, 0.02, 0.01, 0.005)]
+CASES_3D += [(3, 2500.0, 2e-4, 8, 0.04)]
 
 
 def main() -> None:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 __all__ = ["main"]
 
 
@@ -31,12 +33,61 @@ def _info(args) -> int:
     return 0
 
 
+def _settle(args) -> int:
+    from mpi4py import MPI
+
+    from fem_dem.cases.settling import run_settling
+
+    try:
+        r = run_settling(
+            dim=args.dim,
+            d=args.d,
+            rho_p=args.rho_p,
+            box_size=args.box,
+            n_cells=args.cells,
+            n_tau=args.n_tau,
+            steps_per_tau=args.steps_per_tau,
+            drag_law=args.drag_law,
+            unresolved_sink=args.sink,
+        )
+    except ValueError as e:
+        print(f"fem-dem settle: {e}", file=sys.stderr)
+        return 2
+    if MPI.COMM_WORLD.rank == 0:
+        print(
+            f"{args.dim}D, d = {args.d:g} m, rho_p = {args.rho_p:g} kg/m^3, d/h = {r.d_over_h:.4f}"
+        )
+        print(f"drag-law terminal velocity {r.v_terminal:.6g} m/s, tau = {r.tau:.4g} s")
+        print(f"{'t s':>10} {'v m/s':>12} {'ODE m/s':>12} {'v/ODE-1':>9}")
+        for k in np.unique(np.linspace(0, len(r.t) - 1, 9).astype(int)):
+            print(
+                f"{r.t[k]:10.5f} {r.v[k]:12.6g} {r.v_ode[k]:12.6g} {r.v[k] / r.v_ode[k] - 1:+9.4f}"
+            )
+        print(f"final speed / terminal velocity - 1 = {r.error:+.4f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fem-dem", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("info", help="versions of the stack and what PETSc offers").set_defaults(
         func=_info
     )
+    st = sub.add_parser(
+        "settle",
+        help="one particle settling in a closed water box (Brinkman coupling, unresolved) "
+        "against its drag-law ODE",
+    )
+    st.add_argument("--dim", type=int, choices=(2, 3), default=2)
+    st.add_argument("--d", type=float, default=2e-4, help="particle diameter (m)")
+    st.add_argument("--rho-p", type=float, default=2500.0, help="particle density (kg/m^3)")
+    st.add_argument("--box", type=float, default=0.08, help="box side (m)")
+    st.add_argument("--cells", type=int, default=4, help="cells per box side")
+    st.add_argument("--n-tau", type=float, default=8.0, help="duration, in response times")
+    st.add_argument("--steps-per-tau", type=float, default=4.0)
+    st.add_argument("--drag-law", default="schiller-naumann")
+    st.add_argument("--sink", choices=("drag", "penalty"), default="drag")
+    st.set_defaults(func=_settle)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -13,8 +13,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.validation
-def test_settling_box_comes_to_rest(tmp_path):
-    """60 disks settle onto the floor of a water-filled box and come to rest."""
+@pytest.mark.parametrize("contact", ["nonsmooth", "soft"])
+def test_settling_box_comes_to_rest(tmp_path, contact):
+    """60 disks settle onto the floor of a water-filled box and come to rest, with
+    either contact model (soft: Hertz-Mindlin with DEM sub-steps)."""
     cmd = [
         sys.executable,
         str(ROOT / "demos" / "settling_box.py"),
@@ -26,6 +28,8 @@ def test_settling_box_comes_to_rest(tmp_path):
         "250",
         "--out",
         str(tmp_path),
+        "--contact",
+        contact,
     ]
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]

@@ -113,6 +113,18 @@ def run_settling(
 ) -> SettlingResult:
     """Release one particle at rest at the centre of a closed box of side ``box_size``
     (``n_cells`` per side) and couple for ``n_tau`` response times."""
+    if dim not in (2, 3):
+        raise ValueError(f"dim must be 2 or 3, got {dim}")
+    if not (d > 0 and box_size > 0 and n_cells >= 1 and n_tau > 0 and steps_per_tau > 0):
+        raise ValueError("need d > 0, box_size > 0, n_cells >= 1, n_tau > 0 and steps_per_tau > 0")
+    h_edge = box_size / n_cells  # the cells' longest edge is sqrt(dim) times this
+    if d > 2.0 * np.sqrt(dim) * h_edge:
+        raise ValueError(
+            f"d = {d:g} m is larger than two cells (h = {np.sqrt(dim) * h_edge:g} m): this is "
+            "the resolved regime; use fewer cells per side or a smaller particle"
+        )
+    if d > 0.25 * box_size:
+        raise ValueError(f"the box ({box_size:g} m) must be much larger than the particle")
     vt = terminal_velocity(d, rho_p, rho_f, mu, dim, drag_law)
     m, _ = _mass_volume(d, rho_p, dim)
     tau = m / drag_coefficient(vt, d / 2, rho_f, mu, dim, drag_law)
