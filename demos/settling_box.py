@@ -16,6 +16,9 @@ whose time step is the fluid's. Particles larger than two cells would be penaliz
 
     tools/run python3 demos/settling_box.py [--particles N] [--t-end T]
 
+A checkpoint is written at every output (output/settling/checkpoint); ``--resume``
+continues an interrupted run from the last one, appending to the outputs.
+
 Outputs in output/settling/: fields.xdmf (+ .h5: u, p, chi_s (penalized solid, zero
 here) and solid_fraction over time, for ParaView),
 particles_NNNN.vtp (particle positions, radii, velocities; ParaView), snapshot_NNNN.png
@@ -103,9 +106,17 @@ def main() -> None:
         help="non-smooth (one DEM step per fluid step) or soft Hertz-Mindlin (DEM sub-steps "
         "of a fifth of the Rayleigh time)",
     )
+    parser.add_argument(
+        "--no-checkpoint", action="store_true", help="no checkpoints (else at every output)"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from OUT/checkpoint (same options)"
+    )
     args = parser.parse_args()
-    if args.particles < 1 or args.t_end <= 0:
-        parser.error("need --particles >= 1 and --t-end > 0")
+    if args.particles < 1 or args.t_end <= 0 or args.every < 1:
+        parser.error("need --particles >= 1, --t-end > 0 and --every >= 1")
+    if args.resume and not (args.out / "checkpoint" / "latest").exists():
+        parser.error(f"--resume: no checkpoint in {args.out / 'checkpoint'}")
     comm = MPI.COMM_WORLD
     out = args.out
     tm = rectangle(comm, (0, 0), (W, H), (round(W / H_CELL), round(H / H_CELL)))
@@ -124,9 +135,18 @@ def main() -> None:
     sim = Simulation(fluid, dem, DT, n_sub=n_sub)
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-    series = TimeSeries(out / "series.csv", ["t", "n", "mean_speed", "max_speed", "bed_top"], comm)
     step = 0
-    with FieldWriter(fluid, out / "fields.xdmf") as fields:
+    if args.resume:
+        sim.restore(out / "checkpoint")
+        step = fluid.n_steps
+        if comm.rank == 0:  # rows written after the checkpoint are written again
+            lines = (out / "series.csv").read_text().splitlines(keepends=True)
+            keep = [ln for ln in lines[1:] if float(ln.split(",")[0]) <= sim.t + 1e-9 * DT]
+            (out / "series.csv").write_text(lines[0] + "".join(keep))
+            print(f"resumed at t = {sim.t:.3f} s (step {step})", flush=True)
+    columns = ["t", "n", "mean_speed", "max_speed", "bed_top"]
+    series = TimeSeries(out / "series.csv", columns, comm, append=args.resume)
+    with FieldWriter(fluid, out / "fields.xdmf", append=args.resume) as fields:
         while sim.t < args.t_end - 1e-12:
             sim.step()
             step += 1
@@ -139,6 +159,8 @@ def main() -> None:
                 bed_top=(state.x[:, 1] + state.r).max(),
             )
             if step % args.every == 0 or sim.t >= args.t_end - 1e-12:
+                if not args.no_checkpoint:
+                    sim.checkpoint(out / "checkpoint")
                 fields.write(sim.t)
                 if comm.rank == 0:
                     write_particles(state, out / f"particles_{step:04d}.vtp")

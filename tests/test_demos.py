@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,3 +42,25 @@ def test_settling_box_comes_to_rest(tmp_path, contact):
     assert float(last["bed_top"]) < 0.006 < float(first["bed_top"])
     assert (tmp_path / "fields.xdmf").exists() and list(tmp_path.glob("particles_*.vtp"))
     assert list(tmp_path.glob("snapshot_*.png"))
+
+
+@pytest.mark.validation
+def test_settling_box_resumes(tmp_path):
+    """An interrupted demo continues from its last checkpoint: the series goes on
+    without gaps or repeated rows."""
+    base = [sys.executable, str(ROOT / "demos" / "settling_box.py"), "--particles", "20"]
+    base += ["--every", "20", "--out", str(tmp_path)]
+    first = subprocess.run(base + ["--t-end", "0.08"], capture_output=True, text=True, cwd=ROOT)
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert (tmp_path / "checkpoint" / "latest").read_text().strip() == "step_00000040"
+    more = base + ["--t-end", "0.12", "--resume"]
+    second = subprocess.run(more, capture_output=True, text=True, cwd=ROOT)
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert "resumed at t = 0.080 s" in second.stdout
+    t = [float(row["t"]) for row in csv.DictReader(open(tmp_path / "series.csv"))]
+    np.testing.assert_allclose(np.diff(t), 2e-3, rtol=1e-9)
+    assert t[-1] == pytest.approx(0.12)
+    bad = subprocess.run(
+        base[:-1] + [str(tmp_path / "none"), "--resume"], capture_output=True, text=True, cwd=ROOT
+    )
+    assert bad.returncode != 0 and "no checkpoint" in bad.stderr

@@ -17,6 +17,11 @@ The DEM gets the fluid density, so its gravity is the buoyant weight
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+from pathlib import Path
+
 import numpy as np
 
 from fem_dem.coupling.forces import HydrodynamicForces
@@ -90,8 +95,7 @@ class Simulation:
         self.forces.prepare(s)
         self.fluid.step(self.dt)
         F, T, rep = self.forces.compute(s)
-        s.f_ext[:] = F
-        s.t_ext[:] = T
+        self.dem.set_external(F, T)
         self.last_report = rep
         self.dem.step(self.n_sub)
         if self.outlet_x is not None:
@@ -100,12 +104,79 @@ class Simulation:
                 self.removed += int(out.sum())
                 self.dem.remove(out)
 
-    def run(self, t_end: float, callback=None) -> None:
-        """Step until ``t >= t_end``; ``callback(sim)`` after every step."""
+    def run(
+        self,
+        t_end: float,
+        callback=None,
+        checkpoint_every: int | None = None,
+        checkpoint_dir: str | Path | None = None,
+    ) -> None:
+        """Step until ``t >= t_end``; ``callback(sim)`` after every step; a checkpoint
+        in ``checkpoint_dir`` every ``checkpoint_every`` steps (and at the end)."""
+        if (checkpoint_every is None) != (checkpoint_dir is None):
+            raise ValueError("give both checkpoint_every and checkpoint_dir, or neither")
+        if checkpoint_every is not None and checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+        k = 0
         while self.t < t_end - 1e-12 * self.dt:
             self.step()
+            k += 1
             if callback is not None:
                 callback(self)
+            if checkpoint_every is not None and k % checkpoint_every == 0:
+                self.checkpoint(checkpoint_dir)
+        if checkpoint_every is not None and k % checkpoint_every != 0:
+            self.checkpoint(checkpoint_dir)
+
+    # ------------------------------------------------------------------ restarts
+    def checkpoint(self, directory: str | Path, keep: int = 2) -> Path:
+        """Write everything needed to continue (fluid per rank, particles, counters) to
+        ``directory/step_NNNNNNNN/``; ``directory/latest`` names the newest complete one
+        only once it is complete, so a crash while writing keeps the previous one. The
+        ``keep`` newest are kept. Collective. Returns the step folder."""
+        comm = self.fluid.comm
+        root = Path(directory)
+        sub = root / f"step_{self.fluid.n_steps:08d}"
+        if comm.rank == 0:
+            sub.mkdir(parents=True, exist_ok=True)
+        comm.barrier()
+        np.savez(sub / f"fluid_rank{comm.rank}.npz", **self.fluid.state_dict())
+        if comm.rank == 0:
+            np.savez(sub / "particles.npz", **self.dem.state_dict(), sim_removed=self.removed)
+            meta = dict(ranks=comm.size, t=self.t, steps=self.fluid.n_steps, n=self.dem.state.n)
+            (sub / "meta.json").write_text(json.dumps(meta))
+        comm.barrier()
+        if comm.rank == 0:
+            tmp = root / "latest.tmp"
+            tmp.write_text(sub.name)
+            os.replace(tmp, root / "latest")
+            for old in sorted(root.glob("step_*"))[:-keep]:
+                shutil.rmtree(old, ignore_errors=True)
+        comm.barrier()
+        return sub
+
+    def restore(self, directory: str | Path) -> float:
+        """Continue from the newest checkpoint in ``directory`` (written by a run set up
+        the same way, on the same number of ranks). Returns its time. Collective."""
+        root = Path(directory)
+        latest = root / "latest"
+        if not latest.exists():
+            raise FileNotFoundError(f"no checkpoint in {root} (no 'latest' file)")
+        sub = root / latest.read_text().strip()
+        meta = json.loads((sub / "meta.json").read_text())
+        comm = self.fluid.comm
+        if meta["ranks"] != comm.size:
+            raise ValueError(
+                f"the checkpoint in {sub} was written by {meta['ranks']} ranks; restore it "
+                f"with mpirun -n {meta['ranks']} (this run has {comm.size})"
+            )
+        with np.load(sub / f"fluid_rank{comm.rank}.npz") as d:
+            self.fluid.load_state_dict(dict(d))
+        with np.load(sub / "particles.npz") as d:
+            d = dict(d)
+            self.dem.load_state_dict(d)
+            self.removed = int(d["sim_removed"])
+        return self.t
 
     @staticmethod
     def particle_velocity_stats(state) -> dict:

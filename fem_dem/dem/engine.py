@@ -356,6 +356,63 @@ class DEM:
             self.t += self.dt
             self.timings.steps += 1
 
+    def set_external(self, force: np.ndarray, torque: np.ndarray) -> None:
+        """Set the held external force and torque (N, 3), e.g. the hydrodynamic ones.
+
+        With soft contacts the forces of the current positions are already known (the
+        velocity-Verlet start of the next step): they are updated by the change of the
+        external part, so the next step starts from the new force without recomputing
+        (and so without advancing) the contact histories."""
+        s = self.state
+        force = np.asarray(force, dtype=float).reshape(s.n, 3)
+        torque = np.asarray(torque, dtype=float).reshape(s.n, 3)
+        if self._forces_ready:
+            self.F += force - s.f_ext
+            if self.rotation:
+                self.T += torque - s.t_ext
+        s.f_ext[:] = force
+        s.t_ext[:] = torque
+
+    # ------------------------------------------------------------- restarts
+    _STATE_ARRAYS = ("x", "v", "w", "r", "rho", "type", "id", "f_ext", "t_ext")
+    _DEM_ARRAYS = ("F", "T", "wall_hist", "f_wall", "keys", "hist", "f_pair", "pi", "pj", "x_ref")
+
+    def state_dict(self) -> dict:
+        """Everything needed to continue this run exactly (arrays and scalars)."""
+        s = self.state
+        out = {f"state_{k}": np.array(getattr(s, k)) for k in self._STATE_ARRAYS}
+        out.update({f"dem_{k}": np.array(getattr(self, k)) for k in self._DEM_ARRAYS})
+        out.update(
+            dem_t=self.t,
+            dem_steps=self.timings.steps,
+            dem_forces_ready=self._forces_ready,
+            dem_n_walls=len(self.wall_p),
+            dem_dt=self.dt,
+        )
+        return out
+
+    def load_state_dict(self, d: dict) -> None:
+        """Continue from ``state_dict()`` of a run set up the same way (same walls and
+        materials; the particle count may have changed)."""
+        if int(d["dem_n_walls"]) != len(self.wall_p):
+            raise ValueError(
+                f"the checkpoint has {int(d['dem_n_walls'])} walls, this DEM "
+                f"{len(self.wall_p)}: set the case up as it was before restoring"
+            )
+        if not np.isclose(float(d["dem_dt"]), self.dt, rtol=1e-12):
+            raise ValueError(f"the checkpoint's DEM step is {float(d['dem_dt'])}, this {self.dt}")
+        s = self.state
+        for k in self._STATE_ARRAYS:
+            setattr(s, k, np.ascontiguousarray(d[f"state_{k}"]))
+        self.m = s.mass
+        self.I = s.inertia
+        self.m_buoyant = self.m - self.fluid_density * s.volume
+        for k in self._DEM_ARRAYS:
+            setattr(self, k, np.ascontiguousarray(d[f"dem_{k}"]))
+        self.t = float(d["dem_t"])
+        self.timings.steps = int(d["dem_steps"])
+        self._forces_ready = bool(d["dem_forces_ready"])
+
     def set_fluid_density(self, rho_f: float) -> None:
         """Gravity acts as the buoyant weight ``(m - rho_f V) g`` from now on."""
         if rho_f < 0:

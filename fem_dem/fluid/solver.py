@@ -249,6 +249,36 @@ class FluidSolver:
         self.w_n.x.array[:] = self.w.x.array
         self.w_nm1.x.array[:] = self.w.x.array
 
+    # ------------------------------------------------------------------ restarts
+    def state_dict(self) -> dict:
+        """This rank's part of the time-stepping state (to continue exactly)."""
+        return dict(
+            fluid_w=self.w.x.array.copy(),
+            fluid_w_n=self.w_n.x.array.copy(),
+            fluid_w_nm1=self.w_nm1.x.array.copy(),
+            fluid_t=self.t,
+            fluid_n_steps=self.n_steps,
+            fluid_dt_prev=np.nan if self._dt_prev is None else self._dt_prev,
+            fluid_ndofs=self.W.dofmap.index_map.size_global,
+        )
+
+    def load_state_dict(self, d: dict) -> None:
+        """Continue from ``state_dict()`` of the same case on the same number of ranks."""
+        n = self.W.dofmap.index_map.size_global
+        if int(d["fluid_ndofs"]) != n or len(d["fluid_w"]) != len(self.w.x.array):
+            raise ValueError(
+                f"the checkpoint's fluid has {int(d['fluid_ndofs'])} dofs "
+                f"({len(d['fluid_w'])} on this rank), this one {n} ({len(self.w.x.array)}): "
+                "restore on the same mesh and the same number of ranks"
+            )
+        for name in ("w", "w_n", "w_nm1"):
+            getattr(self, name).x.array[:] = d[f"fluid_{name}"]
+        self.t = float(d["fluid_t"])
+        self.t_const.value = self.t
+        self.n_steps = int(d["fluid_n_steps"])
+        dtp = float(d["fluid_dt_prev"])
+        self._dt_prev = None if np.isnan(dtp) else dtp
+
     # ------------------------------------------------------------- assembling
     def _pressure_nullspace(self, A):
         """Constant-pressure nullspace, for boundaries that are all Dirichlet."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 
 from fem_dem.cases.settling import drag_law_ode, run_settling, terminal_velocity
 from fem_dem.coupling.drag import drag_coefficient
@@ -46,3 +47,15 @@ def test_self_induced_velocity_grows_with_d_over_h():
     errs = [run_settling(dim=2, d=2e-4, n_cells=n, box_size=0.08).error for n in (4, 8)]
     print("2D errors at d/h = 0.007, 0.014:", errs)
     assert 0 < errs[0] < errs[1]
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+@pytest.mark.parametrize("dim", [2, 3])
+def test_settling_parallel_equals_serial(dim):
+    """The coupled unresolved run (point forces on the fluid) on 2 ranks = serial."""
+    kw = dict(dim=dim, d=2e-4, n_cells=4, box_size=0.08 if dim == 2 else 0.04, n_tau=2)
+    par = run_settling(comm=MPI.COMM_WORLD, **kw)
+    ser = run_settling(comm=MPI.COMM_SELF, **kw)
+    np.testing.assert_allclose(par.v, ser.v, rtol=1e-8)
+    assert par.fluid_speed == pytest.approx(ser.fluid_speed, rel=1e-8)
