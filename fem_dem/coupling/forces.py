@@ -140,14 +140,11 @@ class HydrodynamicForces:
         s, P, comm, g = self.solver, self.projector, self.solver.comm, self.gdim
         n_own = P.loc.num_owned
         resolved, ratio = self._classify(state)
-        vol_all, us_all = P.volumes(state)
+        pen = np.arange(state.n) if self.sink == "penalty" else np.flatnonzero(resolved)
+        vols = P.volumes(state, None if len(pen) == state.n else pen)
+        vol_all = vols[0] if len(pen) == state.n else P.solid_volume(state)
         s.phi.x.array[:n_own] = np.minimum(vol_all[:n_own] / P.cell_volume[:n_own], 1.0)
         s.phi.x.scatter_forward()
-        pen = np.arange(state.n) if self.sink == "penalty" else np.flatnonzero(resolved)
-        if len(pen) == state.n:
-            vols = (vol_all, us_all)
-        else:
-            vols = P.volumes(state, pen)
         P.project(state, s.chi, s.u_s, volumes=vols)
         unres = ~resolved
         ex = None

@@ -90,11 +90,14 @@ class PointSink:
                 coef = (psi @ minv.T) / det[:, None]  # M_c^-1 psi(X_i), per point
                 bs = vals.shape[1]
                 arr = f.x.array.reshape(-1, bs)
+                idx = dofs[cells].ravel()
                 for a in range(bs):
-                    np.add.at(arr[:, a], dofs[cells], coef * vals[:, a : a + 1])
+                    w = (coef * vals[:, a : a + 1]).ravel()
+                    arr[:, a] += np.bincount(idx, weights=w, minlength=arr.shape[0])
             vol = det * self._ref_vol
             dg0 = ex.beta_mean.function_space.dofmap.list[cells, 0]
-            np.add.at(ex.beta_mean.x.array, dg0, beta / vol)
+            n0 = len(ex.beta_mean.x.array)
+            ex.beta_mean.x.array[:] += np.bincount(dg0, weights=beta / vol, minlength=n0)
         for f in (ex.beta, ex.m, ex.beta_mean):
             f.x.scatter_forward()
         s.exchange_cells = np.unique(np.asarray(cells, dtype=np.int32))

@@ -377,6 +377,16 @@ class SolidProjector:
         scale[one[ok]] = exact[ok] / quad[ok]
         return scale
 
+    def solid_volume(self, state) -> np.ndarray:
+        """Particle volume per owned cell (ncells,), without the velocities (the solid
+        fraction alone: in 2D only the exact overlaps are computed)."""
+        if self.dim == 2 and self.exact:
+            if state.dim != self.dim:
+                raise ValueError(f"particles are {state.dim}D but the mesh is {self.dim}D")
+            offs, cells, vols = self.overlaps(state, np.arange(state.n))
+            return np.bincount(cells, weights=vols, minlength=self.loc.num_cells)
+        return self.volumes(state)[0]
+
     def volumes(self, state, subset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Particle volume (ncells,) and volume-weighted solid velocity (ncells, 3) per
         owned cell (zero on ghosts). ``state`` is a ``fem_dem.dem.ParticleState``;
