@@ -33,7 +33,7 @@ def test_settling_box_comes_to_rest(tmp_path, contact):
         contact,
     ]
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[:1500] + out.stderr[-1500:]
     rows = list(csv.DictReader(open(tmp_path / "series.csv")))
     first, last = rows[0], rows[-1]
     assert int(last["n"]) == 60
