@@ -148,11 +148,13 @@ def _inside_weight(
 
 @numba.njit(cache=True)
 def _planes_hit(x, r, normals, offsets, blo, bhi):
-    """Per sphere: how many boundary planes cut it (within their facets' bounding box)
-    and the signed distance (positive inside) of the centre to the last one."""
+    """Per sphere: how many boundary planes cut it (within their facets' bounding box),
+    the signed distance (positive inside) of the centre to the last one, and the
+    indices of the first three (hits, (n, 3), -1 where fewer)."""
     n = x.shape[0]
     count = np.zeros(n, dtype=np.int64)
     dist = np.zeros(n)
+    hits = np.full((n, 3), -1, dtype=np.int64)
     for i in range(n):
         for k in range(normals.shape[0]):
             sd = offsets[k] - (
@@ -165,9 +167,96 @@ def _planes_hit(x, r, normals, offsets, blo, bhi):
                 e = max(blo[k, a] - x[i, a], 0.0, x[i, a] - bhi[k, a])
                 d2 += e * e
             if d2 < r[i] * r[i]:
+                if count[i] < 3:
+                    hits[i, count[i]] = k
                 count[i] += 1
                 dist[i] = sd
-    return count, dist
+    return count, dist, hits
+
+
+@numba.njit(cache=True)
+def _slice_area(cx, cy, rho, lines, nl):
+    """Area of the disk (cx, cy, rho) inside the half-planes a x + b y <= c (lines[k])."""
+    if rho <= 0.0:
+        return 0.0
+    # a square around the disk, clipped by each half-plane (Sutherland-Hodgman)
+    px = np.empty(16)
+    py = np.empty(16)
+    qx = np.empty(16)
+    qy = np.empty(16)
+    L = 1.5 * rho
+    px[0], py[0] = cx - L, cy - L
+    px[1], py[1] = cx + L, cy - L
+    px[2], py[2] = cx + L, cy + L
+    px[3], py[3] = cx - L, cy + L
+    m = 4
+    for k in range(nl):
+        a, b, c = lines[k, 0], lines[k, 1], lines[k, 2]
+        mm = 0
+        for v in range(m):
+            w = (v + 1) % m
+            fv = a * px[v] + b * py[v] - c
+            fw = a * px[w] + b * py[w] - c
+            if fv <= 0.0:
+                qx[mm], qy[mm] = px[v], py[v]
+                mm += 1
+            if (fv < 0.0 < fw) or (fw < 0.0 < fv):
+                t = fv / (fv - fw)
+                qx[mm] = px[v] + t * (px[w] - px[v])
+                qy[mm] = py[v] + t * (py[w] - py[v])
+                mm += 1
+        m = mm
+        for v in range(m):
+            px[v], py[v] = qx[v], qy[v]
+        if m == 0:
+            return 0.0
+    area = 0.0
+    for v in range(m):
+        w = (v + 1) % m
+        area += _edge_area(px[v] - cx, py[v] - cy, px[w] - cx, py[w] - cy, rho)
+    return abs(area)
+
+
+@numba.njit(cache=True)
+def _convex_cut_volume(x, r, normals, offsets, panels, gx, gw):
+    """Volume of the sphere (x, r) inside the half-spaces n . y <= o (all given planes):
+    slices normal to the first plane's normal, each slice's disk clipped exactly by the
+    other planes' lines; composite Gauss-Legendre (``panels`` x len(gx)) over the height,
+    which the first plane bounds exactly."""
+    e = normals[0]
+    # an orthonormal frame (t1, t2, e)
+    a = np.array([1.0, 0.0, 0.0]) if abs(e[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = a - (a[0] * e[0] + a[1] * e[1] + a[2] * e[2]) * e
+    t1 /= np.sqrt(t1[0] ** 2 + t1[1] ** 2 + t1[2] ** 2)
+    t2 = np.array(
+        [e[1] * t1[2] - e[2] * t1[1], e[2] * t1[0] - e[0] * t1[2], e[0] * t1[1] - e[1] * t1[0]]
+    )
+    s0 = offsets[0] - (e[0] * x[0] + e[1] * x[1] + e[2] * x[2])  # inside: z <= s0
+    zlo, zhi = -r, min(r, s0)
+    if zhi <= zlo:
+        return 0.0
+    nl = normals.shape[0] - 1
+    lines = np.empty((max(nl, 1), 3))
+    vol = 0.0
+    hp = (zhi - zlo) / panels
+    for p in range(panels):
+        z0 = zlo + p * hp
+        for g in range(gx.shape[0]):
+            z = z0 + 0.5 * hp * (gx[g] + 1.0)
+            # the slice plane: y = x + z e + u t1 + v t2; half-space k: n.(x + z e) + u n.t1
+            # + v n.t2 <= o
+            for k in range(nl):
+                nk = normals[k + 1]
+                lines[k, 0] = nk[0] * t1[0] + nk[1] * t1[1] + nk[2] * t1[2]
+                lines[k, 1] = nk[0] * t2[0] + nk[1] * t2[1] + nk[2] * t2[2]
+                lines[k, 2] = offsets[k + 1] - (
+                    nk[0] * (x[0] + z * e[0])
+                    + nk[1] * (x[1] + z * e[1])
+                    + nk[2] * (x[2] + z * e[2])
+                )
+            rho = np.sqrt(max(r * r - z * z, 0.0))
+            vol += 0.5 * hp * gw[g] * _slice_area(0.0, 0.0, rho, lines, nl)
+    return vol
 
 
 def boundary_planes(msh, tol: float = 1e-9):
@@ -344,19 +433,38 @@ class SolidProjector:
         self.cell_volume = self.loc.cell_volumes()
         self.comm = msh.comm
         self._planes = boundary_planes(msh) if self.dim == 3 and exact else None
+        if self._planes is not None:
+            # planes a and b are "convex" to each other when a's facets lie inside b
+            pn, po, plo, phi = self._planes
+            corners = np.stack(
+                [np.where(np.array(m)[None, :] == 1, phi, plo) for m in np.ndindex(2, 2, 2)], 1
+            )  # (P, 8, 3)
+            side = np.einsum("bj,acj->abc", pn, corners) - po[None, :, None]  # (a, b, 8)
+            tol = 1e-9 * float(np.ptp(np.vstack([plo, phi]), axis=0).max(initial=1.0))
+            self._convex = (side <= tol).all(axis=2)
 
     def weight_scales(self, state) -> np.ndarray:
         """Per particle, the factor on its node weights (3D, ``exact``): for a sphere
-        cut by a single planar boundary, exact inside volume / quadrature inside volume,
-        so that its deposited total is exact; 1 otherwise (whole spheres are exact
-        anyway; at edges and curved boundaries the quadrature stands). Collective."""
+        cut by one planar boundary (exact cap) or by two or three planes of a convex
+        edge or corner (sliced exactly, integrated to ~1e-8 over the height), the inside
+        volume over the quadrature's inside volume, so that its deposited total is
+        right; 1 otherwise (whole spheres are exact anyway; at curved or re-entrant
+        boundaries the quadrature stands). Collective."""
         scale = np.ones(state.n)
         if self._planes is None or state.n == 0:
             return scale
         pn, po, plo, phi = self._planes
         x3 = np.ascontiguousarray(state.x)
-        count, dist = _planes_hit(x3, np.ascontiguousarray(state.r), pn, po, plo, phi)
+        count, dist, hits = _planes_hit(x3, np.ascontiguousarray(state.r), pn, po, plo, phi)
+        exact = np.full(state.n, np.nan)
         one = np.flatnonzero(count == 1)
+        exact[one] = cap_inside_volume(state.r[one], dist[one])
+        gx, gw = np.polynomial.legendre.leggauss(8)
+        for i in np.flatnonzero((count == 2) | (count == 3)):
+            k = hits[i, : count[i]]
+            if self._convex[np.ix_(k, k)].all():
+                exact[i] = _convex_cut_volume(x3[i], state.r[i], pn[k], po[k], 64, gx, gw)
+        one = np.flatnonzero(~np.isnan(exact))
         if self.comm.allreduce(len(one), op=MPI.MAX) == 0:
             return scale
         L = self.loc
@@ -372,9 +480,8 @@ class SolidProjector:
         )
         quad = np.empty_like(quad_loc)
         self.comm.Allreduce(quad_loc, quad, op=MPI.SUM)
-        exact = cap_inside_volume(state.r[one], dist[one])
         ok = quad > 0
-        scale[one[ok]] = exact[ok] / quad[ok]
+        scale[one[ok]] = exact[one][ok] / quad[ok]
         return scale
 
     def solid_volume(self, state) -> np.ndarray:

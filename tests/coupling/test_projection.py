@@ -9,6 +9,7 @@ from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from fem_dem.coupling import SolidProjector
+from fem_dem.coupling.projection import cap_inside_volume
 from fem_dem.dem import ParticleState
 from fem_dem.mesh import box, rectangle
 
@@ -87,7 +88,7 @@ def test_boundary_cut_exact_2d():
 def test_boundary_cut_exact_3d():
     """Spheres cut by one planar wall at 4 cells per diameter (centre inside, near and
     outside the wall, on walls x = 0 and z = 1): the deposited total is the exact
-    spherical-cap volume for q >= 4; spheres at an edge keep the quadrature's."""
+    spherical-cap volume for q >= 4; at box edges and corners the sliced volume (1e-8)."""
     comm = MPI.COMM_WORLD
     tm = box(comm, (0, 0, 0), (1, 1, 1), (12, 12, 12))
     r = 2 / 12
@@ -103,16 +104,15 @@ def test_boundary_cut_exact_3d():
             assert total(SolidProjector(tm.mesh, order=q), s, comm) == pytest.approx(
                 exact, rel=1e-12
             )
-    edge = ParticleState(
-        x=[[0.3 * r, 0.3 * r, 0.5]],
-        v=np.zeros((1, 3)),
-        w=np.zeros((1, 3)),
-        r=[r],
-        rho=2500.0,
-        type=0,
-        dim=3,
-    )
-    np.testing.assert_array_equal(SolidProjector(tm.mesh, order=4).weight_scales(edge), [1.0])
+    # two and three planes (edges, corners): exact references by symmetry
+    V, b = 4 / 3 * np.pi * r**3, 0.4 * r
+    cases = [([0, 0, 0], V / 8), ([0, 0, 0.5], V / 4), ([0.5, 0, 1], V / 4)]
+    cases += [([0, b, 0.5], cap_inside_volume(r, b) / 2), ([0, 0, b], cap_inside_volume(r, b) / 4)]
+    for x, exact in cases:
+        s = ParticleState(
+            x=[x], v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=[r], rho=2500.0, type=0, dim=3
+        )
+        assert total(SolidProjector(tm.mesh, order=4), s, comm) == pytest.approx(exact, rel=1e-8)
 
 
 def cut_errors(dim, orders):
