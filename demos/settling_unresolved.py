@@ -13,7 +13,9 @@ liquid the particle sets moving around itself (its self-induced velocity): in 3D
 grows like d/h and settles; in 2D (a disk of unit depth stands for a row of beads
 across the depth, whose drag per unit depth does not depend on d) it grows with time
 and like (d/h)^2 (METHOD.md section 8 wants 2 % for the unresolved regime: the
-"pass" column). Writes output/settling_unresolved.csv.
+"pass" column). The last rows give the drag a smoothing length Ls: it sees the mean of u
+over a ball of radius Ls and pushes on the same ball, so its impulse is shared with more
+liquid. Writes output/settling_unresolved.csv.
 """
 
 from __future__ import annotations
@@ -28,11 +30,18 @@ from mpi4py import MPI
 
 from fem_dem.cases.settling import run_settling
 
-CASES_2D = [(2, rho, 2e-4, n, 0.08) for rho in (2500.0, 1200.0) for n in (2, 4, 8, 16)]
+CASES_2D = [(2, rho, 2e-4, n, 0.08, 0.0) for rho in (2500.0, 1200.0) for n in (2, 4, 8, 16)]
 # 3D: 4 cells per side, the box (and so h) shrinking; one 8-cell box of the same h as
 # the 20 mm one (the box size at fixed h)
-CASES_3D = [(3, rho, 2e-4, 4, L) for rho in (2500.0, 1200.0) for L in (0.04, 0.02, 0.01, 0.005)]
-CASES_3D += [(3, 2500.0, 2e-4, 8, 0.04)]
+CASES_3D = [
+    (3, rho, 2e-4, 4, L, 0.0) for rho in (2500.0, 1200.0) for L in (0.04, 0.02, 0.01, 0.005)
+]
+CASES_3D += [(3, 2500.0, 2e-4, 8, 0.04, 0.0)]
+# the same particles with a smoothing length Ls (drag on the ball mean of u, its reaction
+# spread over the ball): d/h = 0.028 and 0.14 in 2D, 0.092 in 3D
+CASES_SMOOTH = [(2, 2500.0, d, 16, 0.08, Ls) for d in (2e-4, 1e-3) for Ls in (5e-3, 1e-2)]
+CASES_SMOOTH += [(2, 2500.0, 1e-3, 16, 0.08, 0.0)]
+CASES_SMOOTH += [(3, 2500.0, 2e-4, 4, 0.005, Ls) for Ls in (1.25e-3, 2.5e-3)]
 
 
 def main() -> None:
@@ -40,28 +49,38 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="2D cases only")
     ap.add_argument("--out", default="output/settling_unresolved.csv")
     args = ap.parse_args()
-    cases = CASES_2D if args.quick else CASES_2D + CASES_3D
+    cases = CASES_2D if args.quick else CASES_2D + CASES_3D + CASES_SMOOTH
     comm = MPI.COMM_WORLD
     rows = []
-    head = f"{'dim':>3} {'rho_p':>6} {'d mm':>6} {'n':>3} {'d/h':>7} {'v_t m/s':>9}"
+    head = f"{'dim':>3} {'rho_p':>6} {'d mm':>6} {'n':>3} {'Ls mm':>5} {'d/h':>7} {'v_t m/s':>9}"
     head += f" {'4 tau':>8} {'8 tau':>8} {'16 tau':>8} {'pass':>5} {'time s':>7}"
     if comm.rank == 0:
         print("one particle settling in a closed water box: coupled speed / ODE speed - 1")
         print(head)
         print("-" * len(head))
-    for dim, rho, d, n, L in cases:
+    for dim, rho, d, n, L, Ls in cases:
         t0 = time.perf_counter()
-        r = run_settling(dim=dim, d=d, rho_p=rho, n_cells=n, box_size=L, n_tau=16, comm=comm)
+        r = run_settling(
+            dim=dim,
+            d=d,
+            rho_p=rho,
+            n_cells=n,
+            box_size=L,
+            n_tau=16,
+            smoothing_length=Ls,
+            comm=comm,
+        )
         el = time.perf_counter() - t0
         errs = [float(np.interp(k * r.tau, r.t, r.v / r.v_ode)) - 1 for k in (4, 8, 16)]
         v8 = float(np.interp(8 * r.tau, r.t, r.v))
         ok = abs(v8 / r.v_terminal - 1) <= 0.02
-        row = dict(dim=dim, rho_p=rho, d=d, n=n, d_over_h=r.d_over_h, v_t=r.v_terminal)
+        row = dict(dim=dim, rho_p=rho, d=d, n=n, Ls=Ls, d_over_h=r.d_over_h, v_t=r.v_terminal)
         row.update(err_4tau=errs[0], err_8tau=errs[1], err_16tau=errs[2], seconds=el)
         rows.append(row)
         if comm.rank == 0:
             print(
-                f"{dim:3d} {rho:6.0f} {d * 1e3:6.2f} {n:3d} {r.d_over_h:7.4f} {r.v_terminal:9.5f}"
+                f"{dim:3d} {rho:6.0f} {d * 1e3:6.2f} {n:3d} {Ls * 1e3:5.2f} {r.d_over_h:7.4f}"
+                f" {r.v_terminal:9.5f}"
                 f" {errs[0]:+8.4f} {errs[1]:+8.4f} {errs[2]:+8.4f} {'yes' if ok else 'no':>5}"
                 f" {el:7.1f}",
                 flush=True,

@@ -109,6 +109,7 @@ def run_settling(
     mu: float = 1.0e-3,
     drag_law: str = "schiller-naumann",
     unresolved_sink: str = "drag",
+    smoothing_length: float = 0.0,
     comm=MPI.COMM_WORLD,
 ) -> SettlingResult:
     """Release one particle at rest at the centre of a closed box of side ``box_size``
@@ -144,7 +145,14 @@ def run_settling(
         x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim
     )
     dem = DEM(state, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
-    sim = Simulation(fluid, dem, dt, drag_law=drag_law, unresolved_sink=unresolved_sink)
+    sim = Simulation(
+        fluid,
+        dem,
+        dt,
+        drag_law=drag_law,
+        unresolved_sink=unresolved_sink,
+        smoothing_length=smoothing_length,
+    )
     t, v = np.zeros(n_steps), np.zeros(n_steps)
     for k in range(n_steps):
         sim.step()

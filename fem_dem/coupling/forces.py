@@ -50,6 +50,8 @@ from mpi4py import MPI
 
 from fem_dem.coupling.drag import check_law, drag_coefficient, drag_force
 from fem_dem.coupling.point_sink import PointSink
+from fem_dem.coupling.probe import ParticleProbe
+from fem_dem.coupling.projection import particle_quadrature
 from fem_dem.fluid.probes import first_owner
 from forms.navier_stokes import brinkman_resistance
 
@@ -78,6 +80,13 @@ class HydrodynamicForces:
         drag_law: "schiller-naumann" or "dallavalle".
         resolved_ratio: d/h above which a particle is resolved (penalty force).
         unresolved_sink: "drag" or "penalty" (module docstring).
+        smoothing_length: 0 (default): the drag sees ``u(x_i)`` and pushes on the fluid
+            at ``x_i``. L > 0: it sees the mean of ``u`` over the ball of radius L around
+            ``x_i`` and its reaction is spread over the same ball (the adjoint, so the
+            forces still balance to round-off; the spread force's moment about x_i,
+            about beta Ls^2 curl(u) / 5, is not given to the particle): the particle
+            shares its impulse with more liquid, and its self-induced velocity falls.
+        kernel_order: quadrature order of that ball (q radial x 2q azimuthal [x q]).
     """
 
     def __init__(
@@ -88,6 +97,8 @@ class HydrodynamicForces:
         drag_law: str = "schiller-naumann",
         resolved_ratio: float = 2.0,
         unresolved_sink: str = "drag",
+        smoothing_length: float = 0.0,
+        kernel_order: int = 2,
     ):
         if not resolved_ratio > 0:
             raise ValueError(f"resolved_ratio must be > 0, got {resolved_ratio}")
@@ -110,6 +121,15 @@ class HydrodynamicForces:
         self._M_forms = [fem.form(ufl.inner(x[a] * f, v0) * ufl.dx) for a in range(g)]
         self._prepared = None
         self.point_sink = PointSink(solver, projector.loc) if unresolved_sink == "drag" else None
+        if not smoothing_length >= 0:
+            raise ValueError(f"smoothing_length must be >= 0 (m), got {smoothing_length}")
+        if smoothing_length > 0 and unresolved_sink != "drag":
+            raise ValueError("smoothing_length needs unresolved_sink='drag'")
+        self.smoothing_length = float(smoothing_length)
+        if smoothing_length > 0:
+            ref, w = particle_quadrature(g, kernel_order)
+            self._kernel = (ref, w / w.sum())
+            self.kernel_probe = ParticleProbe(solver)
 
     # ----------------------------------------------------------------- helpers
     def _cell_vectors(self, form):
@@ -132,6 +152,36 @@ class HydrodynamicForces:
             ratio = np.where(h > 0, 2 * state.r / h, np.nan)
         return resolved, ratio
 
+    def _drag_velocity(self, state, idx, u_all=None):
+        """The fluid velocity the drag of the particles ``idx`` sees: ``u(x_i)``, or with
+        a smoothing length L its mean over the ball of radius L around x_i (the nodes
+        inside the mesh). Returns (ubar (len(idx), gdim), inside (bool), nodes), nodes =
+        (points, normalized weights, particle of each point (index into idx), cells)
+        for the point forces: the adjoint of this average. Collective."""
+        g = self.gdim
+        if self.smoothing_length == 0:
+            u = self.probe.evaluate(state.x)[0] if u_all is None else u_all
+            ok = ~np.isnan(u[idx, 0])
+            ubar = np.where(ok[:, None], u[idx], 0.0)
+            pid = np.arange(len(idx))
+            return ubar, ok, (state.x[idx], ok.astype(float), pid, self.probe.cells[idx])
+        ref, w = self._kernel
+        m = len(w)
+        pts = (state.x[idx][:, None, :] + self.smoothing_length * ref[None]).reshape(-1, 3)
+        if g == 2:
+            pts[:, 2] = 0.0
+        u, _ = self.kernel_probe.evaluate(pts)
+        pid = np.repeat(np.arange(len(idx)), m)
+        good = ~np.isnan(u[:, 0])
+        wk = np.tile(w, len(idx)) * good
+        wsum = np.bincount(pid, weights=wk, minlength=len(idx))
+        ok = wsum > 0
+        wn = wk / np.where(ok[pid], wsum[pid], 1.0)
+        ubar = np.zeros((len(idx), g))
+        for a in range(g):
+            ubar[:, a] = np.bincount(pid, weights=wn * np.nan_to_num(u[:, a]), minlength=len(idx))
+        return ubar, ok, (pts, wn, pid, self.kernel_probe.cells)
+
     # ------------------------------------------------------------------- steps
     def prepare(self, state) -> None:
         """Before the fluid step: classify the particles and fill the solver's DG0
@@ -149,19 +199,21 @@ class HydrodynamicForces:
         unres = ~resolved
         ex = None
         if self.sink == "drag":
-            # beta_i from the slip at the start of the step (point values of u^n)
-            u_n, _ = self.probe.evaluate(state.x)
-            cells = self.probe.cells
-            found = (cells >= 0) & (cells < P.loc.num_owned)
-            mine = found & (first_owner(found, comm) == comm.rank) & unres
-            inside = ~np.isnan(u_n[:, 0])
+            # beta_i from the slip at the start of the step (u^n at the particle, or
+            # averaged over its kernel)
+            idx = np.flatnonzero(unres)
+            ubar, inside, nodes = self._drag_velocity(state, idx)
             beta_i = np.zeros(state.n)
-            sel = unres & inside
-            if sel.any():
-                speed = np.linalg.norm(state.v[sel, :g] - u_n[sel], axis=1)
+            sel = idx[inside]
+            if len(sel):
+                speed = np.linalg.norm(state.v[sel, :g] - ubar[inside], axis=1)
                 rho_f, mu = float(s.rho.value), float(s.mu.value)
                 beta_i[sel] = drag_coefficient(speed, state.r[sel], rho_f, mu, g, self.drag_law)
-            self.point_sink.set(state.x[mine], cells[mine], beta_i[mine], state.v[mine])
+            pts, wn, pid, cells = nodes
+            found = (cells >= 0) & (cells < P.loc.num_owned)
+            mine = found & (first_owner(found, comm) == comm.rank)
+            owner = idx[pid[mine]]
+            self.point_sink.set(pts[mine], cells[mine], beta_i[owner] * wn[mine], state.v[owner])
             ex = beta_i
         self._prepared = dict(n=state.n, resolved=resolved, ratio=ratio, pen_vol=vols[0], ex=ex)
 
@@ -184,9 +236,11 @@ class HydrodynamicForces:
         unres = ~resolved & inside
         if unres.any():
             F[unres, :g] -= state.volume[unres, None] * gradp[unres]
-        if self.sink == "drag" and unres.any():
-            beta_i = pr["ex"][unres]
-            Fx[unres, :g] = beta_i[:, None] * (u[unres] - state.v[unres, :g])
+        if self.sink == "drag":
+            idx = np.flatnonzero(~resolved)
+            ubar, ok, _ = self._drag_velocity(state, idx, u_all=u)
+            sel = idx[ok]
+            Fx[sel, :g] = pr["ex"][sel, None] * (ubar[ok] - state.v[sel, :g])
         elif self.sink == "penalty" and unres.any():
             rho_f, mu = float(s.rho.value), float(s.mu.value)
             v_rel = state.v[unres, :g] - u[unres]

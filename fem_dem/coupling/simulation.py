@@ -39,7 +39,8 @@ class Simulation:
         dem: DEM on the particles; its ``dt`` must be ``dt / n_sub``.
         dt: fluid (coupling) time step (s).
         n_sub: DEM sub-steps per fluid step.
-        drag_law, resolved_ratio, unresolved_sink: see ``HydrodynamicForces``.
+        drag_law, resolved_ratio, unresolved_sink, smoothing_length: see
+            ``HydrodynamicForces``.
         outlet_x: particles whose centre passes x > outlet_x are removed (None: never).
         order: quadrature order of the solid-fraction projection.
     """
@@ -53,6 +54,7 @@ class Simulation:
         drag_law: str = "schiller-naumann",
         resolved_ratio: float = 2.0,
         unresolved_sink: str = "drag",
+        smoothing_length: float = 0.0,
         outlet_x: float | None = None,
         order: int = 4,
     ):
@@ -73,7 +75,13 @@ class Simulation:
         self.projector = SolidProjector(fluid.mesh, order=order)
         self.probe = ParticleProbe(fluid)
         self.forces = HydrodynamicForces(
-            fluid, self.projector, self.probe, drag_law, resolved_ratio, unresolved_sink
+            fluid,
+            self.projector,
+            self.probe,
+            drag_law,
+            resolved_ratio,
+            unresolved_sink,
+            smoothing_length,
         )
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0

@@ -17,7 +17,7 @@ from fem_dem.mesh import Tags, box, rectangle
 from forms.navier_stokes import brinkman_resistance
 
 
-def setup(comm, dim, d, centres, sink="drag"):
+def setup(comm, dim, d, centres, sink="drag", smoothing=0.0):
     n = len(centres)
     tm = (
         rectangle(comm, (0, 0), (1, 1), (32, 32))
@@ -48,7 +48,9 @@ def setup(comm, dim, d, centres, sink="drag"):
     r = np.broadcast_to(np.asarray(d, dtype=float) / 2, (n,)).copy()
     state = ParticleState(x=x, v=v, w=w, r=r, rho=2500.0, type=0, dim=dim)
     proj = SolidProjector(s.mesh, order=8)
-    hf = HydrodynamicForces(s, proj, ParticleProbe(s), unresolved_sink=sink)
+    hf = HydrodynamicForces(
+        s, proj, ParticleProbe(s), unresolved_sink=sink, smoothing_length=smoothing
+    )
     hf.prepare(state)
     return s, state, hf
 
@@ -101,14 +103,16 @@ def test_resolved_forces_balance_the_sink(dim):
 
 
 @pytest.mark.validation
+@pytest.mark.parametrize("smoothing", [0.0, 0.08], ids=["point", "smoothed"])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_mixed_forces_balance_the_sink(dim):
-    """Resolved (penalty) and unresolved (drag-reaction point forces) particles together:
-    their exchange forces sum to the fluid's whole sink, force and angular momentum."""
+def test_mixed_forces_balance_the_sink(dim, smoothing):
+    """Resolved (penalty) and unresolved (drag-reaction point forces, at the centre or
+    spread over a ball, one ball cut by the wall) particles together: their exchange
+    forces sum to the fluid's whole sink; angular momentum too with point forces."""
     d = [0.3, 0.02, 0.02, 0.03, 0.3] if dim == 2 else [0.35, 0.03, 0.03, 0.05, 0.35]
-    centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.45, 0.75, 0.4], [0.8, 0.8, 0.2]]
+    centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.45, 0.75, 0.4], [0.8, 0.96, 0.2]]
     centres.append([0.62, 0.68, 0.7])
-    s, state, hf = setup(MPI.COMM_WORLD, dim, d, centres)
+    s, state, hf = setup(MPI.COMM_WORLD, dim, d, centres, smoothing=smoothing)
     F, T, rep = hf.compute(state)
     np.testing.assert_array_equal(rep.resolved, [True, False, False, False, True])
     sink_F, sink_L = sink_integrals(s)
@@ -116,7 +120,10 @@ def test_mixed_forces_balance_the_sink(dim):
     scale = np.abs(Fx).sum()
     np.testing.assert_allclose(Fx.sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
     L = T.sum(axis=0) + np.cross(state.x, rep.exchange).sum(axis=0)
-    np.testing.assert_allclose(L, sink_L, rtol=0, atol=1e-10 * np.abs(sink_L).max())
+    if smoothing == 0:
+        np.testing.assert_allclose(L, sink_L, rtol=0, atol=1e-10 * np.abs(sink_L).max())
+    else:  # a spread force has a moment about x_i, ~ beta Ls^2 curl u: not given back
+        np.testing.assert_allclose(L, sink_L, rtol=1e-2)
     # the unresolved exchange alone is a drag law's share: not a negligible part
     assert np.abs(Fx[1:4]).sum() > 1e-3 * scale
 
@@ -141,8 +148,8 @@ def test_unresolved_particles_follow_the_drag_law(sink):
 def test_forces_parallel_equal_serial():
     centres = [[0.3, 0.3, 0], [0.7, 0.5, 0], [0.5, 0.8, 0], [0.2, 0.7, 0], [0.5, 0.5, 0]]
     d = [0.25, 0.02, 0.25, 0.03, 0.02]  # resolved and unresolved, one on a partition face
-    par = setup(MPI.COMM_WORLD, 2, d, centres)
-    ser = setup(MPI.COMM_SELF, 2, d, centres)
+    par = setup(MPI.COMM_WORLD, 2, d, centres, smoothing=smoothing)
+    ser = setup(MPI.COMM_SELF, 2, d, centres, smoothing=smoothing)
     Fp, Tp, _ = par[2].compute(par[1])
     Fs, Ts, _ = ser[2].compute(ser[1])
     np.testing.assert_allclose(Fp, Fs, rtol=1e-10, atol=1e-14)

@@ -49,6 +49,18 @@ def test_self_induced_velocity_grows_with_d_over_h():
     assert 0 < errs[0] < errs[1]
 
 
+@pytest.mark.validation
+def test_smoothing_length_removes_most_of_the_self_induced_velocity():
+    """2D, d/h = 0.14: 18 % too fast with point forces; with the drag on the mean of u
+    over a ball of radius Ls = 10 d and its reaction spread over it, within 3 %."""
+    kw = dict(dim=2, d=1e-3, n_cells=16, box_size=0.08)
+    point = run_settling(**kw).error
+    smooth = run_settling(smoothing_length=1e-2, **kw).error
+    print(f"2D d/h = 0.14: point forces {point:+.4f}, Ls = 10 d {smooth:+.4f}")
+    assert point > 0.1
+    assert abs(smooth) < 0.03
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 @pytest.mark.parametrize("dim", [2, 3])
