@@ -145,7 +145,8 @@ def test_unresolved_particles_follow_the_drag_law(sink):
 
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
-def test_forces_parallel_equal_serial():
+@pytest.mark.parametrize("smoothing", [0.0, 0.05])
+def test_forces_parallel_equal_serial(smoothing):
     centres = [[0.3, 0.3, 0], [0.7, 0.5, 0], [0.5, 0.8, 0], [0.2, 0.7, 0], [0.5, 0.5, 0]]
     d = [0.25, 0.02, 0.25, 0.03, 0.02]  # resolved and unresolved, one on a partition face
     par = setup(MPI.COMM_WORLD, 2, d, centres, smoothing=smoothing)
