@@ -49,6 +49,7 @@ def _settle(args) -> int:
             steps_per_tau=args.steps_per_tau,
             drag_law=args.drag_law,
             unresolved_sink=args.sink,
+            smoothing_length=args.smoothing,
         )
     except ValueError as e:
         print(f"fem-dem settle: {e}", file=sys.stderr)
@@ -87,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument("--steps-per-tau", type=float, default=4.0)
     st.add_argument("--drag-law", default="schiller-naumann")
     st.add_argument("--sink", choices=("drag", "penalty"), default="drag")
+    st.add_argument("--smoothing", type=float, default=0.0, help="smoothing length of the drag (m)")
     st.set_defaults(func=_settle)
     args = parser.parse_args(argv)
     return args.func(args)
