@@ -28,7 +28,8 @@ How the unresolved particles act on the fluid is ``unresolved_sink``:
   of a mesh of size h the drag law sees a slip smaller than the undisturbed one by a
   fraction that grows with ``d/h`` (the self-induced velocity of unresolved CFD-DEM;
   ``demos/settling_unresolved.py`` measures it); keep ``d/h`` small where the
-  single-particle drag matters.
+  single-particle drag matters, or give a ``smoothing_length`` (the drag then sees the
+  mean of u over a ball and pushes on that ball).
 * ``"penalty"``: the unresolved particles' volume enters ``chi_s`` like the resolved
   ones and their drag uses the point value ``u(x_i)``; the fluid then feels
   ``chi_s^eta mu/K`` instead of the drag reaction (the third law does not hold for
