@@ -3,6 +3,7 @@
 
     tools/run python3 demos/settling_unresolved.py            # the table of the note
     tools/run python3 demos/settling_unresolved.py --quick    # 2D only, seconds
+    tools/run python3 demos/settling_unresolved.py --smoothing  # the Ls rows only
 
 For each case (dimension, particle density, diameter d, cells per box side) it prints
 d/h, the drag-law terminal velocity v_t, the coupled speed relative to the ODE's at
@@ -39,17 +40,21 @@ CASES_3D = [
 CASES_3D += [(3, 2500.0, 2e-4, 8, 0.04, 0.0)]
 # the same particles with a smoothing length Ls (drag on the ball mean of u, its reaction
 # spread over the ball): d/h = 0.028 and 0.14 in 2D, 0.092 in 3D
-CASES_SMOOTH = [(2, 2500.0, d, 16, 0.08, Ls) for d in (2e-4, 1e-3) for Ls in (5e-3, 1e-2)]
-CASES_SMOOTH += [(2, 2500.0, 1e-3, 16, 0.08, 0.0)]
+CASES_SMOOTH = [(2, 2500.0, 2e-4, 16, 0.08, Ls) for Ls in (5e-3, 1e-2)]
+# 1 mm falls 60 mm in 16 tau: a box twice as large, the same cells
+CASES_SMOOTH += [(2, 2500.0, 1e-3, 32, 0.16, Ls) for Ls in (0.0, 5e-3, 1e-2)]
 CASES_SMOOTH += [(3, 2500.0, 2e-4, 4, 0.005, Ls) for Ls in (1.25e-3, 2.5e-3)]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2D cases only")
+    ap.add_argument("--smoothing", action="store_true", help="the smoothing-length cases only")
     ap.add_argument("--out", default="output/settling_unresolved.csv")
     args = ap.parse_args()
     cases = CASES_2D if args.quick else CASES_2D + CASES_3D + CASES_SMOOTH
+    if args.smoothing:
+        cases = CASES_SMOOTH
     comm = MPI.COMM_WORLD
     rows = []
     head = f"{'dim':>3} {'rho_p':>6} {'d mm':>6} {'n':>3} {'Ls mm':>5} {'d/h':>7} {'v_t m/s':>9}"
