@@ -126,27 +126,6 @@ def _deposit(
 
 
 @numba.njit(cache=True)
-def _inside_weight(
-    x, r, ids, ref_pts, ref_w, dim, x0, invJ, gidx, lo, h, nb, start, members, eps, num_owned
-):
-    """Sum of the node weights of each particle that fall in owned cells (n,)."""
-    n = x.shape[0]
-    out = np.zeros(n)
-    p = np.empty((1, x0.shape[1]))
-    for i in range(n):
-        ca, sa = _azimuth(ids[i])
-        for k in range(ref_pts.shape[0]):
-            ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
-            p[0, 0] = x[i, 0] + ox
-            p[0, 1] = x[i, 1] + oy
-            p[0, 2] = x[i, 2] + oz
-            c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
-            if c >= 0 and c < num_owned:
-                out[i] += ref_w[k] * r[i] ** dim
-    return out
-
-
-@numba.njit(cache=True)
 def _planes_hit(x, r, normals, offsets, blo, bhi):
     """Per sphere: how many boundary planes cut it (within their facets' bounding box),
     the signed distance (positive inside) of the centre to the last one, and the
@@ -468,16 +447,17 @@ class SolidProjector:
         if self.comm.allreduce(len(one), op=MPI.MAX) == 0:
             return scale
         L = self.loc
-        quad_loc = _inside_weight(
+        # the quadrature's inside volume: the weights of the nodes in owned cells
+        nc = _node_cells(
             x3[one],
             np.ascontiguousarray(state.r[one]),
             np.ascontiguousarray(state.id[one]),
             self.ref_pts,
-            self.ref_w,
             self.dim,
             *L.kernel_args,
-            L.num_owned,
         )
+        inside = (nc >= 0) & (nc < L.num_owned)
+        quad_loc = (inside @ self.ref_w) * state.r[one] ** self.dim
         quad = np.empty_like(quad_loc)
         self.comm.Allreduce(quad_loc, quad, op=MPI.SUM)
         ok = quad > 0
@@ -562,26 +542,18 @@ class SolidProjector:
             the quadrature's in 3D, consistent with ``volumes``.
         """
         L = self.loc
-        subset = np.asarray(subset, dtype=np.int64)
-        x, r = np.ascontiguousarray(state.x[subset]), np.ascontiguousarray(state.r[subset])
+        sub = _Subset(state, subset)
         if self.dim == 2 and self.exact:
             marks = np.full(L.num_cells, -1, dtype=np.int64)
             return _deposit_exact_2d(
-                x, r, L.X, L.cells, L.lo, L.h, L.nb, L.start, L.members, L.num_owned, marks
+                sub.x, sub.r, L.X, L.cells, L.lo, L.h, L.nb, L.start, L.members, L.num_owned, marks
             )
-        nc = _node_cells(
-            x,
-            r,
-            np.ascontiguousarray(state.id[subset]),
-            self.ref_pts,
-            self.dim,
-            *L.kernel_args,
-        )
+        nc = _node_cells(sub.x, sub.r, sub.id, self.ref_pts, self.dim, *L.kernel_args)
         n, m = nc.shape
         cflat = nc.ravel()
         pid = np.repeat(np.arange(n, dtype=np.int64), m)
-        ws = self.weight_scales(_Subset(state, subset))
-        wts = (self.ref_w[None, :] * (ws * r**self.dim)[:, None]).ravel()
+        ws = self.weight_scales(sub)
+        wts = (self.ref_w[None, :] * (ws * sub.r**self.dim)[:, None]).ravel()
         ok = (cflat >= 0) & (cflat < L.num_owned)
         key, inv = np.unique(pid[ok] * L.num_cells + cflat[ok], return_inverse=True)
         vols = np.bincount(inv, weights=wts[ok], minlength=len(key))
