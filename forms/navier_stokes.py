@@ -142,7 +142,7 @@ def exchange_residual(u, v, exchange: Exchange, dx):
     return ufl.inner(exchange.beta * u - exchange.m, v) * dx
 
 
-def sink(u, sigma, u_s, exchange=None):
+def sink(u, sigma, u_s):
     """The momentum sink ``sigma (u - u_s)`` (N/m^3), without the exchange term."""
     return sigma * (u - u_s)
 
