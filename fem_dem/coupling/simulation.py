@@ -94,9 +94,8 @@ class Simulation:
     def step(self) -> None:
         """One coupled step (METHOD.md section 6)."""
         s = self.dem.state
-        if s.n == 0:  # no particles left: the fluid alone
-            for f in (self.fluid.chi, self.fluid.phi, self.fluid.beta):
-                f.x.array[:] = 0.0
+        if s.n == 0:  # no particles left: the fluid alone (prepare empties every sink field)
+            self.forces.prepare(s)
             self.fluid.step(self.dt)
             self.dem.step(self.n_sub)
             return
