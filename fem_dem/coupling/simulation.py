@@ -3,8 +3,8 @@
 One coupled step of size ``dt``:
 
 1. particles -> mesh: the DG0 fields of the particles' sink (``HydrodynamicForces.prepare``):
-   chi_s and u_s of the resolved particles' Brinkman penalty, and the drag-reaction
-   coefficient beta and velocity u_p of the unresolved ones;
+   chi_s and u_s of the resolved particles' Brinkman penalty, and the point-force
+   fields (beta_h, m_p) of the unresolved ones' drag reaction;
 2. fluid step t^n -> t^{n+1} (``FluidSolver.step``);
 3. mesh -> particles: u(x_i), grad p(x_i), hydrodynamic force and torque
    (``HydrodynamicForces``), stored in ``state.f_ext``/``state.t_ext``;
