@@ -1,10 +1,12 @@
 """The only package that knows both dolfinx and the particle arrays: particle-mesh
-transfer (solid fraction, solid velocity) and mesh-particle point evaluation."""
+transfer (solid fraction, solid velocity), mesh-particle point evaluation, the coupled
+loop and particle injection."""
 
 from __future__ import annotations
 
 from fem_dem.coupling.forces import ForceReport, HydrodynamicForces, ParticleSink
 from fem_dem.coupling.geometry import particle_quadrature
+from fem_dem.coupling.injection import InjectionParameters, Injector
 from fem_dem.coupling.locate import CellLocator
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.probe import ParticleProbe
@@ -16,6 +18,8 @@ __all__ = [
     "CouplingParameters",
     "ForceReport",
     "HydrodynamicForces",
+    "InjectionParameters",
+    "Injector",
     "ParticleProbe",
     "ParticleSink",
     "Simulation",

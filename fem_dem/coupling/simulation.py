@@ -11,6 +11,9 @@ One coupled step of size ``dt``:
 4. ``n_sub`` DEM sub-steps of ``dt / n_sub`` with that force held fixed;
 5. particles past the outlet plane are removed and counted.
 
+Before 1, the injectors (``fem_dem.coupling.injection``) add the particles due at the
+step's start time; until the first comes the fluid runs alone.
+
 The DEM gets the fluid density, so its gravity is the buoyant weight
 ``(m - rho_f V) g`` (``p`` is the hydrodynamic pressure). Collective.
 """
@@ -25,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from fem_dem.coupling.forces import ForceReport, HydrodynamicForces
+from fem_dem.coupling.injection import Injector
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.probe import ParticleProbe
 from fem_dem.coupling.projection import SolidProjector
@@ -46,6 +50,8 @@ class Simulation:
         coupling: CouplingParameters (drag law, resolved ratio, sink, smoothing,
             quadrature orders); None: the defaults.
         outlet_x: particles whose centre passes x > outlet_x are removed (None: never).
+        injectors: Injectors that add particles at the start of each step (see
+            ``add_injector``); the DEM may start with no particle.
     """
 
     def __init__(
@@ -56,6 +62,7 @@ class Simulation:
         n_sub: int = 1,
         coupling: CouplingParameters | None = None,
         outlet_x: float | None = None,
+        injectors: list[Injector] | None = None,
     ):
         if not (dt > 0 and n_sub >= 1):
             raise ValueError(f"need dt > 0 and n_sub >= 1, got dt={dt}, n_sub={n_sub}")
@@ -80,14 +87,30 @@ class Simulation:
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0
         self.last_report: ForceReport | None = None
+        self.injectors: list[Injector] = []
+        for inj in injectors or []:
+            self.add_injector(inj)
 
     @property
     def t(self) -> float:
         return self.fluid.t
 
+    def add_injector(self, injector: Injector) -> None:
+        """Inject particles from now on: ``injector.inject(self)`` at the start of every
+        step. Refuses an injection region outside the fluid mesh's bounding box (and one
+        of another dimension, or a material the DEM lacks). Collective."""
+        if not isinstance(injector, Injector):
+            raise TypeError(f"add_injector takes an Injector, got {type(injector).__name__}")
+        if any(injector is other for other in self.injectors):
+            raise ValueError(f"{injector!r} is already attached to this Simulation")
+        injector.attach(self)
+        self.injectors.append(injector)
+
     def step(self) -> None:
-        """One coupled step (docs/method.md section 6): particles -> sink, fluid step,
-        sink + new fluid -> forces, DEM sub-steps, outlet removal."""
+        """One coupled step (docs/method.md section 6): injection, particles -> sink,
+        fluid step, sink + new fluid -> forces, DEM sub-steps, outlet removal."""
+        for inj in self.injectors:
+            inj.inject(self)
         s = self.dem.state
         sink = self.forces.prepare(s)  # with no particles: every sink field emptied
         self.fluid.step(self.dt)
@@ -139,7 +162,18 @@ class Simulation:
         comm.barrier()
         np.savez(sub / f"fluid_rank{comm.rank}.npz", **self.fluid.state_dict())
         if comm.rank == 0:
-            np.savez(sub / "particles.npz", **self.dem.state_dict(), sim_removed=self.removed)
+            inj = {
+                f"inj{k}_{key}": value
+                for k, injector in enumerate(self.injectors)
+                for key, value in injector.state_dict().items()
+            }
+            np.savez(
+                sub / "particles.npz",
+                **self.dem.state_dict(),
+                sim_removed=self.removed,
+                sim_injectors=len(self.injectors),
+                **inj,
+            )
             meta = dict(ranks=comm.size, t=self.t, steps=self.fluid.n_steps, n=self.dem.state.n)
             (sub / "meta.json").write_text(json.dumps(meta))
         comm.barrier()
@@ -167,10 +201,22 @@ class Simulation:
                 f"the checkpoint in {sub} was written by {meta['ranks']} ranks; restore it "
                 f"with mpirun -n {meta['ranks']} (this run has {comm.size})"
             )
+        with np.load(sub / "particles.npz") as d:
+            particles = dict(d)
+        # a checkpoint without injectors (or from before them): these start afresh
+        n_inj = int(particles.get("sim_injectors", 0))
+        if n_inj and n_inj != len(self.injectors):
+            raise ValueError(
+                f"the checkpoint in {sub} has {n_inj} injector(s), this Simulation "
+                f"{len(self.injectors)}: set the case up as it was before restoring"
+            )
         with np.load(sub / f"fluid_rank{comm.rank}.npz") as d:
             self.fluid.load_state_dict(dict(d))
-        with np.load(sub / "particles.npz") as d:
-            d = dict(d)
-            self.dem.load_state_dict(d)
-            self.removed = int(d["sim_removed"])
+        self.dem.load_state_dict(particles)
+        self.removed = int(particles["sim_removed"])
+        for k, injector in enumerate(self.injectors[:n_inj]):
+            prefix = f"inj{k}_"
+            injector.load_state_dict(
+                {key[len(prefix) :]: v for key, v in particles.items() if key.startswith(prefix)}
+            )
         return self.t
