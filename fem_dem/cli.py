@@ -1,4 +1,9 @@
-"""The ``fem-dem`` command line: environment facts and case runners."""
+"""The ``fem-dem`` command line: environment facts, case files and case runners.
+
+fem-dem defaults > case.toml         # a complete case, every key explained
+fem-dem check case.toml              # every problem at once (exit 2), or the numbers
+fem-dem run case.toml [--out DIR] [--set section.key=value ...] [--resume]
+"""
 
 from __future__ import annotations
 
@@ -71,6 +76,55 @@ def _settle(args) -> int:
     return 0
 
 
+def _load_checked(path, overrides, prog: str):
+    """The case and its problems (load + check), the problems printed to stderr."""
+    from fem_dem.case import check, load
+
+    case, problems = load(path, overrides)
+    if case is not None:
+        seen = {p.key for p in problems}
+        problems += [p for p in check(case) if p.key not in seen]
+    if problems:
+        n = len(problems)
+        print(
+            f"fem-dem {prog}: {path}: {n} problem{'s' if n > 1 else ''}:",
+            file=sys.stderr,
+        )
+        for p in problems:
+            print(f"  {p}", file=sys.stderr)
+    return case, problems
+
+
+def _check(args) -> int:
+    from mpi4py import MPI
+
+    from fem_dem.case import derived
+
+    case, problems = _load_checked(args.case, args.set, "check")
+    if problems:
+        return 2
+    if MPI.COMM_WORLD.rank == 0:
+        print(f"{args.case}: ok")
+        rows = derived(case, ranks=MPI.COMM_WORLD.size)
+        w = max(len(k) for k, _ in rows)
+        for k, v in rows:
+            print(f"  {k:<{w}}  {v}")
+    return 0
+
+
+def _defaults(args) -> int:
+    from fem_dem.case import case_to_toml, default_case
+
+    sys.stdout.write(case_to_toml(default_case(), comments=True))
+    return 0
+
+
+def _run(args) -> int:
+    from fem_dem.runner import run_command
+
+    return run_command(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fem-dem", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -103,6 +157,32 @@ def main(argv: list[str] | None = None) -> int:
         "--smoothing", type=float, default=cp.smoothing_length, help="smoothing length (m)"
     )
     st.set_defaults(func=_settle)
+
+    overrides = dict(
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a key of the case (TOML value), e.g. --set time.t_end=0.5; repeatable",
+    )
+    ck = sub.add_parser(
+        "check", help="validate a case file without running it: every problem, or its numbers"
+    )
+    ck.add_argument("case", help="the case file (TOML)")
+    ck.add_argument("--set", **overrides)
+    ck.set_defaults(func=_check)
+    sub.add_parser(
+        "defaults", help="print a complete case file: every key, its default and meaning"
+    ).set_defaults(func=_defaults)
+    rn = sub.add_parser("run", help="run a case file (also under mpirun)")
+    rn.add_argument("case", help="the case file (TOML)")
+    rn.add_argument("--out", help="output folder (default: output/<case name>)")
+    rn.add_argument("--set", **overrides)
+    rn.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the newest valid checkpoint in the output folder",
+    )
+    rn.set_defaults(func=_run)
     args = parser.parse_args(argv)
     return args.func(args)
 

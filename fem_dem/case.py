@@ -1,0 +1,1532 @@
+"""Case files: a TOML description of one coupled run, its schema, loader and checks.
+
+A case has the sections ``[mesh]``, ``[boundary]``, ``[fluid]``, ``[particles]``,
+``[injection]``, ``[contacts]`` (with ``[[contacts.material]]``), ``[coupling]``,
+``[filter]``, ``[time]`` and ``[output]``. Each is a dataclass below whose fields are
+the keys, with their defaults, units and meaning in one place; where the Python API
+has a default (``FluidParameters``, ``CouplingParameters``, ``Material``, ``DEM``,
+``FilterGeometry``, ``FilterChannel``) the case reads it from there. ``fem-dem
+defaults`` prints them all as a case file (``case_to_toml(default_case(), comments=True)``).
+
+    case, problems = load("demos/cases/settling_box.toml", overrides=["time.t_end=0.1"])
+    problems += check(case)          # cross-section checks (geometry, time step, ...)
+    numbers = derived(case)          # particle count, Reynolds numbers, d/h, CFL, ...
+
+``load`` and ``check`` never raise on a bad case: they return every problem found, each
+naming the key and what to do (``Problem``). Nothing here imports dolfinx except through
+the parameter classes it takes its defaults from; a gmsh file is read with gmsh's API.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import inspect
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
+from fem_dem.coupling.parameters import SINKS, CouplingParameters
+from fem_dem.dem.engine import DEM
+from fem_dem.dem.state import Material, rayleigh_time
+from fem_dem.fluid.linear_solvers import KINDS as LINEAR_SOLVERS
+from fem_dem.fluid.solver import FluidParameters
+
+__all__ = [
+    "Case",
+    "Problem",
+    "case_to_toml",
+    "check",
+    "default_case",
+    "derived",
+    "fingerprint",
+    "load",
+]
+
+_DEM_DEFAULTS = {k: p.default for k, p in inspect.signature(DEM.__init__).parameters.items()}
+_FG = FilterGeometry()
+G = 9.81
+
+
+def K(default, doc: str, unit: str = "", kind: str | None = None, **rules):
+    """A case key: its default, meaning, unit and checks.
+
+    kind: "float", "int", "bool", "str", "vec" (numbers, one per axis), "ivec"
+    (integers, one per axis), "vel" ("fluid" or a vec); default: from the default's type.
+    rules: gt, ge, lt, le (bounds), choices, applies (the mesh/particle kinds it is for).
+    """
+    if kind is None:
+        kind = {bool: "bool", int: "int", float: "float", str: "str"}[type(default)]
+    meta = dict(doc=doc, unit=unit, kind=kind, **rules)
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --------------------------------------------------------------------------- sections
+MESH_KINDS = ("rectangle", "box", "filter_channel", "gmsh")
+BOX = ("rectangle", "box")
+
+
+@dataclass
+class MeshSection:
+    """The geometry: a built-in mesh or a gmsh ``.msh`` file with physical groups."""
+
+    kind: str = K(
+        "filter_channel",
+        "rectangle (2D, triangles), box (3D, tetrahedra), filter_channel (2D, graded gmsh "
+        "mesh fitted to the [filter] band) or gmsh (a .msh file)",
+        choices=MESH_KINDS,
+    )
+    lo: list = K([0.0, 0.0], "lower corner", "m", "vec", applies=BOX)
+    hi: list = K([0.2, 0.04], "upper corner", "m", "vec", applies=BOX)
+    cells: list = K([100, 20], "cells per axis", "", "ivec", applies=BOX)
+    diagonal: str = K(
+        "right", "triangle diagonals", choices=("right", "crossed"), applies=("rectangle",)
+    )
+    length: float = K(
+        _FG.length_up + _FG.filter_thickness + _FG.length_down,
+        "channel length (inlet at x = 0, outlet at x = length)",
+        "m",
+        gt=0,
+        applies=("filter_channel",),
+    )
+    height: float = K(_FG.height, "channel height (y)", "m", gt=0, applies=("filter_channel",))
+    h_filter: float = K(
+        _FG.h_filter, "cell size near the filter band", "m", gt=0, applies=("filter_channel",)
+    )
+    h_coarse: float = K(
+        _FG.h_coarse, "cell size far from the filter", "m", gt=0, applies=("filter_channel",)
+    )
+    fine_width: float = K(
+        _FG.fine_width,
+        "width of the fine zone on each side of the band",
+        "m",
+        gt=0,
+        applies=("filter_channel",),
+    )
+    file: str = K(
+        "",
+        "the .msh file (relative to the case file); its boundary physical groups are "
+        "the [boundary] tag names",
+        applies=("gmsh",),
+    )
+
+
+BC_TYPES = ("inlet", "wall", "outlet", "symmetry")
+
+
+@dataclass
+class BoundaryCondition:
+    """One boundary tag's condition: ``tag = { type = "...", ... }`` in ``[boundary]``."""
+
+    type: str = K(
+        "wall", "inlet, wall (no slip), outlet (traction free), symmetry", choices=BC_TYPES
+    )
+    velocity: float = K(FilterChannel.U, "inlet: mean inflow speed along +x", "m/s", ge=0)
+    profile: str = K("uniform", "inlet: uniform or parabolic", choices=("uniform", "parabolic"))
+    ramp_time: float = K(
+        FilterChannel.ramp_time, "inlet: smooth start of the inflow over this time", "s", ge=0
+    )
+    exact_flow_rate: bool = K(True, "inlet: rescale the discrete inflow to the exact flux")
+
+
+_INLET_ONLY = ("velocity", "profile", "ramp_time", "exact_flow_rate")
+
+
+def _default_boundary() -> dict:
+    return {
+        "inlet": BoundaryCondition(type="inlet"),
+        "wall": BoundaryCondition(type="wall"),
+        "outlet": BoundaryCondition(type="outlet"),
+    }
+
+
+@dataclass
+class FluidSection:
+    """The liquid and its solver (``FluidParameters``)."""
+
+    density: float = K(FluidParameters.rho, "liquid density", "kg/m^3", gt=0)
+    viscosity: float = K(FluidParameters.mu, "dynamic viscosity", "Pa s", gt=0)
+    permeability: float = K(
+        FluidParameters.K,
+        "permeability of the penalized (resolved) particles' material: the Brinkman "
+        "penalty (small: impermeable)",
+        "m^2",
+        gt=0,
+    )
+    penalty_exponent: float = K(FluidParameters.eta, "eta in chi_s^eta mu / K", gt=0)
+    stabilization: bool = K(FluidParameters.stabilization, "SUPG + grad-div stabilization")
+    linear_solver: str = K(
+        "direct", "direct, direct-distributed or iterative", choices=LINEAR_SOLVERS
+    )
+
+
+PARTICLE_KINDS = ("none", "lattice", "file")
+_LATTICE = ("lattice",)
+
+
+@dataclass
+class ParticlesSection:
+    """The particles at t = 0, and gravity (which acts on every particle)."""
+
+    kind: str = K(
+        "none",
+        "none, lattice (a jittered lattice filling the box [lo, hi] from its top) or file "
+        "(a CSV of x, y[, z], diameter)",
+        choices=PARTICLE_KINDS,
+    )
+    count: int = K(200, "number of particles", ge=0, applies=_LATTICE)
+    diameter: float = K(2e-3, "diameter", "m", gt=0, applies=("lattice", "file"))
+    density: float = K(2500.0, "density", "kg/m^3", gt=0, applies=("lattice", "file"))
+    lo: list = K(
+        [0.005, 0.005], "lower corner of the region they fill", "m", "vec", applies=_LATTICE
+    )
+    hi: list = K([0.045, 0.035], "upper corner of that region", "m", "vec", applies=_LATTICE)
+    spacing: float = K(
+        1.3, "lattice spacing in diameters (>= 1 + jitter: no overlaps)", gt=0, applies=_LATTICE
+    )
+    jitter: float = K(0.2, "random shift of each particle, in diameters", ge=0, applies=_LATTICE)
+    seed: int = K(0, "random seed of the jitter", ge=0, applies=_LATTICE)
+    file: str = K("", "CSV file (header x,y[,z],diameter; relative to the case)", applies=("file",))
+    material: int = K(
+        0, "material (index into [[contacts.material]])", ge=0, applies=("lattice", "file")
+    )
+    gravity: list = K(
+        [0.0, -9.81],
+        "gravity, one component per axis (3D: [0, 0, -9.81] unless given)",
+        "m/s^2",
+        "vec",
+    )
+
+
+@dataclass
+class InjectionSection:
+    """Particles injected while the run goes on (``fem_dem.coupling.injection``)."""
+
+    enabled: bool = K(True, "inject particles (a case without [injection] has none)")
+    lo: list = K([0.005, 0.005], "lower corner of the injection region", "m", "vec")
+    hi: list = K([0.045, 0.035], "upper corner of the injection region", "m", "vec")
+    count: int = K(20, "particles to inject in all (docs/method.md 7: 2 mL of beads)", ge=1)
+    rate: float = K(200.0, "injection rate", "particles/s", gt=0)
+    t_start: float = K(0.2, "first injection (the liquid runs alone before)", "s", ge=0)
+    diameter: float = K(2e-3, "diameter", "m", gt=0)
+    density: float = K(2500.0, "density", "kg/m^3", gt=0)
+    material: int = K(0, "material (index into [[contacts.material]])", ge=0)
+    velocity: str | list = K(
+        "fluid", 'initial velocity: "fluid" (the local liquid\'s) or a vector', "m/s", "vel"
+    )
+    seed: int = K(0, "random seed of the positions", ge=0)
+
+
+@dataclass
+class MaterialSection:
+    """One particle material (``Material``); the walls take the first."""
+
+    E: float = K(Material.E, "Young's modulus", "Pa", gt=0)
+    nu: float = K(Material.nu, "Poisson's ratio", ge=0, lt=0.5)
+    restitution: float = K(Material.restitution, "normal restitution", gt=0, le=1)
+    friction: float = K(Material.friction, "Coulomb friction coefficient", ge=0)
+    rolling_friction: float = K(Material.rolling_friction, "rolling friction (0: off)", ge=0)
+
+
+CONTACT_MODELS = ("hertz", "linear", "nonsmooth")
+
+
+@dataclass
+class ContactsSection:
+    """Contacts (``DEM``): soft Hertz-Mindlin or linear with sub-steps, or non-smooth."""
+
+    model: str = K(
+        _DEM_DEFAULTS["model"],
+        "hertz (Hertz-Mindlin), linear (spring-dashpot) or nonsmooth (hard, perfectly "
+        "inelastic, one DEM step per fluid step)",
+        choices=CONTACT_MODELS,
+    )
+    substeps: int = K(
+        0,
+        "DEM steps per fluid step (0: soft contacts take enough for rayleigh_fraction, "
+        "non-smooth 1)",
+        ge=0,
+    )
+    rayleigh_fraction: float = K(
+        _DEM_DEFAULTS["rayleigh_fraction"], "soft contacts: largest DEM step / Rayleigh time", gt=0
+    )
+    k_linear: float = K(0.0, "linear model: spring stiffness", "N/m", ge=0)
+    omega: float = K(_DEM_DEFAULTS["omega"], "non-smooth solver relaxation", gt=0, lt=2)
+    tol: float = K(_DEM_DEFAULTS["tol"], "non-smooth gap tolerance, in smallest diameters", gt=0)
+    max_iterations: int = K(_DEM_DEFAULTS["max_iterations"], "non-smooth iteration cap", ge=1)
+    rotation: bool = K(_DEM_DEFAULTS["rotation"], "particles rotate")
+    material: list = field(default_factory=lambda: [MaterialSection()])
+
+
+_CP = CouplingParameters()
+
+
+@dataclass
+class CouplingSection:
+    """How particles and liquid act on each other (``CouplingParameters``)."""
+
+    drag_law: str = K(_CP.drag_law, "drag law of unresolved particles (fem_dem.coupling.drag)")
+    resolved_ratio: float = K(
+        _CP.resolved_ratio, "d/h above which a particle is resolved (penalized)", gt=0
+    )
+    unresolved_sink: str = K(_CP.unresolved_sink, "drag (point forces) or penalty", choices=SINKS)
+    smoothing_length: float = K(
+        _CP.smoothing_length, "radius of the drag's averaging ball (0: point forces)", "m", ge=0
+    )
+    kernel_order: int = K(_CP.kernel_order, "quadrature order of that ball", ge=1, le=16)
+    projection_order: int = K(
+        _CP.projection_order, "quadrature order of the 3D solid fraction", ge=1, le=16
+    )
+    min_void_fraction: float = K(
+        _CP.min_void_fraction, "lower bound of the void fraction of dense closures", gt=0, lt=1
+    )
+    void_fraction_3d: bool = K(_CP.void_fraction_3d, "2D: give closures the 3D-equivalent void")
+
+
+@dataclass
+class FilterSection:
+    """A porous filter band across the channel, x in [x, x + thickness] (Darcy)."""
+
+    enabled: bool = K(True, "a filter band (a case without [filter] has none)")
+    x: float = K(_FG.length_up, "upstream face of the band", "m")
+    thickness: float = K(_FG.filter_thickness, "band thickness", "m", gt=0)
+    permeability: float = K(FluidParameters.K_f, "filter permeability K_f", "m^2", gt=0)
+    face_wall: bool = K(True, "the upstream face stops the particles (a DEM wall)")
+    probe_distance: float = K(
+        FilterChannel.probe_distance,
+        "pressure drop: cross-section means this far up- and downstream of the band",
+        "m",
+        gt=0,
+    )
+    deposit_speed: float = K(
+        0.01, "deposited: slower than this and touching the face or the deposit", "m/s", gt=0
+    )
+
+
+@dataclass
+class TimeSection:
+    """Time stepping."""
+
+    dt: float = K(2e-4, "fluid (coupling) time step", "s", gt=0)
+    t_end: float = K(5.0, "end time", "s", gt=0)
+    cfl_max: float = K(
+        1.0, "largest accepted CFL number (velocity scale x dt / smallest cell)", gt=0
+    )
+    speed_limit: float = K(
+        0.0,
+        "the run stops if a particle or the liquid goes faster (0: 20 x the case's velocity "
+        "scale, the larger of inflow, settling and injection speeds)",
+        "m/s",
+        ge=0,
+    )
+
+
+@dataclass
+class OutputSection:
+    """What the run writes (``fem-dem run --out DIR``; default output/<case name>)."""
+
+    every: int = K(50, "fields and particles every N steps (and at the end)", ge=1)
+    checkpoint_every: int = K(500, "a checkpoint every N steps (0: only at the end)", ge=0)
+    fields: bool = K(True, "XDMF of u, p, chi_s, solid_fraction")
+    particles: bool = K(True, "particles as .vtp files + a .pvd collection")
+    snapshots: bool = K(False, "PNG snapshots (pyvista, off-screen), serial runs only")
+    plots: bool = K(True, "PNG plots of the time series at the end (matplotlib)")
+    progress_every: float = K(10.0, "a progress line every this many seconds", "s", gt=0)
+
+
+SECTIONS = {
+    "mesh": MeshSection,
+    "boundary": None,
+    "fluid": FluidSection,
+    "particles": ParticlesSection,
+    "injection": InjectionSection,
+    "contacts": ContactsSection,
+    "coupling": CouplingSection,
+    "filter": FilterSection,
+    "time": TimeSection,
+    "output": OutputSection,
+}
+
+
+@dataclass
+class Case:
+    """A whole case; ``path``: its file (relative paths in it start from its folder)."""
+
+    mesh: MeshSection = field(default_factory=MeshSection)
+    boundary: dict = field(default_factory=_default_boundary)
+    fluid: FluidSection = field(default_factory=FluidSection)
+    particles: ParticlesSection = field(default_factory=ParticlesSection)
+    injection: InjectionSection = field(default_factory=InjectionSection)
+    contacts: ContactsSection = field(default_factory=ContactsSection)
+    coupling: CouplingSection = field(default_factory=CouplingSection)
+    filter: FilterSection = field(default_factory=FilterSection)
+    time: TimeSection = field(default_factory=TimeSection)
+    output: OutputSection = field(default_factory=OutputSection)
+    path: Path | None = None
+    given: set = field(default_factory=set)  # the keys the file (or --set) gave
+
+    @property
+    def name(self) -> str:
+        return self.path.stem if self.path else "case"
+
+    def resolve(self, p: str) -> Path:
+        """A path of the case, relative to the case file's folder."""
+        q = Path(p)
+        if not q.is_absolute() and self.path is not None:
+            q = self.path.parent / q
+        return q
+
+    @property
+    def dim(self) -> int:
+        return mesh_info(self).dim
+
+    @property
+    def gravity(self) -> np.ndarray:
+        d = self.dim
+        g = np.zeros(3)
+        if "particles.gravity" not in self.given and d == 3:
+            g[2] = -G
+        else:
+            v = self.particles.gravity
+            g[: len(v)] = v
+        return g
+
+    def to_dict(self) -> dict:
+        """The case as plain data (what ``case_to_toml`` writes; JSON-able)."""
+        out = {}
+        for name in SECTIONS:
+            sec = getattr(self, name)
+            if name == "boundary":
+                out[name] = {t: _bc_dict(bc) for t, bc in sec.items()}
+            else:
+                d = dataclasses.asdict(sec)
+                out[name] = {k: v for k, v in d.items() if _applies(sec, k)}
+        return out
+
+
+def default_case() -> Case:
+    """The case every key defaults to: the filter-clogging case of docs/method.md 7."""
+    return Case()
+
+
+@dataclass
+class Problem:
+    """One problem of a case: the key (``section.key``) and what is wrong and the fix."""
+
+    key: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.key}: {self.message}"
+
+
+# ------------------------------------------------------------------------ loading
+def _kind_name(kind: str) -> str:
+    return {
+        "float": "a number",
+        "int": "an integer",
+        "bool": "true or false",
+        "str": "a string",
+        "vec": "a list of numbers, one per axis",
+        "ivec": "a list of integers, one per axis",
+        "vel": '"fluid" or a list of numbers, one per axis',
+    }[kind]
+
+
+def _toml_repr(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_repr(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_repr(x)}" for k, x in v.items()) + " }"
+    return json.dumps(str(v))
+
+
+def _is_num(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _convert(key: str, value, meta: dict, problems: list) -> object:
+    """The value of one key, type-checked and bounds-checked (problems appended)."""
+    kind = meta["kind"]
+    bad = None
+    if kind == "float":
+        if not _is_num(value):
+            bad = f"must be {_kind_name(kind)}{_unit(meta)}, got {_toml_repr(value)}"
+        else:
+            value = float(value)
+    elif kind == "int":
+        if not (isinstance(value, int) and not isinstance(value, bool)):
+            bad = f"must be {_kind_name(kind)}, got {_toml_repr(value)}"
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            bad = f"must be true or false, got {_toml_repr(value)}"
+    elif kind == "str":
+        if not isinstance(value, str):
+            bad = f"must be a string (in quotes), got {_toml_repr(value)}"
+    elif kind in ("vec", "ivec", "vel"):
+        if kind == "vel" and isinstance(value, str):
+            if value != "fluid":
+                bad = f'must be "fluid" or a list of numbers, got {_toml_repr(value)}'
+        elif not (isinstance(value, list) and value):
+            bad = f"must be {_kind_name(kind)}{_unit(meta)}, got {_toml_repr(value)}"
+        elif kind == "ivec" and not all(
+            isinstance(x, int) and not isinstance(x, bool) for x in value
+        ):
+            bad = f"must be a list of integers, got {_toml_repr(value)}"
+        elif not all(_is_num(x) for x in value):
+            bad = f"must be a list of numbers{_unit(meta)}, got {_toml_repr(value)}"
+        elif kind != "ivec":
+            value = [float(x) for x in value]
+    if bad is None:
+        nums = [value] if _is_num(value) else value if isinstance(value, list) else []
+        if any(not math.isfinite(x) for x in nums):
+            bad = f"must be finite, got {_toml_repr(value)}: give a number"
+    if bad is None and "choices" in meta and value not in meta["choices"]:
+        near = difflib.get_close_matches(str(value), [str(c) for c in meta["choices"]], 1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        bad = f"must be one of {list(meta['choices'])}, got {_toml_repr(value)}{hint}"
+    if bad is None:
+        nums = [value] if _is_num(value) else value if isinstance(value, list) else []
+        for x in nums:
+            if "gt" in meta and not x > meta["gt"]:
+                bad = f"must be > {meta['gt']}{_unit(meta)}, got {_toml_repr(value)}"
+            elif "ge" in meta and not x >= meta["ge"]:
+                bad = f"must be >= {meta['ge']}{_unit(meta)}, got {_toml_repr(value)}"
+            elif "lt" in meta and not x < meta["lt"]:
+                bad = f"must be < {meta['lt']}{_unit(meta)}, got {_toml_repr(value)}"
+            elif "le" in meta and not x <= meta["le"]:
+                bad = f"must be <= {meta['le']}{_unit(meta)}, got {_toml_repr(value)}"
+            if bad:
+                break
+        if kind == "ivec" and bad is None and any(x < 1 for x in value):
+            bad = f"must be integers >= 1, got {_toml_repr(value)}"
+    if bad is not None:
+        problems.append(Problem(key, f"{bad} ({meta['doc']})"))
+        return None
+    return value
+
+
+def _unit(meta) -> str:
+    return f" ({meta['unit']})" if meta.get("unit") else ""
+
+
+def _unknown(key: str, valid, what: str = "key") -> Problem:
+    name = key.rsplit(".", 1)[-1]
+    near = difflib.get_close_matches(name, list(valid), 1, 0.6)
+    hint = f"did you mean '{near[0]}'? " if near else ""
+    return Problem(key, f"unknown {what}; {hint}valid: {', '.join(valid)}")
+
+
+def _fill(cls, raw, prefix: str, problems: list, given: set, skip=()):
+    """An instance of the section dataclass ``cls`` from the table ``raw``."""
+    if not isinstance(raw, dict):
+        problems.append(Problem(prefix, f"must be a table ([{prefix}]), got {_toml_repr(raw)}"))
+        return cls()
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    values = {}
+    for k, v in raw.items():
+        key = f"{prefix}.{k}"
+        if k in skip:
+            continue
+        if k not in fields:
+            problems.append(_unknown(key, list(fields)))
+            continue
+        got = _convert(key, v, fields[k].metadata, problems)
+        if got is not None:
+            values[k] = got
+            given.add(key)
+    return cls(**values)
+
+
+def _applies(sec, name: str) -> bool:
+    """Whether a key of a section applies to its kind (mesh kinds, particle kinds)."""
+    f = {f.name: f for f in dataclasses.fields(sec)}[name]
+    applies = f.metadata.get("applies")
+    return applies is None or getattr(sec, "kind", None) in applies
+
+
+def _bc_dict(bc: BoundaryCondition) -> dict:
+    d = dataclasses.asdict(bc)
+    if bc.type != "inlet":
+        return {"type": bc.type}
+    return d
+
+
+def _set_override(raw: dict, text: str, problems: list) -> None:
+    """Apply ``section.key=value`` (value in TOML syntax, or a bare word) to ``raw``."""
+    key, eq, value = text.partition("=")
+    key = key.strip()
+    parts = key.split(".")
+    if not eq or len(parts) < 2 or not all(parts):
+        problems.append(
+            Problem(
+                f"--set {text}",
+                "expected section.key=value, e.g. --set time.t_end=0.5 or "
+                "--set boundary.inlet.velocity=0.1",
+            )
+        )
+        return
+    try:
+        v = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        if value.strip() and all(c.isalnum() or c in "-_./" for c in value.strip()):
+            v = value.strip()  # a bare word: a string
+        else:
+            problems.append(
+                Problem(
+                    f"--set {text}",
+                    f"{value.strip()!r} is not a TOML value; write numbers as 1e-3, strings "
+                    'as "text", lists as [1, 2], booleans as true/false',
+                )
+            )
+            return
+    if parts[0] not in SECTIONS:
+        problems.append(_unknown(parts[0], list(SECTIONS), "section (in --set)"))
+        return
+    d = raw
+    for i, p in enumerate(parts[:-1]):
+        if isinstance(d, list):
+            if not (p.isdigit() and int(p) < len(d)):
+                problems.append(Problem(f"--set {key}", f"no entry {p} in {'.'.join(parts[:i])}"))
+                return
+            d = d[int(p)]
+            continue
+        d = d.setdefault(p, {})
+        if not isinstance(d, dict | list):
+            problems.append(Problem(f"--set {key}", f"{'.'.join(parts[: i + 1])} is not a table"))
+            return
+    if isinstance(d, list):
+        problems.append(Problem(f"--set {key}", "give the entry's key after its index"))
+        return
+    d[parts[-1]] = v
+
+
+def load(path, overrides=()) -> tuple[Case | None, list[Problem]]:
+    """Read a case file (and ``section.key=value`` overrides). Returns the case (None if
+    the file cannot be read at all) and the problems of its keys and values; the
+    cross-section checks are ``check(case)``."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        fix = "no such case file; `fem-dem defaults > case.toml` writes one"
+        return None, [Problem(str(path), fix)]
+    except (OSError, UnicodeDecodeError) as e:
+        return None, [Problem(str(path), f"cannot read the case file ({e})")]
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        return None, [
+            Problem(
+                str(path),
+                f"not valid TOML: {e}; fix the syntax there (key = value, strings in quotes, "
+                "[section] headers)",
+            )
+        ]
+    return from_dict(raw, path, overrides)
+
+
+def from_dict(raw: dict, path=None, overrides=()) -> tuple[Case, list[Problem]]:
+    """A case from parsed TOML (``load`` without the file)."""
+    problems: list[Problem] = []
+    raw = json.loads(json.dumps(raw, default=str))  # a deep copy (overrides write into it)
+    if "boundary" not in raw:
+        raw["boundary"] = {t: _bc_dict(bc) for t, bc in _default_boundary().items()}
+    for text in overrides:
+        _set_override(raw, text, problems)
+    given: set = set()
+    case = Case(path=Path(path) if path is not None else None, given=given)
+    for name, value in raw.items():
+        if name not in SECTIONS:
+            problems.append(_unknown(name, list(SECTIONS), "section"))
+            continue
+        if name == "boundary":
+            case.boundary = _load_boundary(value, problems, given)
+        elif name == "contacts":
+            sec = _fill(ContactsSection, value, name, problems, given, skip=("material",))
+            mats = value.get("material", None) if isinstance(value, dict) else None
+            if mats is not None:
+                if isinstance(mats, dict):
+                    mats = [mats]
+                if not (isinstance(mats, list) and mats and all(isinstance(m, dict) for m in mats)):
+                    problems.append(
+                        Problem("contacts.material", "must be [[contacts.material]] tables")
+                    )
+                else:
+                    sec.material = [
+                        _fill(MaterialSection, m, f"contacts.material.{i}", problems, given)
+                        for i, m in enumerate(mats)
+                    ]
+            case.contacts = sec
+        else:
+            setattr(case, name, _fill(SECTIONS[name], value, name, problems, given))
+    # a filter or an injection only where the case has its section
+    for name in ("filter", "injection"):
+        if name not in raw:
+            getattr(case, name).enabled = False
+    # keys given that do not apply to the chosen kind
+    for name in ("mesh", "particles"):
+        sec = getattr(case, name)
+        for f in dataclasses.fields(sec):
+            if f"{name}.{f.name}" in given and not _applies(sec, f.name):
+                problems.append(
+                    Problem(
+                        f"{name}.{f.name}",
+                        f"does not apply to {name}.kind = {sec.kind!r} (it is for "
+                        f"{', '.join(f.metadata['applies'])}): remove it",
+                    )
+                )
+    return case, problems
+
+
+def _load_boundary(value, problems, given) -> dict:
+    if not isinstance(value, dict) or not value:
+        problems.append(
+            Problem("boundary", 'must be a table of tag = { type = "wall" | "inlet" | ... }')
+        )
+        return _default_boundary()
+    out = {}
+    for tag, bc in value.items():
+        key = f"boundary.{tag}"
+        if isinstance(bc, str):  # wall = "wall"
+            bc = {"type": bc}
+        if not isinstance(bc, dict):
+            problems.append(Problem(key, f'must be {{ type = "wall" }} or similar, got {bc!r}'))
+            continue
+        if "type" not in bc:
+            problems.append(Problem(key, f"needs a type: one of {list(BC_TYPES)}"))
+            continue
+        cond = _fill(BoundaryCondition, bc, key, problems, given)
+        if cond.type != "inlet":
+            for k in bc:
+                if k in _INLET_ONLY:
+                    problems.append(
+                        Problem(f"{key}.{k}", f"only an inlet takes {k}; this is a {cond.type}")
+                    )
+        elif "velocity" not in bc:
+            problems.append(Problem(f"{key}.velocity", "an inlet needs its velocity (m/s)"))
+        out[tag] = cond
+    return out
+
+
+# ------------------------------------------------------------------------ geometry
+@dataclass
+class MeshInfo:
+    """What the checks need to know about the mesh without building it."""
+
+    dim: int
+    lo: np.ndarray  # bounding box
+    hi: np.ndarray
+    tags: list  # boundary tag names
+    h_min: float  # smallest cell size (CFL)
+    h_coarse: float  # cell size (longest edge) away from the filter
+    h_fine: float  # cell size near the filter
+    cells: int  # number of cells (estimate for the filter channel)
+    error: str | None = None
+
+    def h_at(self, case: Case, lo, hi) -> float:
+        """Cell size in the box [lo, hi] (the fine size where it is near the filter)."""
+        if case.mesh.kind == "filter_channel":
+            f = case.filter
+            w = case.mesh.fine_width
+            if hi[0] > f.x - w and lo[0] < f.x + f.thickness + w:
+                return self.h_fine
+        return self.h_coarse
+
+
+_MESH_INFO_CACHE: dict = {}
+
+
+def mesh_info(case: Case) -> MeshInfo:
+    m = case.mesh
+    if m.kind in BOX:
+        dim = 2 if m.kind == "rectangle" else 3
+        lo = np.array(m.lo + [0.0] * 3)[:dim] if len(m.lo) >= dim else np.zeros(dim)
+        hi = np.array(m.hi + [1.0] * 3)[:dim] if len(m.hi) >= dim else np.ones(dim)
+        n = np.array((list(m.cells) + [1] * 3)[:dim], dtype=float)
+        dx = np.abs(hi - lo) / np.maximum(n, 1)
+        h = float(np.sqrt((dx**2).sum()))
+        cells = int(np.prod(n)) * (2 if dim == 2 else 6)
+        tags = ["inlet", "outlet", "wall"]
+        return MeshInfo(dim, lo, hi, tags, float(dx.min()), h, h, cells)
+    if m.kind == "filter_channel":
+        lo, hi = np.zeros(2), np.array([m.length, m.height])
+        fine = min(2 * m.fine_width + case.filter.thickness, m.length)
+        area_fine, area = fine * m.height, m.length * m.height
+        cells = area_fine / (0.433 * m.h_filter**2) + (area - area_fine) / (0.433 * m.h_coarse**2)
+        return MeshInfo(
+            2, lo, hi, ["inlet", "outlet", "wall"], m.h_filter, m.h_coarse, m.h_filter, int(cells)
+        )
+    # gmsh file
+    path = case.resolve(m.file) if m.file else None
+    key = (str(path), path.stat().st_mtime if path and path.exists() else None)
+    if key in _MESH_INFO_CACHE:
+        return _MESH_INFO_CACHE[key]
+    info = _gmsh_info(path)
+    _MESH_INFO_CACHE[key] = info
+    return info
+
+
+def _gmsh_info(path: Path | None) -> MeshInfo:
+    bad = MeshInfo(2, np.zeros(2), np.ones(2), [], 1.0, 1.0, 1.0, 0)
+    if path is None:
+        bad.error = "mesh.kind = 'gmsh' needs mesh.file = \"path/to/mesh.msh\""
+        return bad
+    if not path.exists():
+        bad.error = f"no such mesh file {str(path)!r}: fix mesh.file (relative to the case file)"
+        return bad
+    import gmsh
+
+    own = not gmsh.isInitialized()
+    if own:
+        gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    try:
+        gmsh.open(str(path))
+        groups = gmsh.model.getPhysicalGroups()
+        if not groups:
+            bad.error = f"{path} has no physical groups: name the boundaries and the domain"
+            return bad
+        dim = max(d for d, _ in groups)
+        tags = [gmsh.model.getPhysicalName(d, t) or str(t) for d, t in groups if d == dim - 1]
+        box = gmsh.model.getBoundingBox(-1, -1)
+        lo, hi = np.array(box[:3])[:dim], np.array(box[3:])[:dim]
+        etypes, etags, _ = gmsh.model.mesh.getElements(dim)
+        et = np.concatenate([np.asarray(t) for t in etags]) if len(etags) else np.zeros(0)
+        if not len(et):
+            bad.error = f"{path} has no {dim}D elements: mesh it (gmsh -{dim})"
+            return bad
+        emin = np.asarray(gmsh.model.mesh.getElementQualities(et, "minEdge"))
+        emax = np.asarray(gmsh.model.mesh.getElementQualities(et, "maxEdge"))
+        return MeshInfo(
+            dim, lo, hi, tags, float(emin.min()), float(np.median(emax)), float(emax.min()), len(et)
+        )
+    except Exception as e:  # gmsh raises plain Exceptions
+        bad.error = f"cannot read {path} with gmsh ({e})"
+        return bad
+    finally:
+        gmsh.clear()
+        if own:
+            gmsh.finalize()
+
+
+# ------------------------------------------------------------------------ checks
+def _vec(case, key: str, v, problems) -> np.ndarray | None:
+    d = case.dim
+    if len(v) != d:
+        problems.append(
+            Problem(key, f"has {len(v)} components but the mesh is {d}D: give {d} numbers")
+        )
+        return None
+    return np.asarray(v, float)
+
+
+def _box(case, prefix, lo, hi, problems):
+    a = _vec(case, f"{prefix}.lo", lo, problems)
+    b = _vec(case, f"{prefix}.hi", hi, problems)
+    if a is None or b is None:
+        return None
+    if not np.all(b > a):
+        k = int(np.argmax(~(b > a)))
+        problems.append(
+            Problem(
+                f"{prefix}.hi",
+                f"must be above {prefix}.lo on every axis (axis {k}: lo {a[k]:g} >= hi "
+                f"{b[k]:g}): swap or fix them",
+            )
+        )
+        return None
+    return a, b
+
+
+def _inside(box, info: MeshInfo) -> bool:
+    eps = 1e-12 * float(np.max(info.hi - info.lo))
+    return bool(np.all(box[0] >= info.lo - eps) and np.all(box[1] <= info.hi + eps))
+
+
+def lattice_capacity(p: ParticlesSection, lo, hi) -> tuple[int, np.ndarray]:
+    """How many particles the lattice of ``p`` fits in [lo, hi], and per axis."""
+    d, s = p.diameter, p.spacing * p.diameter
+    per = np.floor((np.asarray(hi) - np.asarray(lo) - d * (1 + p.jitter)) / s + 1 + 1e-9)
+    per = np.maximum(per, 0).astype(int)
+    return int(np.prod(per)), per
+
+
+def check(case: Case) -> list[Problem]:
+    """The checks across keys and sections (a loaded case's keys are already typed and
+    bounded): geometry, boundary tags, particles in their regions, materials, drag law,
+    time step against the Rayleigh time and the CFL limit. Returns every problem."""
+    problems: list[Problem] = []
+    info = mesh_info(case)
+    if info.error:
+        return [Problem("mesh.file", info.error)]
+    m = case.mesh
+    if m.kind in BOX:
+        nd = info.dim
+        for key in ("lo", "hi", "cells"):
+            if len(getattr(m, key)) != nd:
+                problems.append(
+                    Problem(f"mesh.{key}", f"needs {nd} components for a {m.kind} ({nd}D)")
+                )
+        if not problems and not np.all(np.array(m.hi, float) > np.array(m.lo, float)):
+            problems.append(Problem("mesh.hi", "must be above mesh.lo on every axis"))
+    if m.kind == "filter_channel" and m.h_filter > m.h_coarse:
+        problems.append(
+            Problem(
+                "mesh.h_filter",
+                f"({m.h_filter:g} m) must not exceed mesh.h_coarse ({m.h_coarse:g} m)",
+            )
+        )
+    if m.kind == "filter_channel" and not case.filter.enabled:
+        pass  # the band is then plain liquid
+    if problems:
+        return problems
+    # boundary: every tag a condition, no unknown tag
+    for tag in case.boundary:
+        if tag not in info.tags:
+            near = difflib.get_close_matches(tag, info.tags, 1, 0.5)
+            hint = f"did you mean '{near[0]}'? " if near else ""
+            problems.append(
+                Problem(
+                    f"boundary.{tag}",
+                    f"the mesh has no boundary tag {tag!r}; {hint}its "
+                    f"tags: {', '.join(info.tags)}",
+                )
+            )
+    for tag in info.tags:
+        if tag not in case.boundary:
+            problems.append(
+                Problem(
+                    f"boundary.{tag}",
+                    f"the mesh's boundary tag {tag!r} has no condition: "
+                    f'add {tag} = {{ type = "wall" }} (or inlet, outlet, symmetry)',
+                )
+            )
+    inlets = [b for b in case.boundary.values() if b.type == "inlet"]
+    # fluid parameters (FluidParameters.validate has the last word)
+    # filter
+    f = case.filter
+    if f.enabled:
+        if m.kind == "filter_channel":
+            ok = 0 < f.x and f.x + f.thickness < m.length
+        else:
+            ok = info.lo[0] < f.x and f.x + f.thickness < info.hi[0]
+        if not ok:
+            problems.append(
+                Problem(
+                    "filter.x",
+                    f"the band [{f.x:g}, {f.x + f.thickness:g}] m lies outside "
+                    f"the channel (x from {info.lo[0]:g} to {info.hi[0]:g} m): move it inside "
+                    "or set filter.enabled = false",
+                )
+            )
+        elif m.kind == "filter_channel":
+            if f.probe_distance >= min(f.x, m.length - f.x - f.thickness):
+                problems.append(
+                    Problem(
+                        "filter.probe_distance",
+                        f"({f.probe_distance:g} m) must lie inside "
+                        "the channel on both sides of the band",
+                    )
+                )
+        elif m.kind in BOX and f.thickness < (info.hi[0] - info.lo[0]) / m.cells[0]:
+            problems.append(
+                Problem(
+                    "filter.thickness",
+                    f"({f.thickness:g} m) is thinner than a cell "
+                    f"({(info.hi[0] - info.lo[0]) / m.cells[0]:g} m): no cell would be in "
+                    "the band; refine mesh.cells or thicken the band",
+                )
+            )
+    elif m.kind == "filter_channel":
+        pass
+    # materials
+    nmat = len(case.contacts.material)
+    # particles
+    p = case.particles
+    diameters, densities, mats = [], [], []
+    if p.kind != "none":
+        diameters.append(p.diameter)
+        densities.append(p.density)
+        mats.append(p.material)
+        if p.material >= nmat:
+            problems.append(
+                Problem(
+                    "particles.material",
+                    f"is {p.material} but there are {nmat} "
+                    "[[contacts.material]] (indices from 0)",
+                )
+            )
+    if "particles.gravity" in case.given or case.dim == 2:
+        _vec(case, "particles.gravity", p.gravity, problems)
+    if p.kind == "lattice":
+        box = _box(case, "particles", p.lo, p.hi, problems)
+        if box is not None:
+            if not _inside(box, info):
+                problems.append(
+                    Problem(
+                        "particles.lo",
+                        f"the region {_fmt_box(box)} reaches outside the "
+                        f"fluid {_fmt_box((info.lo, info.hi))}: move it inside",
+                    )
+                )
+            if f.enabled and _overlaps_band(box, f):
+                problems.append(
+                    Problem(
+                        "particles.lo",
+                        f"the region {_fmt_box(box)} overlaps the filter band "
+                        f"x in [{f.x:g}, {f.x + f.thickness:g}] m: move it upstream",
+                    )
+                )
+            if p.spacing < 1 + p.jitter:
+                problems.append(
+                    Problem(
+                        "particles.spacing",
+                        f"({p.spacing:g} diameters) must be at least "
+                        f"1 + jitter = {1 + p.jitter:g}, or neighbours overlap",
+                    )
+                )
+            cap, per = lattice_capacity(p, *box)
+            if p.count > cap:
+                problems.append(
+                    Problem(
+                        "particles.count",
+                        f"{p.count} particles of {p.diameter:g} m do not "
+                        f"fit the region {_fmt_box(box)} (at most {cap} = "
+                        f"{' x '.join(map(str, per))} at spacing {p.spacing:g} d): enlarge "
+                        "the region, or lower count, diameter or spacing",
+                    )
+                )
+    elif p.kind == "file":
+        pts, err = read_particle_file(case)
+        if err:
+            problems.append(Problem("particles.file", err))
+        elif len(pts):
+            x, dd = pts[:, :-1], pts[:, -1]
+            if x.shape[1] != case.dim:
+                problems.append(
+                    Problem(
+                        "particles.file",
+                        f"has {x.shape[1]} coordinates per particle, the " f"mesh is {case.dim}D",
+                    )
+                )
+            else:
+                r = dd[:, None] / 2
+                out = np.flatnonzero(np.any((x - r < info.lo) | (x + r > info.hi), axis=1))
+                if len(out):
+                    problems.append(
+                        Problem(
+                            "particles.file",
+                            f"{len(out)} particle(s) reach outside the "
+                            f"fluid, e.g. row {out[0] + 2} at {x[out[0]].tolist()}",
+                        )
+                    )
+                diameters.append(float(dd.min()))
+    # injection
+    inj = case.injection
+    if inj.enabled:
+        diameters.append(inj.diameter)
+        densities.append(inj.density)
+        mats.append(inj.material)
+        if inj.material >= nmat:
+            problems.append(
+                Problem(
+                    "injection.material",
+                    f"is {inj.material} but there are {nmat} "
+                    "[[contacts.material]] (indices from 0)",
+                )
+            )
+        box = _box(case, "injection", inj.lo, inj.hi, problems)
+        if not isinstance(inj.velocity, str):
+            _vec(case, "injection.velocity", inj.velocity, problems)
+        if box is not None:
+            if not _inside(box, info):
+                problems.append(
+                    Problem(
+                        "injection.lo",
+                        f"the injection region {_fmt_box(box)} reaches "
+                        f"outside the fluid {_fmt_box((info.lo, info.hi))}: move it inside",
+                    )
+                )
+            if f.enabled and _overlaps_band(box, f):
+                problems.append(
+                    Problem(
+                        "injection.hi",
+                        f"the injection region {_fmt_box(box)} overlaps the "
+                        f"filter band x in [{f.x:g}, {f.x + f.thickness:g}] m: keep it "
+                        "upstream of the filter",
+                    )
+                )
+            size = box[1] - box[0]
+            if np.any(size < inj.diameter):
+                problems.append(
+                    Problem(
+                        "injection.diameter",
+                        f"particles of {inj.diameter:g} m do not fit "
+                        f"the injection region {_fmt_box(box)} (size "
+                        f"{', '.join(f'{s:g}' for s in size)} m): enlarge it or use smaller "
+                        "particles",
+                    )
+                )
+            else:
+                # one step's batch must fit loosely (area/volume fraction 0.3)
+                vol = float(np.prod(size))
+                vp = (math.pi / 4 if case.dim == 2 else math.pi / 6) * inj.diameter**case.dim
+                per_step = max(1, math.ceil(inj.rate * case.time.dt))
+                if per_step * vp > 0.3 * vol:
+                    problems.append(
+                        Problem(
+                            "injection.rate",
+                            f"{per_step} particles per step of "
+                            f"{inj.diameter:g} m do not fit the injection region "
+                            f"{_fmt_box(box)} (more than 30 % of its volume): lower the "
+                            "rate or enlarge the region",
+                        )
+                    )
+        if inj.t_start >= case.time.t_end:
+            problems.append(
+                Problem(
+                    "injection.t_start",
+                    f"({inj.t_start:g} s) is not before time.t_end "
+                    f"({case.time.t_end:g} s): nothing would be injected",
+                )
+            )
+    # contacts
+    c = case.contacts
+    if c.model == "linear" and not c.k_linear > 0:
+        problems.append(Problem("contacts.k_linear", "the linear model needs k_linear > 0 (N/m)"))
+    for i, mat in enumerate(c.material):
+        try:
+            Material(**dataclasses.asdict(mat)).validate()
+        except ValueError as e:
+            problems.append(Problem(f"contacts.material.{i}", str(e)))
+    # coupling: CouplingParameters' own validation, key by key
+    problems += _check_coupling(case.coupling)
+    # fluid: FluidParameters' own validation
+    try:
+        fluid_parameters(case).validate()
+    except ValueError as e:
+        problems.append(Problem("fluid", str(e)))
+    # time step: Rayleigh and CFL
+    dt = case.time.dt
+    if case.time.t_end <= dt:
+        problems.append(
+            Problem("time.t_end", f"({case.time.t_end:g} s) must exceed time.dt ({dt:g} s)")
+        )
+    if (
+        c.model != "nonsmooth"
+        and diameters
+        and c.substeps > 0
+        and not any(q.key.startswith("contacts.material") for q in problems)
+    ):
+        tr = rayleigh(case, diameters, densities, mats)
+        if tr is not None and dt / c.substeps > c.rayleigh_fraction * tr:
+            need = math.ceil(dt / (c.rayleigh_fraction * tr))
+            problems.append(
+                Problem(
+                    "contacts.substeps",
+                    f"the DEM step dt / substeps = {dt / c.substeps:.3g} s "
+                    f"is {dt / c.substeps / tr:.0%} of the Rayleigh time {tr:.3g} s, above "
+                    f"contacts.rayleigh_fraction = {c.rayleigh_fraction:g}: soft contacts "
+                    f"would not be resolved; use substeps >= {need} (or 0: automatic), a "
+                    'smaller E, or model = "nonsmooth"',
+                )
+            )
+    if not problems:
+        scale, _ = velocity_scale(case)
+        cfl = scale * dt / info.h_min
+        dt_cfl = case.time.cfl_max * info.h_min / scale
+        if cfl > case.time.cfl_max:
+            problems.append(
+                Problem(
+                    "time.dt",
+                    f"CFL = {cfl:.3g} (velocity scale {scale:.3g} m/s x dt "
+                    f"{dt:g} s / smallest cell {info.h_min:.3g} m) is above time.cfl_max = "
+                    f"{case.time.cfl_max:g}: use dt <= {dt_cfl:.3g} s",
+                )
+            )
+    if not inlets and "outlet" not in [b.type for b in case.boundary.values()]:
+        pass  # a closed box: the pressure level is fixed by its mean
+    return problems
+
+
+def _check_coupling(cs: CouplingSection) -> list[Problem]:
+    out = []
+    values = dataclasses.asdict(cs)
+    for k, v in values.items():
+        try:
+            CouplingParameters(**{k: v})
+        except ValueError as e:
+            out.append(Problem(f"coupling.{k}", str(e).replace("CouplingParameters.", "coupling.")))
+    if not out:
+        try:
+            CouplingParameters(**values)
+        except ValueError as e:
+            out.append(Problem("coupling", str(e).replace("CouplingParameters.", "coupling.")))
+    return out
+
+
+def _overlaps_band(box, f: FilterSection) -> bool:
+    return bool(box[0][0] < f.x + f.thickness and box[1][0] > f.x)
+
+
+def _fmt_box(box) -> str:
+    lo, hi = box
+    return f"[{', '.join(f'{v:g}' for v in lo)}] - [{', '.join(f'{v:g}' for v in hi)}] m"
+
+
+def read_particle_file(case: Case) -> tuple[np.ndarray, str | None]:
+    """Rows (x, y[, z], diameter) of ``particles.file``; an error message or None."""
+    p = case.particles
+    if not p.file:
+        return np.zeros((0, case.dim + 1)), "particles.kind = 'file' needs particles.file"
+    path = case.resolve(p.file)
+    if not path.exists():
+        return np.zeros((0, case.dim + 1)), f"no such file {str(path)!r}"
+    try:
+        a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as e:
+        return np.zeros((0, case.dim + 1)), f"cannot read {path} as CSV x,y[,z],diameter ({e})"
+    if a.shape[1] not in (3, 4) or not np.all(np.isfinite(a)) or np.any(a[:, -1] <= 0):
+        return a, (f"{path}: need columns x,y[,z],diameter with finite values and diameters > 0")
+    return a, None
+
+
+def fluid_parameters(case: Case) -> FluidParameters:
+    fl = case.fluid
+    return FluidParameters(
+        rho=fl.density,
+        mu=fl.viscosity,
+        K=fl.permeability,
+        eta=fl.penalty_exponent,
+        K_f=case.filter.permeability,
+        stabilization=fl.stabilization,
+    )
+
+
+def coupling_parameters(case: Case) -> CouplingParameters:
+    return CouplingParameters(**dataclasses.asdict(case.coupling))
+
+
+def materials(case: Case) -> list[Material]:
+    return [Material(**dataclasses.asdict(m)) for m in case.contacts.material]
+
+
+def rayleigh(case: Case, diameters, densities, mats) -> float | None:
+    """The smallest Rayleigh time of the case's particles (s)."""
+    ms = materials(case)
+    out = [
+        rayleigh_time(d / 2, rho, ms[k])
+        for d, rho, k in zip(diameters, densities, mats, strict=True)
+        if k < len(ms)
+    ]
+    return min(out) if out else None
+
+
+def substeps(case: Case) -> int:
+    """DEM steps per fluid step: as given, or enough for the Rayleigh rule (soft)."""
+    c = case.contacts
+    if c.substeps > 0:
+        return c.substeps
+    if c.model == "nonsmooth":
+        return 1
+    d, rho, mats = _particle_kinds(case)
+    tr = rayleigh(case, d, rho, mats)
+    if tr is None:
+        return 1
+    return max(1, math.ceil(case.time.dt / (c.rayleigh_fraction * tr)))
+
+
+def _particle_kinds(case):
+    d, rho, mats = [], [], []
+    p = case.particles
+    if p.kind != "none":
+        dd = p.diameter
+        if p.kind == "file":
+            pts, err = read_particle_file(case)
+            if not err and len(pts):
+                dd = float(pts[:, -1].min())
+        d.append(dd)
+        rho.append(p.density)
+        mats.append(p.material)
+    if case.injection.enabled:
+        d.append(case.injection.diameter)
+        rho.append(case.injection.density)
+        mats.append(case.injection.material)
+    return d, rho, mats
+
+
+def settling_velocity(case: Case, d: float, rho_p: float) -> float:
+    """Terminal settling speed of one particle (drag-law ODE's root, m/s); 0 if it is
+    not heavier than the liquid."""
+    from fem_dem.cases.settling import terminal_velocity
+    from fem_dem.coupling.drag import LAWS
+
+    law = case.coupling.drag_law
+    if law not in LAWS or LAWS[law].dense:
+        law = CouplingParameters.drag_law  # a single-particle law for one particle
+    g = float(np.linalg.norm(case.gravity))
+    if rho_p <= case.fluid.density or g == 0:
+        return 0.0
+    # terminal_velocity takes g = 9.81; scale the buoyant weight to this gravity
+    rho_eff = case.fluid.density + (rho_p - case.fluid.density) * g / G
+    return terminal_velocity(d, rho_eff, case.fluid.density, case.fluid.viscosity, case.dim, law)
+
+
+def velocity_scale(case: Case) -> tuple[float, dict]:
+    """The case's velocity scale (m/s): the largest of peak inflow, settling and
+    injection speeds; and each of them."""
+    parts = {}
+    peak = {"uniform": 1.0, "parabolic": 1.5 if case.dim == 2 else 2.25}
+    inl = [b.velocity * peak[b.profile] for b in case.boundary.values() if b.type == "inlet"]
+    if inl:
+        parts["inflow"] = max(inl)
+    d, rho, _ = _particle_kinds(case)
+    for dd, rr in zip(d, rho, strict=True):
+        parts["settling"] = max(parts.get("settling", 0.0), settling_velocity(case, dd, rr))
+    inj = case.injection
+    if inj.enabled and not isinstance(inj.velocity, str):
+        parts["injection"] = float(np.linalg.norm(inj.velocity))
+    scale = max(parts.values(), default=0.0)
+    return (scale if scale > 0 else 1e-3), parts
+
+
+# Expected wall time: a rough model, per coupled step, fitted to this project's
+# measurements on one core (README: filter channel 76k dofs 0.56 s per direct solve;
+# 362k dofs 5.8 s per fluid step; coupling ~10 us per particle; DEM ~3e6 particle-steps/s):
+#   fluid  = 1e-5 s x dofs x (dofs / 7.6e4)^0.35 + 2 ms   (assembly + MUMPS)
+#   coupling = 1e-5 s x particles;  DEM = 3e-7 s x particles x substeps
+# Divided by the ranks for the fluid; +-2x.
+def estimate_wall_time(case: Case, ranks: int = 1) -> tuple[float, int, int]:
+    """Rough wall time (s), number of dofs and of steps."""
+    info = mesh_info(case)
+    dofs = int(info.cells * (4.5 if info.dim == 2 else 4.2))
+    steps = math.ceil(case.time.t_end / case.time.dt - 1e-9)
+    n = particle_count(case)
+    fluid = 1e-5 * dofs * (dofs / 7.6e4) ** 0.35 / max(ranks, 1) ** 0.7 + 2e-3
+    per_step = fluid + 1e-5 * n + 3e-7 * n * substeps(case)
+    return per_step * steps, dofs, steps
+
+
+def particle_count(case: Case) -> int:
+    n = 0
+    p = case.particles
+    if p.kind == "lattice":
+        n += p.count
+    elif p.kind == "file":
+        pts, err = read_particle_file(case)
+        n += 0 if err else len(pts)
+    if case.injection.enabled:
+        n += case.injection.count
+    return n
+
+
+def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
+    """The numbers ``fem-dem check`` prints: (label, value with its meaning)."""
+    info = mesh_info(case)
+    fl = case.fluid
+    out = []
+    n0 = (
+        case.particles.count
+        if case.particles.kind == "lattice"
+        else (particle_count(case) - (case.injection.count if case.injection.enabled else 0))
+    )
+    ninj = case.injection.count if case.injection.enabled else 0
+    out.append(("particles", f"{n0 + ninj} ({n0} at t = 0, {ninj} injected)"))
+    scale, parts = velocity_scale(case)
+    # channel Reynolds number: inflow x height (extent across the flow)
+    height = float(info.hi[1] - info.lo[1])
+    if "inflow" in parts:
+        re_c = fl.density * parts["inflow"] * height / fl.viscosity
+        out.append(("channel Reynolds number", f"{re_c:.4g} (rho U H / mu, H = {height:g} m)"))
+    else:
+        out.append(("channel Reynolds number", "0 (no inflow)"))
+    regions = []
+    p = case.particles
+    if p.kind == "lattice":
+        regions.append(("initial particles", p.diameter, p.density, p.lo, p.hi))
+    if case.injection.enabled:
+        inj = case.injection
+        regions.append(("injected particles", inj.diameter, inj.density, inj.lo, inj.hi))
+    for label, d, rho, lo, hi in regions:
+        v = settling_velocity(case, d, rho)
+        re_p = fl.density * v * d / fl.viscosity
+        h = info.h_at(case, lo, hi)
+        reg = "resolved" if d / h > case.coupling.resolved_ratio else "unresolved"
+        out.append((f"{label}", f"d = {d:g} m, settling speed {v:.3g} m/s, Re_p = {re_p:.3g}"))
+        out.append(("  d/h where they start", f"{d / h:.3g} ({reg}; h = {h:.3g} m)"))
+        if case.filter.enabled and case.mesh.kind != "gmsh":
+            hf = info.h_fine
+            reg = "resolved" if d / hf > case.coupling.resolved_ratio else "unresolved"
+            out.append(("  d/h at the filter", f"{d / hf:.3g} ({reg}; h = {hf:.3g} m)"))
+    dt = case.time.dt
+    out.append(
+        (
+            "CFL",
+            f"{scale * dt / info.h_min:.3g} (velocity scale {scale:.3g} m/s from "
+            f"{', '.join(f'{k} {v:.3g}' for k, v in parts.items()) or 'none'}; smallest cell "
+            f"{info.h_min:.3g} m; limit {case.time.cfl_max:g})",
+        )
+    )
+    d, rho, mats = _particle_kinds(case)
+    tr = rayleigh(case, d, rho, mats)
+    nsub = substeps(case)
+    if tr is not None:
+        what = (
+            "non-smooth contacts: no Rayleigh limit"
+            if case.contacts.model == "nonsmooth"
+            else f"limit {case.contacts.rayleigh_fraction:g}"
+        )
+        out.append(
+            (
+                "DEM step",
+                f"{dt / nsub:.3g} s = {dt / nsub / tr:.3g} Rayleigh times ({nsub} "
+                f"per fluid step; {what}; t_R = {tr:.3g} s)",
+            )
+        )
+    wall, dofs, steps = estimate_wall_time(case, ranks)
+    out.append(
+        (
+            "expected wall time",
+            f"~{_fmt_time(wall)} on {ranks} rank(s) ({steps} steps, ~{dofs} " "dofs; rough, +-2x)",
+        )
+    )
+    return out
+
+
+def _fmt_time(s: float) -> str:
+    if s < 120:
+        return f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.0f} min"
+    return f"{s / 3600:.1f} h"
+
+
+# ------------------------------------------------------------------------ writing
+_SECTION_DOCS = {
+    "boundary": "Boundary conditions, one per boundary tag of the mesh (built-in meshes: "
+    "inlet at x = min, outlet at x = max, wall elsewhere; a gmsh file: its physical "
+    "group names). Types: inlet (velocity m/s along +x, profile uniform|parabolic, "
+    "ramp_time s, exact_flow_rate), wall (no slip; also a wall for the particles on "
+    "built-in meshes), outlet (traction free; particles leave through it), symmetry "
+    "(free slip, axis-aligned).",
+}
+
+
+def case_to_toml(case: Case, comments: bool = False) -> str:
+    """The case as TOML text. ``comments``: every key's meaning and unit above it, and the
+    keys that do not apply to the chosen kinds as comments (``fem-dem defaults``)."""
+    lines = []
+    if comments:
+        lines += [
+            "# fem-dem case file: every key with its default and meaning.",
+            "# Check it with `fem-dem check CASE`, run it with `fem-dem run CASE`.",
+            "# Units SI. Keys marked (for ...) apply only to that kind.",
+            "",
+        ]
+    for name, cls in SECTIONS.items():
+        sec = getattr(case, name)
+        if comments:
+            doc = _SECTION_DOCS.get(name) or (cls.__doc__ or "").strip()
+            lines += _wrap(doc)
+        lines.append(f"[{name}]")
+        if name == "boundary":
+            for tag, bc in sec.items():
+                lines.append(f"{tag} = {_toml_repr(_bc_dict(bc))}")
+            lines.append("")
+            continue
+        for f in dataclasses.fields(sec):
+            if name == "contacts" and f.name == "material":
+                continue
+            value = getattr(sec, f.name)
+            if name == "particles" and f.name == "gravity":
+                value = [float(x) for x in case.gravity[: case.dim]]
+            applies = _applies(sec, f.name)
+            if not applies and not comments:
+                continue
+            if comments:
+                unit = f" ({f.metadata['unit']})" if f.metadata.get("unit") else ""
+                only = ""
+                if not applies:
+                    only = f" (for {', '.join(f.metadata['applies'])})"
+                lines += _wrap(f"{f.metadata['doc']}{unit}{only}")
+            lines.append(("" if applies else "# ") + f"{f.name} = {_toml_repr(value)}")
+        if name == "contacts":
+            for mat in sec.material:
+                lines.append("")
+                if comments:
+                    lines += _wrap((MaterialSection.__doc__ or "").strip())
+                lines.append("[[contacts.material]]")
+                for f in dataclasses.fields(mat):
+                    if comments:
+                        unit = f" ({f.metadata['unit']})" if f.metadata.get("unit") else ""
+                        lines += _wrap(f"{f.metadata['doc']}{unit}")
+                    lines.append(f"{f.name} = {_toml_repr(getattr(mat, f.name))}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _wrap(text: str, width: int = 88) -> list[str]:
+    import textwrap
+
+    return ["# " + ln for ln in textwrap.wrap(text, width - 2)]
+
+
+# ------------------------------------------------------------------------ fingerprint
+_NOT_STATE = {"time.t_end", "time.speed_limit", "time.cfl_max"}
+
+
+def fingerprint_items(case: Case) -> dict:
+    """The keys that define a run's state (everything but the end time, the running
+    checks and the outputs), flattened to ``section.key: value``."""
+    flat = {}
+
+    def walk(prefix, v):
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(f"{prefix}.{k}" if prefix else k, x)
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for i, x in enumerate(v):
+                walk(f"{prefix}.{i}", x)
+        else:
+            flat[prefix] = v
+
+    d = case.to_dict()
+    d.pop("output")
+    walk("", d)
+    for k in _NOT_STATE:
+        flat.pop(k, None)
+    if case.mesh.kind == "gmsh":  # the file's content, not only its name
+        path = case.resolve(case.mesh.file)
+        if path.exists():
+            flat["mesh.file_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    if case.particles.kind == "file":
+        path = case.resolve(case.particles.file)
+        if path.exists():
+            flat["particles.file_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return flat
+
+
+def fingerprint(case: Case) -> str:
+    items = fingerprint_items(case)
+    return hashlib.sha256(json.dumps(items, sort_keys=True).encode()).hexdigest()[:16]
