@@ -743,6 +743,7 @@ class MeshInfo:
     h_fine: float  # cell size near the filter
     cells: int  # number of cells (estimate for the filter channel)
     error: str | None = None
+    tag_ids: dict = field(default_factory=dict)  # gmsh: boundary name -> physical tag
 
     def h_at(self, case: Case, lo, hi) -> float:
         """Cell size in the box [lo, hi] (the fine size where it is near the filter)."""
@@ -773,7 +774,7 @@ def mesh_info(case: Case) -> MeshInfo:
         lo, hi = np.zeros(2), np.array([m.length, m.height])
         fine = min(2 * m.fine_width + case.filter.thickness, m.length)
         area_fine, area = fine * m.height, m.length * m.height
-        cells = area_fine / (0.433 * m.h_filter**2) + (area - area_fine) / (0.433 * m.h_coarse**2)
+        cells = area_fine / (0.3 * m.h_filter**2) + (area - area_fine) / (0.3 * m.h_coarse**2)
         return MeshInfo(
             2, lo, hi, ["inlet", "outlet", "wall"], m.h_filter, m.h_coarse, m.h_filter, int(cells)
         )
@@ -808,7 +809,8 @@ def _gmsh_info(path: Path | None) -> MeshInfo:
             bad.error = f"{path} has no physical groups: name the boundaries and the domain"
             return bad
         dim = max(d for d, _ in groups)
-        tags = [gmsh.model.getPhysicalName(d, t) or str(t) for d, t in groups if d == dim - 1]
+        ids = {gmsh.model.getPhysicalName(d, t) or str(t): t for d, t in groups if d == dim - 1}
+        tags = list(ids)
         box = gmsh.model.getBoundingBox(-1, -1)
         lo, hi = np.array(box[:3])[:dim], np.array(box[3:])[:dim]
         etypes, etags, _ = gmsh.model.mesh.getElements(dim)
@@ -1313,19 +1315,20 @@ def velocity_scale(case: Case) -> tuple[float, dict]:
 
 # Expected wall time: a rough model, per coupled step, fitted to this project's
 # measurements on one core (README: filter channel 76k dofs 0.56 s per direct solve;
-# 362k dofs 5.8 s per fluid step; coupling ~10 us per particle; DEM ~3e6 particle-steps/s):
-#   fluid  = 1e-5 s x dofs x (dofs / 7.6e4)^0.35 + 2 ms   (assembly + MUMPS)
+# 362k dofs 5.8 s per fluid step; fem-dem run: 6.4k dofs 0.04 s assembly + 0.03 s solve
+# on a loaded machine; coupling ~10 us per particle; DEM ~3e6 particle-steps/s):
+#   fluid  = 1.5e-5 s x dofs x (dofs / 7.6e4)^0.35 + 5 ms   (assembly + MUMPS)
 #   coupling = 1e-5 s x particles;  DEM = 3e-7 s x particles x substeps
-# Divided by the ranks for the fluid; +-2x.
+# plus 5 s of start-up; the fluid part divided by ranks^0.7. Within about 2x.
 def estimate_wall_time(case: Case, ranks: int = 1) -> tuple[float, int, int]:
     """Rough wall time (s), number of dofs and of steps."""
     info = mesh_info(case)
     dofs = int(info.cells * (4.5 if info.dim == 2 else 4.2))
     steps = math.ceil(case.time.t_end / case.time.dt - 1e-9)
     n = particle_count(case)
-    fluid = 1e-5 * dofs * (dofs / 7.6e4) ** 0.35 / max(ranks, 1) ** 0.7 + 2e-3
+    fluid = 1.5e-5 * dofs * (dofs / 7.6e4) ** 0.35 / max(ranks, 1) ** 0.7 + 5e-3
     per_step = fluid + 1e-5 * n + 3e-7 * n * substeps(case)
-    return per_step * steps, dofs, steps
+    return 5.0 + per_step * steps, dofs, steps
 
 
 def particle_count(case: Case) -> int:

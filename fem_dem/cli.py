@@ -76,31 +76,13 @@ def _settle(args) -> int:
     return 0
 
 
-def _load_checked(path, overrides, prog: str):
-    """The case and its problems (load + check), the problems printed to stderr."""
-    from fem_dem.case import check, load
-
-    case, problems = load(path, overrides)
-    if case is not None:
-        seen = {p.key for p in problems}
-        problems += [p for p in check(case) if p.key not in seen]
-    if problems:
-        n = len(problems)
-        print(
-            f"fem-dem {prog}: {path}: {n} problem{'s' if n > 1 else ''}:",
-            file=sys.stderr,
-        )
-        for p in problems:
-            print(f"  {p}", file=sys.stderr)
-    return case, problems
-
-
 def _check(args) -> int:
     from mpi4py import MPI
 
     from fem_dem.case import derived
+    from fem_dem.runner import load_case
 
-    case, problems = _load_checked(args.case, args.set, "check")
+    case, problems = load_case(args.case, args.set, "check")
     if problems:
         return 2
     if MPI.COMM_WORLD.rank == 0:

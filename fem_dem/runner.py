@@ -1,0 +1,1120 @@
+"""Build and run a case file (``fem-dem run``): mesh, fluid, particles, injection, the
+coupled loop, outputs written as the run goes, checkpoints, resume, running checks.
+
+Outputs, in the output folder (``--out``, default ``output/<case name>``):
+
+- ``timeseries.csv``: one row per step (t, pressure drops, particle counts, kinetic
+  energy, max particle and liquid speeds, contact-solver iterations, fluid assembly and
+  solve times, step wall time), flushed at every row;
+- ``fields.xdmf``: u, p, chi_s and solid_fraction over time (ParaView: open this file);
+  each output step is its own ``fields/fields_NNNNNNNN.xdmf`` + ``.h5`` pair, closed once
+  written, and ``fields.xdmf`` (rewritten atomically) collects them;
+- ``particles.pvd``: the particles over time (ParaView: open this file), one
+  ``particles/particles_NNNNNNNN.vtp`` per output step (positions, radius, diameter,
+  velocity, angular velocity, id, type), each written atomically;
+- ``snapshot_NNNNNNNN.png`` (``[output] snapshots``, serial runs) and
+  ``timeseries.png`` (``[output] plots``, at the end);
+- ``run.log`` (every line printed, warnings, and the traceback of an unexpected error),
+  ``case.toml`` (the case as run, overrides applied, every key), ``summary.json``
+  (status, final metrics, wall time, step counts, versions; at the end or the stop);
+- ``checkpoint/``: ``Simulation.checkpoint`` every ``[output] checkpoint_every`` steps,
+  at the end, at a stop and on SIGINT/SIGTERM; ``checkpoint/case.json`` holds the case's
+  fingerprint, so that a resume into another case is refused.
+
+Every file is complete on disk after each step or output step, so a run killed at any
+moment (even with SIGKILL) leaves readable outputs; ``--resume`` continues from the
+newest checkpoint that loads (the older one if the newest is damaged) and cuts the
+outputs back to its time.
+
+Exit codes: 0 finished, 2 a bad case or a refused resume (nothing run), 3 stopped by a
+running check (a particle leaving the fluid other than through the outlet, a NaN, a
+speed far above the case's scale), 130 / 143 interrupted by SIGINT / SIGTERM, 1 an
+unexpected error. Collective: under ``mpirun`` every rank runs this; rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import time
+import traceback
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem import case as cs
+
+__all__ = ["Run", "run_command"]
+
+EXIT_OK, EXIT_ERROR, EXIT_CASE, EXIT_STOPPED = 0, 1, 2, 3
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+SPEED_FACTOR = 20.0  # the automatic speed limit: this times the case's velocity scale
+TOUCH = 0.02  # deposit: touching means a gap below this fraction of the smaller radius
+
+
+class CaseError(Exception):
+    """A case that cannot be run (reported without a traceback, exit code 2)."""
+
+
+class Stop(Exception):
+    """A running check failed: stop the run (exit code 3)."""
+
+
+# ----------------------------------------------------------------------- building
+def build_mesh(case: cs.Case, comm):
+    """The TaggedMesh, {boundary tag name: facet tag}, and the filter's cell tag (or None)."""
+    from dolfinx import mesh as dmesh
+
+    from fem_dem import mesh as fm
+
+    m, f = case.mesh, case.filter
+    names = {"inlet": fm.Tags.INLET, "outlet": fm.Tags.OUTLET, "wall": fm.Tags.WALL}
+    if m.kind == "rectangle":
+        tm = fm.rectangle(comm, m.lo, m.hi, tuple(m.cells), diagonal=m.diagonal)
+    elif m.kind == "box":
+        tm = fm.box(comm, m.lo, m.hi, tuple(m.cells))
+    elif m.kind == "filter_channel":
+        tm = fm.filter_channel(
+            comm,
+            length_up=f.x,
+            length_down=m.length - f.x - f.thickness,
+            height=m.height,
+            filter_thickness=f.thickness,
+            h_filter=m.h_filter,
+            h_coarse=m.h_coarse,
+            fine_width=m.fine_width,
+        )
+        return tm, names, (fm.Tags.FILTER if f.enabled else None)
+    else:
+        from dolfinx.io import gmshio
+
+        info = cs.mesh_info(case)
+        msh, _, facet_tags = gmshio.read_from_msh(str(case.resolve(m.file)), comm, 0, info.dim)
+        msh.topology.create_connectivity(msh.topology.dim - 1, msh.topology.dim)
+        tm = fm.TaggedMesh(msh, facet_tags, None)
+        names = dict(info.tag_ids)
+    if not f.enabled:
+        return tm, names, None
+    # the band x in [x, x + thickness]: the cells whose midpoint lies in it
+    msh = tm.mesh
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local + msh.topology.index_map(tdim).num_ghosts
+    cells = np.arange(n, dtype=np.int32)
+    mid = dmesh.compute_midpoints(msh, tdim, cells)
+    inside = (mid[:, 0] >= f.x) & (mid[:, 0] <= f.x + f.thickness)
+    values = np.where(inside, fm.Tags.FILTER, fm.Tags.FLUID).astype(np.int32)
+    tm = fm.TaggedMesh(msh, tm.facet_tags, dmesh.meshtags(msh, tdim, cells, values))
+    return tm, names, fm.Tags.FILTER
+
+
+def boundary_conditions(case: cs.Case, names: dict) -> dict:
+    from fem_dem.fluid import Inlet, Outlet, Symmetry, Wall
+
+    out = {}
+    for tag, bc in case.boundary.items():
+        if bc.type == "inlet":
+            cond = Inlet(
+                U=bc.velocity,
+                profile=bc.profile,
+                ramp_time=bc.ramp_time,
+                exact_flow_rate=bc.exact_flow_rate,
+            )
+        else:
+            cond = {"wall": Wall, "outlet": Outlet, "symmetry": Symmetry}[bc.type]()
+        out[names[tag]] = cond
+    return out
+
+
+def initial_particles(case: cs.Case):
+    """The ParticleState at t = 0 (lattice, file or none)."""
+    from fem_dem.dem import ParticleState
+
+    p, dim = case.particles, case.dim
+    if p.kind == "lattice":
+        x = lattice(p, dim)
+        d = np.full(len(x), p.diameter)
+    elif p.kind == "file":
+        rows, err = cs.read_particle_file(case)
+        if err:
+            raise CaseError(f"particles.file: {err}")
+        x = np.zeros((len(rows), 3))
+        x[:, :dim] = rows[:, :dim]
+        d = rows[:, -1]
+    else:
+        x, d = np.zeros((0, 3)), np.zeros(0)
+    return ParticleState(
+        x=x,
+        v=np.zeros_like(x),
+        w=np.zeros_like(x),
+        r=d / 2,
+        rho=p.density,
+        type=p.material,
+        dim=dim,
+    )
+
+
+def lattice(p: cs.ParticlesSection, dim: int) -> np.ndarray:
+    """``p.count`` centres on a jittered lattice of spacing ``p.spacing`` diameters in
+    the box [lo, hi]: columns from lo up along the first axes, rows from the top (hi) of
+    the last axis down, each centre shifted by up to ``p.jitter`` diameters, filled
+    column by column (the order of demos/settling_box.py's cloud)."""
+    rng = np.random.default_rng(p.seed)
+    d, s = p.diameter, p.spacing
+    lo, hi = np.asarray(p.lo, float), np.asarray(p.hi, float)
+    _, per = cs.lattice_capacity(p, lo, hi)
+    ntot = int(np.prod(per[:-1]))
+    per = per.copy()
+    per[-1] = max(1, math.ceil(p.count / max(ntot, 1)))
+    idx = np.meshgrid(*[np.arange(k) for k in per], indexing="ij")
+    m = int(np.prod(per))
+    x = np.zeros((m, 3))
+    for k in range(dim):
+        i = idx[k].ravel()
+        if k < dim - 1:
+            x[:, k] = (lo[k] + d / 2) + i * s * d + p.jitter * d * rng.random(m)
+        else:
+            x[:, k] = (hi[k] - d / 2) - i * s * d - p.jitter * d * rng.random(m)
+    return x[: p.count]
+
+
+def _face_tags(case: cs.Case) -> list:
+    """Built-in meshes: [(axis, side, tag name, coordinate)] of the box faces in the
+    order of DEM.add_box (x lo, x hi, y lo, y hi, ...)."""
+    info = cs.mesh_info(case)
+    out = []
+    for k in range(info.dim):
+        for side, coord in (("lo", info.lo[k]), ("hi", info.hi[k])):
+            tag = "wall" if k else ("inlet" if side == "lo" else "outlet")
+            out.append((k, side, tag, float(coord)))
+    return out
+
+
+def build_dem(case: cs.Case, state, n_sub: int):
+    from fem_dem.dem import DEM
+
+    c = case.contacts
+    soft = c.model != "nonsmooth"
+    kw = dict(
+        gravity=tuple(case.gravity),
+        dt=case.time.dt / n_sub,
+        contact="soft" if soft else "nonsmooth",
+        model=c.model if soft else "hertz",
+        rayleigh_fraction=c.rayleigh_fraction,
+        omega=c.omega,
+        tol=c.tol,
+        max_iterations=c.max_iterations,
+        rotation=c.rotation,
+    )
+    if c.model == "linear":
+        kw["k_linear"] = c.k_linear
+    dem = DEM(state, cs.materials(case), **kw)
+    if case.mesh.kind != "gmsh":  # walls where the liquid has walls (symmetry too)
+        dim = case.dim
+        for k, side, tag, coord in _face_tags(case):
+            if case.boundary[tag].type in ("wall", "symmetry"):
+                p, n = np.zeros(dim), np.zeros(dim)
+                p[k] = coord
+                n[k] = 1.0 if side == "lo" else -1.0
+                dem.add_wall(p, n)
+    f = case.filter
+    if f.enabled and f.face_wall:
+        p, n = np.zeros(case.dim), np.zeros(case.dim)
+        p[0], n[0] = f.x, -1.0
+        dem.add_wall(p, n)
+    return dem
+
+
+def build_injectors(case: cs.Case) -> list:
+    inj = case.injection
+    if not inj.enabled:
+        return []
+    from fem_dem.coupling.injection import InjectionParameters, Injector
+
+    params = {f.name for f in dataclasses.fields(InjectionParameters)}
+    kw = {k: v for k, v in dataclasses.asdict(inj).items() if k in params}
+    kw["lo"], kw["hi"] = tuple(inj.lo), tuple(inj.hi)
+    if not isinstance(inj.velocity, str):
+        kw["velocity"] = tuple(inj.velocity)
+    return [Injector(InjectionParameters(**kw))]
+
+
+# ----------------------------------------------------------------------- diagnostics
+class SectionProbe:
+    """Mean of the pressure over the cross-section x = x0 (a line of 201 points in 2D, a
+    41 x 41 grid in 3D, inside the bounding box); the cells are found once. Collective."""
+
+    def __init__(self, fluid, x0: float, lo, hi):
+        from dolfinx import geometry
+
+        msh = fluid.mesh
+        dim = msh.geometry.dim
+        eps = 1e-9 * (np.asarray(hi) - np.asarray(lo))
+        axes = [
+            np.linspace(lo[k] + eps[k], hi[k] - eps[k], 201 if dim == 2 else 41)
+            for k in range(1, dim)
+        ]
+        grid = np.meshgrid(*axes, indexing="ij")
+        pts = np.zeros((grid[0].size, 3))
+        pts[:, 0] = x0
+        for k in range(1, dim):
+            pts[:, k] = grid[k - 1].ravel()
+        tree = geometry.bb_tree(msh, msh.topology.dim)
+        coll = geometry.compute_colliding_cells(
+            msh, geometry.compute_collisions_points(tree, pts), pts
+        )
+        nloc = msh.topology.index_map(msh.topology.dim).size_local
+        cells = np.full(len(pts), -1, dtype=np.int32)
+        for i in range(len(pts)):
+            links = coll.links(i)
+            own = links[links < nloc]
+            if len(own):
+                cells[i] = own[0]
+        self.pts, self.cells, self.found = pts, cells, cells >= 0
+        self.comm = msh.comm
+        self.dim = dim
+        self.axis = axes[0]
+
+    def mean(self, p) -> float:
+        from fem_dem.fluid.probes import gather_from_owners
+
+        vals = np.zeros((len(self.pts), 1))
+        if self.found.any():
+            vals[self.found] = p.eval(self.pts[self.found], self.cells[self.found]).reshape(-1, 1)
+        v = gather_from_owners(vals, self.found, self.comm)[:, 0]
+        if self.dim == 2 and np.isfinite(v).all():
+            return float(np.trapezoid(v, self.axis) / (self.axis[-1] - self.axis[0]))
+        return float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+
+
+def deposited(case: cs.Case, dem) -> int:
+    """Particles at rest (below ``filter.deposit_speed``) touching the filter face or
+    another deposited particle (docs/method.md 7)."""
+    s = dem.state
+    f = case.filter
+    if s.n == 0:
+        return 0
+    slow = np.linalg.norm(s.v, axis=1) < f.deposit_speed
+    dep = slow & (f.x - (s.x[:, 0] + s.r) < TOUCH * s.r)
+    pi, pj = dem.pi, dem.pj
+    if len(pi):
+        gap = np.linalg.norm(s.x[pj] - s.x[pi], axis=1) - s.r[pi] - s.r[pj]
+        touch = gap < TOUCH * np.minimum(s.r[pi], s.r[pj])
+        pi, pj = pi[touch], pj[touch]
+        for _ in range(s.n):
+            new = dep.copy()
+            new[pj[dep[pi]]] = True
+            new[pi[dep[pj]]] = True
+            new &= slow
+            if (new == dep).all():
+                break
+            dep = new
+    return int(dep.sum())
+
+
+# ----------------------------------------------------------------------- writers
+def write_vtp(path: Path, state) -> None:
+    """The particles as VTK PolyData (ASCII), written to a temporary file and renamed."""
+    n = state.n
+
+    def arr(name, a, kind="Float64", comps=1):
+        a = np.asarray(a).reshape(n, -1) if n else np.zeros((0, comps))
+        body = "\n".join(
+            " ".join(repr(float(x)) if kind == "Float64" else str(int(x)) for x in row) for row in a
+        )
+        nc = f' NumberOfComponents="{comps}"' if comps > 1 else ""
+        return f'<DataArray type="{kind}" Name="{name}"{nc} format="ascii">\n{body}\n</DataArray>\n'
+
+    txt = (
+        '<?xml version="1.0"?>\n<VTKFile type="PolyData" version="1.0" '
+        'byte_order="LittleEndian" header_type="UInt64">\n<PolyData>\n'
+        f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" '
+        'NumberOfStrips="0" NumberOfPolys="0">\n'
+        '<PointData Scalars="radius" Vectors="velocity">\n'
+        + arr("radius", state.r)
+        + arr("diameter", 2 * state.r)
+        + arr("velocity", state.v, comps=3)
+        + arr("angular_velocity", state.w, comps=3)
+        + arr("id", state.id, "Int64")
+        + arr("type", state.type, "Int32")
+        + "</PointData>\n<Points>\n"
+        + arr("Points", state.x, comps=3)
+        + "</Points>\n<Verts>\n"
+        + arr("connectivity", np.arange(n), "Int64")
+        + arr("offsets", np.arange(1, n + 1), "Int64")
+        + "</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n"
+    )
+    _atomic_write(path, txt)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_pvd(path: Path, entries: list) -> None:
+    """A ParaView collection of (t, relative file) entries."""
+    rows = "".join(
+        f'    <DataSet timestep="{t!r}" group="" part="0" file="{f}"/>\n' for t, f in entries
+    )
+    _atomic_write(
+        path,
+        '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" '
+        f'byte_order="LittleEndian">\n  <Collection>\n{rows}  </Collection>\n</VTKFile>\n',
+    )
+
+
+def read_pvd(path: Path) -> list:
+    if not path.exists():
+        return []
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:
+        return []
+    return [(float(d.get("timestep")), d.get("file")) for d in root.iter("DataSet")]
+
+
+def write_fields_collection(out: Path, files: list) -> None:
+    """``fields.xdmf``: one temporal collection of the per-step XDMF files' grids."""
+    xi = "https://www.w3.org/2001/XInclude"
+    grids = []
+    for rel in files:
+        try:
+            root = ET.parse(out / rel).getroot()
+        except (ET.ParseError, FileNotFoundError):
+            continue
+        domain = root.find("Domain")
+        mesh = domain.find("Grid[@GridType='Uniform']")
+        prefix = str(Path(rel).parent) + "/"
+        g = ET.Element("Grid", Name="mesh", GridType="Uniform")
+        for child in mesh:
+            if child.tag in ("Topology", "Geometry"):
+                g.append(child)
+        time_value = None
+        for coll in domain.findall("Grid[@GridType='Collection']"):
+            for sub in coll.findall("Grid"):
+                tv = sub.find("Time")
+                if tv is not None:
+                    time_value = tv.get("Value")
+                for a in sub.findall("Attribute"):
+                    g.append(a)
+        if time_value is None:
+            continue
+        g.insert(0, ET.Element("Time", Value=time_value))
+        for item in g.iter("DataItem"):
+            item.text = prefix + item.text.strip()
+        grids.append(g)
+    root = ET.Element("Xdmf", Version="3.0")
+    root.set("xmlns:xi", xi)
+    domain = ET.SubElement(root, "Domain")
+    coll = ET.SubElement(
+        domain, "Grid", Name="fields", GridType="Collection", CollectionType="Temporal"
+    )
+    coll.extend(grids)
+    ET.indent(root)
+    _atomic_write(out / "fields.xdmf", '<?xml version="1.0"?>\n' + ET.tostring(root, "unicode"))
+
+
+def snapshot(sim, path: Path) -> None:
+    """Solid fraction on the mesh and the particles as disks, off-screen (pyvista)."""
+    import pyvista
+    from dolfinx import plot
+
+    grid = pyvista.UnstructuredGrid(*plot.vtk_mesh(sim.fluid.mesh))
+    grid.cell_data["solid_fraction"] = sim.fluid.solid_fraction.x.array[: grid.n_cells]
+    s = sim.dem.state
+    lo, hi = grid.bounds[0::2], grid.bounds[1::2]
+    aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-300)
+    w = 900 if aspect < 1 else 500
+    pl = pyvista.Plotter(off_screen=True, window_size=(w, int(min(max(w * aspect, 300), 900))))
+    pl.add_mesh(grid, scalars="solid_fraction", cmap="Blues", clim=(0, 1), show_edges=False)
+    if s.dim == 2:
+        for k in range(s.n):
+            disc = pyvista.Disc(
+                center=(s.x[k, 0], s.x[k, 1], 1e-5), inner=0, outer=s.r[k], c_res=24
+            )
+            pl.add_mesh(disc, color="orange")
+        pl.view_xy()
+    pl.camera.zoom(1.3)
+    pl.add_text(f"t = {sim.t:.3f} s, N = {s.n}", font_size=10)
+    pl.screenshot(str(path))
+    pl.close()
+
+
+def plot_timeseries(csv_path: Path, png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = np.genfromtxt(csv_path, delimiter=",", names=True)
+    if data.size < 2:
+        return
+    names = data.dtype.names
+    panels = [
+        [c for c in names if c.startswith("dp_")],
+        [c for c in ("particles", "deposited", "removed") if c in names],
+        ["kinetic_energy"],
+        ["max_particle_speed", "max_fluid_speed"],
+    ]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 9), sharex=True)
+    units = ["Pa", "count", "J (per m in 2D)", "m/s"]
+    for ax, cols, unit in zip(axes, panels, units, strict=True):
+        for c in cols:
+            ax.plot(data["t"], data[c], label=c)
+        ax.set_ylabel(unit)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
+def versions() -> dict:
+    import dolfinx
+    import numba
+    from petsc4py import PETSc
+
+    import fem_dem
+
+    return {
+        "fem-dem": fem_dem.__version__,
+        "dolfinx": dolfinx.__version__,
+        "petsc": ".".join(map(str, PETSc.Sys.getVersion())),
+        "numba": numba.__version__,
+        "numpy": np.__version__,
+        "mpi4py": __import__("mpi4py").__version__,
+        "python": sys.version.split()[0],
+    }
+
+
+# ----------------------------------------------------------------------- checkpoints
+def _valid_checkpoint(sub: Path, comm) -> bool:
+    """Every file of the step folder ``sub`` loads (this rank's fluid file, the
+    particles, the meta data) on every rank. Collective."""
+    ok = True
+    try:
+        meta = json.loads((sub / "meta.json").read_text())
+        ok = meta.get("ranks") == comm.size
+        for name in (f"fluid_rank{comm.rank}.npz", "particles.npz"):
+            with np.load(sub / name, allow_pickle=False) as d:
+                for k in d.files:
+                    np.asarray(d[k])
+    except Exception:  # any unreadable, truncated or missing file
+        ok = False
+    return bool(comm.allreduce(int(not ok), op=MPI.MAX) == 0)
+
+
+def restore_newest_valid(sim, directory: Path, log) -> float:
+    """Restore the newest checkpoint in ``directory`` whose files all load; a damaged
+    newest one is skipped (and ``latest`` pointed at the one restored). Collective."""
+    comm = sim.fluid.comm
+    root = Path(directory)
+    subs = sorted(root.glob("step_*"), reverse=True)
+    latest = (root / "latest").read_text().strip() if (root / "latest").exists() else None
+    if latest in [s.name for s in subs]:  # the one 'latest' names first
+        subs.sort(key=lambda s: s.name != latest)
+    for sub in subs:
+        if _valid_checkpoint(sub, comm):
+            if sub.name != latest:
+                log(
+                    f"checkpoint {latest or '(none)'} is damaged or incomplete: resuming from "
+                    f"{sub.name}"
+                )
+                comm.barrier()
+                if comm.rank == 0:
+                    _atomic_write(root / "latest", sub.name)
+                comm.barrier()
+            return sim.restore(root)
+        log(f"checkpoint {sub.name} does not load (damaged or incomplete); trying an older one")
+    raise CaseError(f"--resume: no checkpoint in {root} loads (none written, or all damaged)")
+
+
+# ----------------------------------------------------------------------- the run
+class Run:
+    """One run of a case into an output folder.
+
+    Args:
+        case: a loaded, checked ``Case``.
+        out: the output folder.
+        resume: continue from its checkpoint (the same case, t_end may differ).
+        on_start: ``on_start(run, restored_time or None)`` once the simulation is set up.
+        on_step: ``on_step(run, step, output)`` after every step (``output``: this step
+            wrote the fields and particles).
+        argv: the command line, for the log and summary.
+    """
+
+    def __init__(
+        self,
+        case,
+        out,
+        comm=MPI.COMM_WORLD,
+        resume=False,
+        on_start=None,
+        on_step=None,
+        argv=None,
+        quiet=False,
+    ):
+        self.case, self.out, self.comm = case, Path(out), comm
+        self.resume, self.on_start, self.on_step = resume, on_start, on_step
+        self.argv = argv or []
+        self.quiet = quiet
+        self.rank0 = comm.rank == 0
+        self._signal = 0
+        self._logf = None
+        self.sim = None
+        self.status, self.message = "running", ""
+        self.rows = 0
+        self.last_row: dict = {}
+
+    # --------------------------------------------------------------- logging
+    def log(self, msg: str, err: bool = False) -> None:
+        if not self.rank0:
+            return
+        if not self.quiet or err:
+            print(msg, file=sys.stderr if err else sys.stdout, flush=True)
+        if self._logf is not None:
+            self._logf.write(msg + "\n")
+            self._logf.flush()
+
+    def _showwarning(self, message, category, filename, lineno, file=None, line=None):
+        self.log(f"warning: {message}", err=True)
+
+    # --------------------------------------------------------------- set-up
+    def _prepare_folder(self) -> None:
+        out = self.out
+        ck = out / "checkpoint"
+        if self.resume:
+            if not (ck / "latest").exists() and not list(ck.glob("step_*")):
+                raise CaseError(f"--resume: no checkpoint in {ck}; run without --resume first")
+            stored = (
+                json.loads((ck / "case.json").read_text()) if (ck / "case.json").exists() else None
+            )
+            if stored is None:
+                raise CaseError(
+                    f"--resume: {ck} has no case.json: it was not written by fem-dem run"
+                )
+            now = cs.fingerprint_items(self.case)
+            if stored["fingerprint"] != cs.fingerprint(self.case):
+                was = stored["items"]
+                r = cs._toml_repr
+                diff = [
+                    f"{k}: {r(was.get(k, '(none)'))} -> {r(now.get(k, '(none)'))}"
+                    for k in sorted(set(was) | set(now))
+                    if was.get(k) != now.get(k)
+                ]
+                raise CaseError(
+                    f"--resume: the checkpoint in {ck} belongs to another case; it differs in "
+                    + "; ".join(diff)
+                    + ". Resume with the case it was written by (only time.t_end, the running "
+                    "checks and [output] may change), or start afresh without --resume"
+                )
+            return
+        if self.rank0:
+            out.mkdir(parents=True, exist_ok=True)
+            for name in ("checkpoint", "fields", "particles"):
+                shutil.rmtree(out / name, ignore_errors=True)
+            for pattern in (
+                "fields.xdmf",
+                "particles.pvd",
+                "timeseries.csv",
+                "timeseries.png",
+                "summary.json",
+                "case.toml",
+                "run.log",
+                "snapshot_*.png",
+            ):
+                for p in out.glob(pattern):
+                    p.unlink()
+            ck.mkdir(parents=True)
+            (ck / "case.json").write_text(
+                json.dumps(
+                    {
+                        "fingerprint": cs.fingerprint(self.case),
+                        "items": cs.fingerprint_items(self.case),
+                    },
+                    indent=1,
+                )
+            )
+        self.comm.barrier()
+
+    def build(self):
+        from fem_dem.coupling import Simulation
+        from fem_dem.fluid import FluidSolver
+
+        case = self.case
+        tm, names, filter_tag = build_mesh(case, self.comm)
+        fluid = FluidSolver(
+            tm,
+            boundary_conditions(case, names),
+            cs.fluid_parameters(case),
+            filter_tag=filter_tag,
+            linear_solver=case.fluid.linear_solver,
+        )
+        self.n_sub = cs.substeps(case)
+        state = initial_particles(case)
+        dem = build_dem(case, state, self.n_sub)
+        info = cs.mesh_info(case)
+        outlet_x = None
+        if any(b.type == "outlet" for b in case.boundary.values()):
+            if case.mesh.kind == "gmsh" or case.boundary["outlet"].type == "outlet":
+                outlet_x = float(info.hi[0])
+        self.outlet_x = outlet_x
+        kw = {}
+        injectors = build_injectors(case)
+        if injectors:
+            kw["injectors"] = injectors
+        self.sim = Simulation(
+            fluid,
+            dem,
+            case.time.dt,
+            n_sub=self.n_sub,
+            coupling=cs.coupling_parameters(case),
+            outlet_x=outlet_x,
+            **kw,
+        )
+        self.injectors = injectors
+        self.info = info
+        # the fluid's step report (assembly and solve times) for the time series
+        self.step_info = None
+        step = fluid.step
+
+        def timed_step(dt):
+            self.step_info = step(dt)
+            return self.step_info
+
+        fluid.step = timed_step
+        lo, hi = info.lo, info.hi
+        self.probes = {
+            "dp_inlet_outlet": (
+                SectionProbe(fluid, lo[0] + 1e-9 * (hi[0] - lo[0]), lo, hi),
+                SectionProbe(fluid, hi[0] - 1e-9 * (hi[0] - lo[0]), lo, hi),
+            )
+        }
+        f = case.filter
+        if f.enabled:
+            self.probes = {
+                "dp_filter": (
+                    SectionProbe(fluid, f.x - f.probe_distance, lo, hi),
+                    SectionProbe(fluid, f.x + f.thickness + f.probe_distance, lo, hi),
+                ),
+                **self.probes,
+            }
+        scale, _ = cs.velocity_scale(case)
+        self.speed_limit = case.time.speed_limit or SPEED_FACTOR * scale
+        self.scale = scale
+        return self.sim
+
+    # --------------------------------------------------------------- outputs
+    def columns(self) -> list:
+        cols = ["t", "step", *self.probes, "particles", "injected", "removed"]
+        if self.case.filter.enabled:
+            cols.append("deposited")
+        cols += [
+            "kinetic_energy",
+            "max_particle_speed",
+            "max_fluid_speed",
+            "contact_iterations",
+            "fluid_assembly_s",
+            "fluid_solve_s",
+            "step_wall_s",
+        ]
+        return cols
+
+    def row(self, wall: float) -> dict:
+        sim, s = self.sim, self.sim.dem.state
+        p = sim.fluid.p
+        r = {"t": sim.t, "step": sim.fluid.n_steps}
+        for name, (a, b) in self.probes.items():
+            r[name] = a.mean(p) - b.mean(p)
+        r["particles"] = s.n
+        r["injected"] = sum(i.placed for i in self.injectors)
+        r["removed"] = sim.removed
+        if self.case.filter.enabled:
+            r["deposited"] = deposited(self.case, sim.dem)
+        r["kinetic_energy"] = s.kinetic_energy()
+        r["max_particle_speed"] = float(np.linalg.norm(s.v, axis=1).max(initial=0.0))
+        u = sim.fluid.velocity_values()
+        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
+        r["max_fluid_speed"] = self.comm.allreduce(
+            local if np.isfinite(local) else np.inf, op=MPI.MAX
+        )
+        r["contact_iterations"] = (
+            sim.dem.last_nonsmooth[0] if self.case.contacts.model == "nonsmooth" else ""
+        )
+        si = self.step_info
+        r["fluid_assembly_s"] = si.t_assemble if si else ""
+        r["fluid_solve_s"] = si.t_solve if si else ""
+        r["step_wall_s"] = wall
+        return r
+
+    def write_output(self, step: int) -> None:
+        from fem_dem.io import FieldWriter
+
+        o, out, sim = self.case.output, self.out, self.sim
+        t = sim.t
+        if o.fields:
+            rel = f"fields/fields_{step:08d}.xdmf"
+            with FieldWriter(sim.fluid, out / rel) as fw:
+                fw.write(t)
+            if self.rank0:
+                self.field_files = [f for f in self.field_files if f != rel] + [rel]
+                write_fields_collection(out, self.field_files)
+        if self.rank0 and o.particles:
+            rel = f"particles/particles_{step:08d}.vtp"
+            (out / "particles").mkdir(exist_ok=True)
+            write_vtp(out / rel, sim.dem.state)
+            self.pvd = [e for e in self.pvd if e[1] != rel] + [(t, rel)]
+            write_pvd(out / "particles.pvd", self.pvd)
+        if self.rank0 and o.snapshots and self.comm.size == 1:
+            try:
+                snapshot(sim, out / f"snapshot_{step:08d}.png")
+            except Exception as e:  # no display, no pyvista: the run goes on
+                self.log(f"warning: no snapshot ({e})", err=True)
+                o.snapshots = False
+        self.comm.barrier()
+
+    def _cut_outputs(self, t: float) -> None:
+        """After a restore at time t: drop what the interrupted run wrote after t."""
+        out, tol = self.out, 1e-9 * self.case.time.dt
+        if self.rank0:
+            ts = out / "timeseries.csv"
+            if ts.exists():
+                lines = ts.read_text().splitlines(keepends=True)
+                keep = []
+                for ln in lines[1:]:
+                    try:
+                        if float(ln.split(",")[0]) <= t + tol and ln.endswith("\n"):
+                            keep.append(ln)
+                    except ValueError:
+                        break  # a torn last line
+                _atomic_write(ts, (lines[0] if lines else "") + "".join(keep))
+            self.pvd = [(tt, f) for tt, f in read_pvd(out / "particles.pvd") if tt <= t + tol]
+            write_pvd(out / "particles.pvd", self.pvd)
+            for f in (out / "particles").glob("*.vtp"):
+                if f"particles/{f.name}" not in [e[1] for e in self.pvd]:
+                    f.unlink()
+            steps = round(t / self.case.time.dt)
+            self.field_files = []
+            for f in sorted((out / "fields").glob("fields_*.xdmf")):
+                if int(f.stem.split("_")[1]) <= steps:
+                    self.field_files.append(f"fields/{f.name}")
+                else:
+                    f.unlink()
+                    f.with_suffix(".h5").unlink(missing_ok=True)
+            write_fields_collection(out, self.field_files)
+            for f in out.glob("snapshot_*.png"):
+                if int(f.stem.split("_")[1]) > steps:
+                    f.unlink()
+        self.comm.barrier()
+
+    # --------------------------------------------------------------- checks
+    def check_state(self) -> None:
+        """Raise Stop if a particle left the fluid other than through the outlet, a value
+        is not finite, or a speed exceeds the limit. Collective (same verdict everywhere)."""
+        s, t = self.sim.dem.state, self.sim.t
+        if s.n:
+            bad = ~(np.isfinite(s.x).all(axis=1) & np.isfinite(s.v).all(axis=1))
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise Stop(
+                    f"particle {int(s.id[k])} has a non-finite position or velocity at "
+                    f"t = {t:.6g} s (x = {s.x[k].tolist()}, v = {s.v[k].tolist()})"
+                )
+            self._check_left(s, t)
+            sp = np.linalg.norm(s.v, axis=1)
+            k = int(np.argmax(sp))
+            if sp[k] > self.speed_limit:
+                raise Stop(
+                    f"particle {int(s.id[k])} moves at {sp[k]:.3g} m/s at t = {t:.6g} s, at "
+                    f"{_fmt_x(s.x[k], s.dim)}: above the speed limit {self.speed_limit:.3g} m/s "
+                    f"({self._limit_text()}); reduce time.dt, check the contacts and forces, or "
+                    "raise time.speed_limit"
+                )
+        u = self.sim.fluid.velocity_values()
+        sp = np.sqrt((u**2).sum(axis=1)) if len(u) else np.zeros(1)
+        sp = np.where(np.isfinite(sp), sp, np.inf)
+        k = int(np.argmax(sp))
+        vmax = self.comm.allreduce(float(sp[k]), op=MPI.MAX)
+        if vmax > self.speed_limit:
+            x = self.sim.fluid.V.tabulate_dof_coordinates()[k] if len(u) else np.zeros(3)
+            who = self.comm.allreduce(
+                self.comm.rank if sp[k] == vmax else self.comm.size, op=MPI.MIN
+            )
+            x = self.comm.bcast(x, root=min(who, self.comm.size - 1))
+            what = "is not finite" if not np.isfinite(vmax) else f"reaches {vmax:.3g} m/s"
+            raise Stop(
+                f"the liquid's velocity {what} at t = {t:.6g} s, at "
+                f"{_fmt_x(x, self.case.dim)}: above the speed limit "
+                f"{self.speed_limit:.3g} m/s ({self._limit_text()}); reduce time.dt "
+                "(CFL) or check the boundary conditions"
+            )
+
+    def _limit_text(self) -> str:
+        if self.case.time.speed_limit:
+            return "time.speed_limit"
+        return f"{SPEED_FACTOR:g} x the case's velocity scale {self.scale:.3g} m/s"
+
+    def _check_left(self, s, t) -> None:
+        info = self.info
+        d = s.dim
+        x = s.x[:, :d]
+        below, above = x < info.lo, x > info.hi
+        if self.outlet_x is not None:
+            above[:, 0] = False  # those leave through the outlet (removed)
+        f = self.case.filter
+        through = np.zeros(s.n, bool)
+        if f.enabled and f.face_wall:
+            through = x[:, 0] > f.x + f.thickness
+        out = below.any(axis=1) | above.any(axis=1) | through
+        if not out.any():
+            return
+        k = int(np.flatnonzero(out)[0])
+        if through[k] and not (below[k].any() or above[k].any()):
+            where = (
+                f"through the filter (x = {x[k, 0]:.4g} m past its back {f.x + f.thickness:g} m)"
+            )
+        else:
+            ax = int(np.flatnonzero(below[k] | above[k])[0])
+            side = "lo" if below[k, ax] else "hi"
+            name = "xyz"[ax]
+            bound = info.lo[ax] if side == "lo" else info.hi[ax]
+            face = ""
+            if self.case.mesh.kind != "gmsh":
+                tag = "wall" if ax else ("inlet" if side == "lo" else "outlet")
+                face = f" the {tag} ({self.case.boundary[tag].type}) at"
+            where = f"through{face} {name} = {bound:g} m ({name} = {x[k, ax]:.4g} m)"
+        raise Stop(
+            f"particle {int(s.id[k])} left the fluid {where} at t = {t:.6g} s, at "
+            f"{_fmt_x(s.x[k], d)}, velocity {_fmt_x(s.v[k], d, 'm/s')}; only the outlet lets "
+            "particles out: check the walls, the time step (a particle may jump a wall in one "
+            "step) and the forces"
+        )
+
+    # --------------------------------------------------------------- the loop
+    def execute(self) -> int:
+        """Set up, run to t_end, write everything. Returns the exit code."""
+        t_wall0 = time.perf_counter()
+        old_handlers = {}
+        old_show = warnings.showwarning
+        code = EXIT_ERROR
+        try:
+            self._prepare_folder()
+            if self.rank0:
+                self._logf = open(self.out / "run.log", "a")
+            warnings.showwarning = self._showwarning
+            self.log(f"fem-dem run {' '.join(self.argv)}".rstrip())
+            self.log(f"case {self.case.path} -> {self.out} ({self.comm.size} rank(s))")
+            if self.rank0:
+                _atomic_write(
+                    self.out / "case.toml",
+                    f"# the case as run: {self.case.path}"
+                    + (f" with {' '.join(self.argv)}" if self.argv else "")
+                    + "\n"
+                    + cs.case_to_toml(self.case),
+                )
+            self.build()
+            self.field_files, self.pvd = [], []
+            restored = None
+            if self.resume:
+                restored = restore_newest_valid(self.sim, self.out / "checkpoint", self.log)
+                self._cut_outputs(restored)
+                self.log(f"resumed at t = {restored:.3f} s (step {self.sim.fluid.n_steps})")
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old_handlers[sig] = signal.signal(sig, self._on_signal)
+            code = self._loop(restored, t_wall0)
+        except CaseError as e:
+            self.log(f"fem-dem run: {e}", err=True)
+            self.status, self.message = "refused", str(e)
+            return EXIT_CASE
+        except Exception as e:  # unexpected: one line on stderr, the traceback in run.log
+            self.status, self.message = "error", f"{type(e).__name__}: {e}"
+            self.log(
+                f"fem-dem run: error: {type(e).__name__}: {e} (traceback in "
+                f"{self.out / 'run.log'})",
+                err=True,
+            )
+            if self._logf is not None:
+                self._logf.write(traceback.format_exc())
+            code = EXIT_ERROR
+            if self.sim is not None:
+                self._finish(code, t_wall0, checkpoint=False)
+        finally:
+            for sig, h in old_handlers.items():
+                signal.signal(sig, h)
+            warnings.showwarning = old_show
+            if self._logf is not None:
+                self._logf.close()
+                self._logf = None
+        return code
+
+    def _on_signal(self, signum, frame) -> None:
+        self._signal = signum
+
+    def _loop(self, restored, t_wall0) -> int:
+        from fem_dem.io import TimeSeries
+
+        case, sim, comm = self.case, self.sim, self.comm
+        o = case.output
+        t_end, dt = case.time.t_end, case.time.dt
+        series = TimeSeries(
+            self.out / "timeseries.csv", self.columns(), comm, append=restored is not None
+        )
+        self.series = series
+        if self.on_start is not None:
+            self.on_start(self, restored)
+        if restored is None:
+            self.write_output(0)
+        step = sim.fluid.n_steps
+        first_step = step
+        t_loop0 = time.perf_counter()
+        last_progress = t_loop0
+        code, ckpt = EXIT_OK, True
+        self.status = "finished"
+        try:
+            while sim.t < t_end - 1e-12 * dt:
+                t0 = time.perf_counter()
+                nan = 0
+                try:
+                    sim.step()
+                except FloatingPointError as e:
+                    nan, self.message = 1, str(e)
+                step += 1
+                if comm.allreduce(nan, op=MPI.MAX):
+                    raise Stop(self.message or f"a non-finite value at t = {sim.t:.6g} s")
+                self.check_state()
+                row = self.row(time.perf_counter() - t0)
+                series.write(**row)
+                self.last_row = row
+                done = sim.t >= t_end - 1e-12 * dt
+                output = step % o.every == 0 or done
+                if output:
+                    self.write_output(step)
+                if o.checkpoint_every and step % o.checkpoint_every == 0 and not done:
+                    sim.checkpoint(self.out / "checkpoint")
+                if self.on_step is not None:
+                    self.on_step(self, step, output)
+                now = time.perf_counter()
+                if now - last_progress >= o.progress_every or output or done:
+                    last_progress = now
+                    rate = (now - t_loop0) / max(step - first_step, 1)
+                    eta = rate * max(0, math.ceil((t_end - sim.t) / dt - 1e-9))
+                    self.log(self._progress(row, eta))
+                sig = comm.allreduce(self._signal, op=MPI.MAX)
+                if sig and not done:
+                    name = signal.Signals(sig).name
+                    self.status = f"interrupted ({name})"
+                    self.message = (
+                        f"{name} at t = {sim.t:.6g} s (step {step}): checkpoint "
+                        "written; continue with --resume"
+                    )
+                    code = EXIT_SIGNAL.get(sig, EXIT_ERROR)
+                    self.write_output(step)
+                    break
+        except Stop as e:
+            nonfinite = "finite" in str(e)
+            self.status, self.message = "stopped", str(e)
+            code, ckpt = EXIT_STOPPED, not nonfinite
+            self.log(f"fem-dem run: stopped: {e}", err=True)
+            try:
+                if ckpt:
+                    self.write_output(step)
+            except Exception as e2:  # keep what is there
+                self.log(f"warning: no output of the stopped state ({e2})", err=True)
+        self._finish(code, t_wall0, checkpoint=ckpt)
+        if code == EXIT_OK:
+            self.log(f"finished: t = {sim.t:.6g} s, {step} steps; outputs in {self.out}")
+        elif code != EXIT_STOPPED:
+            self.log(f"fem-dem run: {self.message}", err=True)
+        return code
+
+    def _progress(self, row, eta) -> str:
+        t_end = self.case.time.t_end
+        dps = [f"{k[3:]} {row[k]:.4g} Pa" for k in self.probes]
+        return (
+            f"t = {row['t']:.4f} / {t_end:g} s ({row['t'] / t_end:4.0%}), step {row['step']}, "
+            f"{row['particles']} particles, dp {', '.join(dps)}, max speed "
+            f"{row['max_particle_speed']:.3g} m/s, ETA {_fmt_eta(eta)}"
+        )
+
+    def _finish(self, code: int, t_wall0: float, checkpoint: bool = True) -> None:
+        sim = self.sim
+        if checkpoint:
+            sim.checkpoint(self.out / "checkpoint")
+        if getattr(self, "series", None) is not None:
+            self.series.close()
+        if self.rank0:
+            if self.case.output.plots and (self.out / "timeseries.csv").exists():
+                try:
+                    plot_timeseries(self.out / "timeseries.csv", self.out / "timeseries.png")
+                except Exception as e:  # a plot is a bonus
+                    self.log(f"warning: no plot ({e})", err=True)
+            final = {k: v for k, v in self.last_row.items() if v != ""}
+            summary = {
+                "status": self.status,
+                "exit_code": code,
+                "message": self.message,
+                "case_file": str(self.case.path),
+                "command": self.argv,
+                "fingerprint": cs.fingerprint(self.case),
+                "t": sim.t,
+                "steps": sim.fluid.n_steps,
+                "dem_steps": sim.dem.timings.steps,
+                "substeps": self.n_sub,
+                "ranks": self.comm.size,
+                "wall_time_s": time.perf_counter() - t_wall0,
+                "dofs": sim.fluid.num_dofs,
+                "final": final,
+                "versions": versions(),
+                "case": self.case.to_dict(),
+            }
+            _atomic_write(self.out / "summary.json", json.dumps(summary, indent=1, default=str))
+        self.comm.barrier()
+
+
+def _fmt_x(x, dim, unit="m") -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in np.asarray(x)[:dim]) + f") {unit}"
+
+
+def _fmt_eta(s: float) -> str:
+    s = int(round(s))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {(s % 3600) // 60:02d} min"
+
+
+# ----------------------------------------------------------------------- the command
+def load_case(path, overrides, prog="run"):
+    """Load and check a case; print its problems (rank 0). Returns (case, problems)."""
+    case, problems = cs.load(path, overrides)
+    if case is not None:
+        seen = {p.key for p in problems}
+        problems += [p for p in cs.check(case) if p.key not in seen]
+    if problems and MPI.COMM_WORLD.rank == 0:
+        n = len(problems)
+        print(f"fem-dem {prog}: {path}: {n} problem{'s' if n > 1 else ''}:", file=sys.stderr)
+        for p in problems:
+            print(f"  {p}", file=sys.stderr)
+    return case, problems
+
+
+def run_command(args, on_start=None, on_step=None) -> int:
+    """``fem-dem run CASE [--out DIR] [--set ...] [--resume]``."""
+    case, problems = load_case(args.case, args.set)
+    if problems:
+        return EXIT_CASE
+    out = Path(args.out) if args.out else Path("output") / case.name
+    argv = [str(args.case)] + (["--out", str(args.out)] if args.out else [])
+    argv += [f"--set {s}" for s in args.set] + (["--resume"] if args.resume else [])
+    run = Run(case, out, resume=args.resume, on_start=on_start, on_step=on_step, argv=argv)
+    return run.execute()
