@@ -129,7 +129,9 @@ class BoundaryCondition:
     type: str = K(
         "wall", "inlet, wall (no slip), outlet (traction free), symmetry", choices=BC_TYPES
     )
-    velocity: float = K(FilterChannel.U, "inlet: mean inflow speed along +x", "m/s", ge=0)
+    velocity: float = K(
+        FilterChannel.U, "inlet: mean inflow speed along +x (no inflow: a wall)", "m/s", gt=0
+    )
     profile: str = K("uniform", "inlet: uniform or parabolic", choices=("uniform", "parabolic"))
     ramp_time: float = K(
         FilterChannel.ramp_time, "inlet: smooth start of the inflow over this time", "s", ge=0

@@ -65,7 +65,12 @@ class CaseError(Exception):
 
 
 class Stop(Exception):
-    """A running check failed: stop the run (exit code 3)."""
+    """A running check failed: stop the run (exit code 3). ``finite``: the state is
+    finite, worth a checkpoint."""
+
+    def __init__(self, message: str, finite: bool = True):
+        super().__init__(message)
+        self.finite = finite
 
 
 # ----------------------------------------------------------------------- building
@@ -890,7 +895,7 @@ class Run:
             face = ""
             if self.case.mesh.kind != "gmsh":
                 tag = "wall" if ax else ("inlet" if side == "lo" else "outlet")
-                face = f" the {tag} ({self.case.boundary[tag].type}) at"
+                face = f" the {tag} boundary ({self.case.boundary[tag].type}) at"
             where = f"through{face} {name} = {bound:g} m ({name} = {x[k, ax]:.4g} m)"
         raise Stop(
             f"particle {int(s.id[k])} left the fluid {where} at t = {t:.6g} s, at "
@@ -988,12 +993,16 @@ class Run:
                 except FloatingPointError as e:
                     nan, self.message = 1, str(e)
                 step += 1
-                if comm.allreduce(nan, op=MPI.MAX):
-                    raise Stop(self.message or f"a non-finite value at t = {sim.t:.6g} s")
-                self.check_state()
                 row = self.row(time.perf_counter() - t0)
                 series.write(**row)
                 self.last_row = row
+                if comm.allreduce(nan, op=MPI.MAX):
+                    raise Stop(
+                        (self.message or f"a non-finite value at t = {sim.t:.6g} s")
+                        + "; reduce time.dt or check the boundary conditions",
+                        finite=False,
+                    )
+                self.check_state()
                 done = sim.t >= t_end - 1e-12 * dt
                 output = step % o.every == 0 or done
                 if output:
@@ -1020,9 +1029,8 @@ class Run:
                     self.write_output(step)
                     break
         except Stop as e:
-            nonfinite = "finite" in str(e)
             self.status, self.message = "stopped", str(e)
-            code, ckpt = EXIT_STOPPED, not nonfinite
+            code, ckpt = EXIT_STOPPED, e.finite
             self.log(f"fem-dem run: stopped: {e}", err=True)
             try:
                 if ckpt:

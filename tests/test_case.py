@@ -201,6 +201,10 @@ MALFORMED = {
         {**BASE, "boundary": {**BASE["boundary"], "wall": {"type": "wall", "velocity": 1.0}}},
         ["boundary.wall.velocity: only an inlet takes velocity"],
     ),
+    "inlet with no inflow": (
+        {**BASE, "boundary": {**BASE["boundary"], "inlet": {"type": "inlet", "velocity": 0.0}}},
+        ["boundary.inlet.velocity: must be > 0 (m/s)", "no inflow: a wall"],
+    ),
     "inlet without velocity": (
         {**BASE, "boundary": {**BASE["boundary"], "inlet": {"type": "inlet"}}},
         ["boundary.inlet.velocity: an inlet needs its velocity"],

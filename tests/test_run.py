@@ -1,0 +1,313 @@
+"""``fem-dem run`` on small real cases: the outputs, a run killed with SIGKILL and resumed
+equals an uninterrupted one, a damaged newest checkpoint falls back to the older one,
+a resume into another case is refused, SIGTERM checkpoints and exits, and the running
+checks stop a run (a particle leaving through the inlet, a speed above the limit)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fem_dem import case as cs
+from fem_dem.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# a channel 20 mm x 10 mm, parabolic inflow, 6 glass disks of 0.6 mm near the inlet
+# (unresolved, d/h = 0.27), non-smooth contacts; 40 steps of 2 ms
+CASE = """
+[mesh]
+kind = "rectangle"
+lo = [0.0, 0.0]
+hi = [0.02, 0.01]
+cells = [20, 10]
+
+[boundary]
+inlet = { type = "inlet", velocity = 0.02, profile = "parabolic" }
+wall = { type = "wall" }
+outlet = { type = "outlet" }
+
+[particles]
+kind = "lattice"
+count = 6
+diameter = 6e-4
+density = 2500.0
+lo = [0.002, 0.004]
+hi = [0.006, 0.009]
+
+[contacts]
+model = "nonsmooth"
+
+[time]
+dt = 2e-3
+t_end = 0.08
+
+[output]
+every = 10
+checkpoint_every = 5
+plots = false
+"""
+TIMING = {"fluid_assembly_s", "fluid_solve_s", "step_wall_s"}
+
+
+@pytest.fixture(scope="module")
+def case_file(tmp_path_factory):
+    p = tmp_path_factory.mktemp("case") / "channel.toml"
+    p.write_text(CASE)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(case_file, tmp_path_factory):
+    """The uninterrupted run (in this process)."""
+    out = tmp_path_factory.mktemp("reference")
+    assert main(["run", str(case_file), "--out", str(out)]) == 0
+    return out
+
+
+def rows(out: Path) -> list[dict]:
+    return list(csv.DictReader(open(out / "timeseries.csv")))
+
+
+def physics(rs: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rs]
+
+
+def final_particles(out: Path) -> np.ndarray:
+    """Positions, velocities and ids from the last .vtp of the collection."""
+    entries = ET.parse(out / "particles.pvd").getroot().iter("DataSet")
+    last = list(entries)[-1].get("file")
+    root = ET.parse(out / last).getroot()
+    arrays = {a.get("Name"): np.array(a.text.split(), float) for a in root.iter("DataArray")}
+    return np.concatenate([arrays["Points"], arrays["velocity"], arrays["id"]])
+
+
+def test_run_writes_every_output(reference, case_file):
+    out = reference
+    rs = rows(out)
+    assert len(rs) == 40 and float(rs[-1]["t"]) == pytest.approx(0.08)
+    for col in (
+        "t",
+        "dp_inlet_outlet",
+        "particles",
+        "kinetic_energy",
+        "max_particle_speed",
+        "max_fluid_speed",
+        "contact_iterations",
+        "fluid_solve_s",
+    ):
+        assert col in rs[0]
+    assert float(rs[-1]["dp_inlet_outlet"]) > 0  # the liquid is driven from the inlet
+    # ParaView collections: particles (.pvd + one .vtp per output) and fields (.xdmf)
+    pvd = [d.get("file") for d in ET.parse(out / "particles.pvd").getroot().iter("DataSet")]
+    assert len(pvd) == 5 and all((out / f).exists() for f in pvd)  # t = 0 and 4 outputs
+    x = final_particles(out)
+    assert np.isfinite(x).all()
+    xdmf = ET.parse(out / "fields.xdmf").getroot()
+    grids = xdmf.findall("Domain/Grid/Grid")
+    assert len(grids) == 5
+    assert {a.get("Name") for a in grids[-1].iter("Attribute")} == {
+        "u",
+        "p",
+        "chi_s",
+        "solid_fraction",
+    }
+    for item in grids[-1].iter("DataItem"):
+        assert (out / item.text.split(":")[0]).exists()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "finished" and s["exit_code"] == 0 and s["steps"] == 40
+    assert s["final"]["particles"] == 6 and "dolfinx" in s["versions"]
+    assert s["case"]["particles"]["count"] == 6
+    # the case as run loads again, to the same case
+    again, problems = cs.load(out / "case.toml")
+    assert not problems and cs.fingerprint(again) == cs.fingerprint(cs.load(case_file)[0])
+    log = (out / "run.log").read_text()
+    assert "finished: t = 0.08 s, 40 steps" in log and "ETA" in log
+    assert (out / "checkpoint" / "latest").read_text() == "step_00000040"
+
+
+def test_sigkill_and_resume_equals_the_uninterrupted_run(reference, case_file, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "fem_dem.cli", "run", str(case_file), "--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    latest = out / "checkpoint" / "latest"
+    t0 = time.time()
+    while time.time() - t0 < 120:  # kill it once a checkpoint past step 10 exists
+        if latest.exists() and int(latest.read_text().split("_")[1]) >= 10:
+            break
+        if proc.poll() is not None:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run ended before it could be killed"
+    assert not (out / "summary.json").exists()
+    # what the killed run left is readable
+    killed_rows = rows(out)
+    assert 10 <= len(killed_rows) < 40
+    for f in [d.get("file") for d in ET.parse(out / "particles.pvd").getroot().iter("DataSet")]:
+        ET.parse(out / f)
+    ET.parse(out / "fields.xdmf")
+    assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
+    assert "resumed at t = " in (out / "run.log").read_text()
+    assert physics(rows(out)) == physics(rows(reference))  # every row, to the last digit
+    np.testing.assert_array_equal(final_particles(out), final_particles(reference))
+
+
+def test_damaged_newest_checkpoint_falls_back_to_the_older(reference, case_file, tmp_path):
+    out = tmp_path / "damaged"
+    assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.04"]) == 0
+    ck = out / "checkpoint"
+    assert sorted(p.name for p in ck.glob("step_*")) == ["step_00000015", "step_00000020"]
+    f = ck / "step_00000020" / "particles.npz"
+    f.write_bytes(f.read_bytes()[:100])  # truncated
+    assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
+    log = (out / "run.log").read_text()
+    assert "step_00000020 does not load" in log and "resumed at t = 0.030 s (step 15)" in log
+    assert physics(rows(out)) == physics(rows(reference))
+    np.testing.assert_array_equal(final_particles(out), final_particles(reference))
+
+
+def test_resume_into_another_case_is_refused(reference, case_file, tmp_path, capsys):
+    out = tmp_path / "other"
+    assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.01"]) == 0
+    capsys.readouterr()
+    code = main(
+        [
+            "run",
+            str(case_file),
+            "--out",
+            str(out),
+            "--resume",
+            "--set",
+            "particles.count=5",
+            "--set",
+            "mesh.cells=[20, 12]",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "belongs to another case" in err
+    assert "particles.count: 6 -> 5" in err and "mesh.cells: [20, 10] -> [20, 12]" in err
+    assert "Traceback" not in err
+    # a longer run of the same case is not another case
+    assert (
+        main(["run", str(case_file), "--out", str(out), "--resume", "--set", "time.t_end=0.02"])
+        == 0
+    )
+    assert len(rows(out)) == 10
+
+
+def test_no_checkpoint_to_resume_from(case_file, tmp_path, capsys):
+    code = main(["run", str(case_file), "--out", str(tmp_path / "none"), "--resume"])
+    err = capsys.readouterr().err
+    assert code == 2 and "no checkpoint" in err and "Traceback" not in err
+
+
+def test_sigterm_checkpoints_and_exits(case_file, tmp_path):
+    out = tmp_path / "term"
+    cmd = [
+        sys.executable,
+        "-m",
+        "fem_dem.cli",
+        "run",
+        str(case_file),
+        "--out",
+        str(out),
+        "--set",
+        "time.t_end=10.0",
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    t0 = time.time()
+    while not (out / "checkpoint" / "latest").exists() and time.time() - t0 < 120:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "SIGTERM" in err and "--resume" in err and "Traceback" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted (SIGTERM)"
+    step = int((out / "checkpoint" / "latest").read_text().split("_")[1])
+    assert step == s["steps"] == len(rows(out))  # checkpointed where it stopped
+
+
+def test_a_particle_leaving_through_the_inlet_stops_the_run(case_file, tmp_path, capsys):
+    """Gravity along -x carries the disks out through the inlet (no wall for particles
+    there): the run stops, says which particle, where and when, keeps its outputs and
+    writes a final checkpoint."""
+    out = tmp_path / "leave"
+    code = main(
+        [
+            "run",
+            str(case_file),
+            "--out",
+            str(out),
+            "--set",
+            "particles.gravity=[-9.81, 0]",
+            "--set",
+            "boundary.inlet.velocity=1e-4",
+            "--set",
+            "time.t_end=1.0",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 3, err
+    assert "left the fluid through the inlet boundary (inlet) at x = 0 m" in err
+    assert "at t = " in err and "Traceback" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "stopped" and "left the fluid" in s["message"]
+    assert (out / "checkpoint" / "latest").exists() and len(rows(out)) == s["steps"]
+
+
+def test_a_speed_above_the_limit_stops_the_run(case_file, tmp_path, capsys):
+    out = tmp_path / "fast"
+    code = main(["run", str(case_file), "--out", str(out), "--set", "time.speed_limit=0.01"])
+    err = capsys.readouterr().err
+    assert code == 3 and "above the speed limit 0.01 m/s (time.speed_limit)" in err, err
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
+    """Under mpirun -n 2 the case runs, writes its outputs once, and its pressure drop
+    and particles agree with a serial run (rank 0, COMM_SELF) to 1e-8 relative; no
+    collisions in 10 steps."""
+    from fem_dem.runner import Run
+
+    comm = MPI.COMM_WORLD
+    p = mpi_tmp_path / "channel.toml"
+    if comm.rank == 0:
+        p.write_text(CASE)
+    comm.barrier()
+    assert (
+        main(["run", str(p), "--out", str(mpi_tmp_path / "two"), "--set", "time.t_end=0.02"]) == 0
+    )
+    if comm.rank == 0:
+        case, problems = cs.load(p, ["time.t_end=0.02"])
+        assert not problems
+        assert Run(case, mpi_tmp_path / "one", comm=MPI.COMM_SELF, quiet=True).execute() == 0
+        two, one = rows(mpi_tmp_path / "two"), rows(mpi_tmp_path / "one")
+        assert len(two) == len(one) == 10
+        for a, b in zip(two, one, strict=True):
+            for k in ("dp_inlet_outlet", "kinetic_energy", "max_fluid_speed"):
+                assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-8)
+        np.testing.assert_allclose(
+            final_particles(mpi_tmp_path / "two"),
+            final_particles(mpi_tmp_path / "one"),
+            rtol=1e-8,
+            atol=1e-14,
+        )
+        s = json.loads((mpi_tmp_path / "two" / "summary.json").read_text())
+        assert s["ranks"] == 2
+    comm.barrier()
