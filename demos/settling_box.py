@@ -16,13 +16,18 @@ whose time step is the fluid's. Particles larger than two cells would be penaliz
 
     tools/run python3 demos/settling_box.py [--particles N] [--t-end T]
 
-A checkpoint is written at every output (output/settling/checkpoint); ``--resume``
-continues an interrupted run from the last one, appending to the outputs.
+The case is the case file demos/cases/settling_box.toml, run by the same code as
+``fem-dem run demos/cases/settling_box.toml`` (fem_dem.runner); this script sets its
+options as overrides (--particles: particles.count, --t-end: time.t_end, --every:
+output.every and output.checkpoint_every, --contact soft: contacts.model = "hertz") and
+adds the demo's own series and targets. A checkpoint is written at every output
+(output/settling/checkpoint); ``--resume`` continues an interrupted run from the last
+one, appending to the outputs.
 
-Outputs in output/settling/: fields.xdmf (+ .h5: u, p, chi_s (penalized solid, zero
-here) and solid_fraction over time, for ParaView),
-particles_NNNN.vtp (particle positions, radii, velocities; ParaView), snapshot_NNNN.png
-(solid fraction and particles, rendered off-screen), and series.csv (t, particle count,
+Outputs in output/settling/: those of fem-dem run (fields.xdmf: u, p, chi_s (penalized
+solid, zero here) and solid_fraction over time; particles.pvd: the particles over time;
+snapshot_NNNNNNNN.png: solid fraction and particles, rendered off-screen;
+timeseries.csv, summary.json, run.log, case.toml), and series.csv (t, particle count,
 mean and max particle speed, bed height).
 
 Targets at the end of the run (``check``): every particle still there and inside the box
@@ -41,65 +46,13 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from fem_dem.coupling import Simulation
-from fem_dem.dem import DEM, Material, ParticleState, rayleigh_time
-from fem_dem.fluid import FluidParameters, FluidSolver, Wall
-from fem_dem.io import FieldWriter, TimeSeries
-from fem_dem.mesh import Tags, rectangle
+from fem_dem.io import TimeSeries
+from fem_dem.runner import Run, load_case
 from fem_dem.verdict import report_targets
 
-W, H, H_CELL = 0.02, 0.04, 1e-3  # box (m), cell size (m)
-D, RHO_P = 1e-3, 2500.0  # particles
-RHO_F, MU, K = 998.0, 1e-3, 1e-8  # water; particle permeability (penalty)
-DT = 2e-3  # coupled (fluid = DEM) time step (s)
+CASE = Path(__file__).resolve().parent / "cases" / "settling_box.toml"
 OUT = Path("output/settling")  # relative to the working directory (the checkout)
 REST_SPEED = 1e-3  # m/s: at rest below this max speed
-
-
-def initial_cloud(n: int, seed: int = 0) -> ParticleState:
-    """n disks on a jittered lattice in the upper half of the box, at rest."""
-    rng = np.random.default_rng(seed)
-    nx = int((W - D) / (1.3 * D))
-    ny = int(np.ceil(n / nx))
-    if ny * 1.3 * D > 0.5 * H:
-        raise SystemExit(f"{n} particles do not fit the upper half of the box: use fewer")
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    x = np.zeros((nx * ny, 3))
-    x[:, 0] = D + i.ravel() * 1.3 * D + 0.2 * D * rng.random(nx * ny)
-    x[:, 1] = H - D - j.ravel() * 1.3 * D - 0.2 * D * rng.random(nx * ny)
-    x = x[:n]
-    return ParticleState(
-        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=2
-    )
-
-
-def snapshot(sim, path: Path) -> None:
-    """Solid fraction on the mesh and the particles as circles, off-screen with pyvista."""
-    import pyvista
-    from dolfinx import plot
-
-    grid = pyvista.UnstructuredGrid(*plot.vtk_mesh(sim.fluid.mesh))
-    grid.cell_data["solid_fraction"] = sim.fluid.solid_fraction.x.array[: grid.n_cells]
-    s = sim.dem.state
-    pl = pyvista.Plotter(off_screen=True, window_size=(500, 900))
-    pl.add_mesh(grid, scalars="solid_fraction", cmap="Blues", clim=(0, 1), show_edges=False)
-    for k in range(s.n):
-        disc = pyvista.Disc(center=(s.x[k, 0], s.x[k, 1], 1e-5), inner=0, outer=s.r[k], c_res=24)
-        pl.add_mesh(disc, color="orange")
-    pl.view_xy()
-    pl.camera.zoom(1.5)
-    pl.add_text(f"t = {sim.t:.2f} s, N = {s.n}", font_size=10)
-    pl.screenshot(str(path))
-    pl.close()
-
-
-def write_particles(state, path: Path) -> None:
-    import pyvista
-
-    cloud = pyvista.PolyData(state.x.copy())
-    cloud["radius"] = state.r
-    cloud["velocity"] = state.v
-    cloud.save(str(path))
 
 
 def main() -> None:
@@ -132,69 +85,76 @@ def main() -> None:
     if args.resume and not (args.out / "checkpoint" / "latest").exists():
         parser.error(f"--resume: no checkpoint in {args.out / 'checkpoint'}")
     comm = MPI.COMM_WORLD
-    out = args.out
-    tm = rectangle(comm, (0, 0), (W, H), (round(W / H_CELL), round(H / H_CELL)))
-    fluid = FluidSolver(
-        tm,
-        {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()},
-        FluidParameters(rho=RHO_F, mu=MU, K=K),
-    )
-    state = initial_cloud(args.particles)
-    glass = Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)
-    n_sub = 1
-    if args.contact == "soft":  # sub-steps of at most 0.2 Rayleigh times
-        n_sub = int(np.ceil(DT / (0.2 * rayleigh_time(state.r.min(), RHO_P, glass))))
-    dem = DEM(state, [glass], gravity=(0, -9.81, 0), dt=DT / n_sub, contact=args.contact)
-    dem.add_box((0, 0), (W, H))
-    sim = Simulation(fluid, dem, DT, n_sub=n_sub)
-    if comm.rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
-    step = 0
-    if args.resume:
-        sim.restore(out / "checkpoint")
-        step = fluid.n_steps
-        if comm.rank == 0:  # rows written after the checkpoint are written again
-            lines = (out / "series.csv").read_text().splitlines(keepends=True)
-            keep = [ln for ln in lines[1:] if float(ln.split(",")[0]) <= sim.t + 1e-9 * DT]
-            (out / "series.csv").write_text(lines[0] + "".join(keep))
-            print(f"resumed at t = {sim.t:.3f} s (step {step})", flush=True)
+    overrides = [
+        f"particles.count={args.particles}",
+        f"time.t_end={args.t_end!r}",
+        f"output.every={args.every}",
+        f"output.checkpoint_every={0 if args.no_checkpoint else args.every}",
+        f"contacts.model={'hertz' if args.contact == 'soft' else 'nonsmooth'}",
+    ]
+    case, problems = load_case(CASE, overrides, "settling_box.py")
+    if problems:
+        raise SystemExit(2)
     columns = ["t", "n", "mean_speed", "max_speed", "bed_top"]
-    series = TimeSeries(out / "series.csv", columns, comm, append=args.resume)
-    with FieldWriter(fluid, out / "fields.xdmf", append=args.resume) as fields:
-        while sim.t < args.t_end - 1e-12:
-            sim.step()
-            step += 1
-            sp = np.linalg.norm(state.v, axis=1)
-            series.write(
-                t=sim.t,
-                n=state.n,
-                mean_speed=sp.mean(),
-                max_speed=sp.max(),
-                bed_top=(state.x[:, 1] + state.r).max(),
-            )
-            if step % args.every == 0 or sim.t >= args.t_end - 1e-12:
-                if not args.no_checkpoint:
-                    sim.checkpoint(out / "checkpoint")
-                fields.write(sim.t)
-                if comm.rank == 0:
-                    write_particles(state, out / f"particles_{step:04d}.vtp")
-                    if comm.size == 1:
-                        snapshot(sim, out / f"snapshot_{step:04d}.png")
-                    print(
-                        f"t = {sim.t:.3f} s: mean speed {sp.mean():.4f} m/s, max "
-                        f"{sp.max():.4f} m/s, top of the particles {(state.x[:, 1]).max():.4f} m,"
-                        + (
-                            f" contact solver {dem.last_nonsmooth[0]} iterations"
-                            if args.contact == "nonsmooth"
-                            else f" {n_sub} DEM sub-steps"
-                        ),
-                        flush=True,
-                    )
-    series.close()
-    if comm.rank == 0:
-        print(f"wrote {out}/fields.xdmf, particles_*.vtp, snapshot_*.png, series.csv")
+    series = {}
 
-    misses = check(state, args.particles, rest=not args.no_rest_check) if comm.rank == 0 else None
+    def on_start(run, restored):
+        out = run.out
+        if restored is not None and comm.rank == 0:  # rows after the checkpoint go again
+            lines = (out / "series.csv").read_text().splitlines(keepends=True)
+            dt = case.time.dt
+            keep = [ln for ln in lines[1:] if float(ln.split(",")[0]) <= restored + 1e-9 * dt]
+            (out / "series.csv").write_text(lines[0] + "".join(keep))
+        series["csv"] = TimeSeries(out / "series.csv", columns, comm, append=restored is not None)
+
+    def on_step(run, step, output):
+        state = run.sim.dem.state
+        sp = np.linalg.norm(state.v, axis=1)
+        series["csv"].write(
+            t=run.sim.t,
+            n=state.n,
+            mean_speed=sp.mean(),
+            max_speed=sp.max(),
+            bed_top=(state.x[:, 1] + state.r).max(),
+        )
+        if output and comm.rank == 0:
+            dem = run.sim.dem
+            print(
+                f"t = {run.sim.t:.3f} s: mean speed {sp.mean():.4f} m/s, max "
+                f"{sp.max():.4f} m/s, top of the particles {(state.x[:, 1]).max():.4f} m,"
+                + (
+                    f" contact solver {dem.last_nonsmooth[0]} iterations"
+                    if args.contact == "nonsmooth"
+                    else f" {run.n_sub} DEM sub-steps"
+                ),
+                flush=True,
+            )
+
+    run = Run(
+        case,
+        args.out,
+        comm,
+        resume=args.resume,
+        on_start=on_start,
+        on_step=on_step,
+        argv=["demos/settling_box.py", *overrides],
+    )
+    code = run.execute()
+    if "csv" in series:
+        series["csv"].close()
+    if run.sim is None:
+        raise SystemExit(code)
+    state = run.sim.dem.state
+    if comm.rank == 0:
+        print(f"wrote {args.out}/fields.xdmf, particles.pvd, snapshot_*.png, series.csv")
+    W, H = case.mesh.hi
+    misses = None
+    if comm.rank == 0:
+        misses = check(
+            state, args.particles, (W, H), case.particles.diameter, rest=not args.no_rest_check
+        )
+        if code != 0:
+            misses.append(f"the run did not finish: {run.message}")
     sp = np.linalg.norm(state.v, axis=1).max(initial=0.0)
     top = (state.x[:, 1] + state.r).max(initial=0.0)
     summary = f"{state.n} particles in the box, max speed {sp:.1e} m/s, bed top "
@@ -204,10 +164,11 @@ def main() -> None:
     report_targets(misses, comm, summary)
 
 
-def check(state, n_start: int, rest: bool = True) -> list[str]:
+def check(state, n_start: int, box, D: float, rest: bool = True) -> list[str]:
     """The targets the final ``state`` misses (an empty list if it meets them all):
-    all ``n_start`` particles there, finite and inside the box; with ``rest``, also at
-    rest and settled onto the floor."""
+    all ``n_start`` particles there, finite and inside the ``box`` (W, H); with
+    ``rest``, also at rest and settled onto the floor."""
+    W, H = box
     misses = []
     n = state.n
     x, r = state.x[:, :2], state.r

@@ -48,7 +48,8 @@ def test_settling_box_comes_to_rest(tmp_path, contact):
     assert float(last["max_speed"]) < 1e-3  # at rest (non-smooth: no bouncing)
     # from the upper half to a bed of 60 disks of 1 mm in a 20 mm box: ~4 layers
     assert float(last["bed_top"]) < 0.006 < float(first["bed_top"])
-    assert (tmp_path / "fields.xdmf").exists() and list(tmp_path.glob("particles_*.vtp"))
+    assert (tmp_path / "fields.xdmf").exists() and (tmp_path / "particles.pvd").exists()
+    assert list(tmp_path.glob("particles/particles_*.vtp"))
     assert list(tmp_path.glob("snapshot_*.png"))
 
 
