@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
+from fem_dem.coupling.injection import InjectionParameters
 from fem_dem.coupling.parameters import SINKS, CouplingParameters
 from fem_dem.dem.engine import DEM
 from fem_dem.dem.state import Material, rayleigh_time
@@ -50,6 +51,7 @@ __all__ = [
 ]
 
 _DEM_DEFAULTS = {k: p.default for k, p in inspect.signature(DEM.__init__).parameters.items()}
+_INJ = {f.name: f.default for f in dataclasses.fields(InjectionParameters)}
 _FG = FilterGeometry()
 G = 9.81
 
@@ -210,21 +212,34 @@ class ParticlesSection:
 
 @dataclass
 class InjectionSection:
-    """Particles injected while the run goes on (``fem_dem.coupling.injection``)."""
+    """Particles injected while the run goes on (``fem_dem.coupling.injection``: N
+    particles at a rate from t_start, placed at random in the box [lo, hi] apart from
+    the others and the walls). The region, count, rate, diameter and density default to
+    the filter case of docs/method.md 7 (2 mL of 2 mm glass beads); the rest are
+    ``InjectionParameters``' defaults."""
 
     enabled: bool = K(True, "inject particles (a case without [injection] has none)")
     lo: list = K([0.005, 0.005], "lower corner of the injection region", "m", "vec")
     hi: list = K([0.045, 0.035], "upper corner of the injection region", "m", "vec")
-    count: int = K(20, "particles to inject in all (docs/method.md 7: 2 mL of beads)", ge=1)
+    count: int = K(20, "particles to inject in all", ge=1)
     rate: float = K(200.0, "injection rate", "particles/s", gt=0)
-    t_start: float = K(0.2, "first injection (the liquid runs alone before)", "s", ge=0)
-    diameter: float = K(2e-3, "diameter", "m", gt=0)
-    density: float = K(2500.0, "density", "kg/m^3", gt=0)
-    material: int = K(0, "material (index into [[contacts.material]])", ge=0)
-    velocity: str | list = K(
-        "fluid", 'initial velocity: "fluid" (the local liquid\'s) or a vector', "m/s", "vel"
+    t_start: float = K(
+        _INJ["t_start"], "injection starts (the liquid runs alone before)", "s", ge=0
     )
-    seed: int = K(0, "random seed of the positions", ge=0)
+    diameter: float = K(2e-3, "mean diameter", "m", gt=0)
+    diameter_spread: float = K(
+        _INJ["diameter_spread"], "relative spread of the diameters (uniform)", ge=0, lt=1
+    )
+    density: float = K(2500.0, "density", "kg/m^3", gt=0)
+    material: int = K(_INJ["material"], "material (index into [[contacts.material]])", ge=0)
+    velocity: str | list = K(
+        _INJ["velocity"],
+        'initial velocity: "fluid" (the local liquid\'s) or a vector',
+        "m/s",
+        "vel",
+    )
+    seed: int = K(_INJ["seed"], "random seed of the diameters and positions", ge=0)
+    max_tries: int = K(_INJ["max_tries"], "positions tried per particle before waiting", ge=1)
 
 
 @dataclass
@@ -1082,7 +1097,7 @@ def check(case: Case) -> list[Problem]:
                     )
                 )
             size = box[1] - box[0]
-            if np.any(size < inj.diameter):
+            if np.any(size < inj.diameter * (1 + inj.diameter_spread)):
                 problems.append(
                     Problem(
                         "injection.diameter",
@@ -1107,6 +1122,13 @@ def check(case: Case) -> list[Problem]:
                             "rate or enlarge the region",
                         )
                     )
+        if box is not None and not any(q.key.startswith("injection.") for q in problems):
+            try:
+                injection_parameters(inj)
+            except ValueError as e:
+                problems.append(
+                    Problem("injection", str(e).replace("InjectionParameters.", "injection."))
+                )
         if inj.t_start >= case.time.t_end:
             problems.append(
                 Problem(
@@ -1226,6 +1248,16 @@ def fluid_parameters(case: Case) -> FluidParameters:
         K_f=case.filter.permeability,
         stabilization=fl.stabilization,
     )
+
+
+def injection_parameters(inj: InjectionSection) -> InjectionParameters:
+    """The ``InjectionParameters`` of an [injection] section."""
+    names = {f.name for f in dataclasses.fields(InjectionParameters)}
+    kw = {k: v for k, v in dataclasses.asdict(inj).items() if k in names}
+    kw["lo"], kw["hi"] = tuple(inj.lo), tuple(inj.hi)
+    if not isinstance(inj.velocity, str):
+        kw["velocity"] = tuple(inj.velocity)
+    return InjectionParameters(**kw)
 
 
 def coupling_parameters(case: Case) -> CouplingParameters:

@@ -34,7 +34,6 @@ unexpected error. Collective: under ``mpirun`` every rank runs this; rank 0 writ
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -241,14 +240,9 @@ def build_injectors(case: cs.Case) -> list:
     inj = case.injection
     if not inj.enabled:
         return []
-    from fem_dem.coupling.injection import InjectionParameters, Injector
+    from fem_dem.coupling.injection import Injector
 
-    params = {f.name for f in dataclasses.fields(InjectionParameters)}
-    kw = {k: v for k, v in dataclasses.asdict(inj).items() if k in params}
-    kw["lo"], kw["hi"] = tuple(inj.lo), tuple(inj.hi)
-    if not isinstance(inj.velocity, str):
-        kw["velocity"] = tuple(inj.velocity)
-    return [Injector(InjectionParameters(**kw))]
+    return [Injector(cs.injection_parameters(inj))]
 
 
 # ----------------------------------------------------------------------- diagnostics

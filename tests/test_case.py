@@ -245,6 +245,10 @@ MALFORMED = {
         {**BASE, "coupling": {"unresolved_sink": "penalty", "smoothing_length": 1e-3}},
         ["coupling: coupling.smoothing_length needs unresolved_sink"],
     ),
+    "injection diameter spread of 100 %": (
+        edited(injection__diameter_spread=1.0),
+        ["injection.diameter_spread: must be < 1"],
+    ),
     "injection after the end": (
         edited(injection__t_start=0.2),
         ["injection.t_start: (0.2 s) is not before time.t_end"],

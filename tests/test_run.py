@@ -277,6 +277,31 @@ def test_a_speed_above_the_limit_stops_the_run(case_file, tmp_path, capsys):
     assert code == 3 and "above the speed limit 0.01 m/s (time.speed_limit)" in err, err
 
 
+def test_injection_from_the_case(case_file, tmp_path):
+    """An [injection] section (here from --set) injects its particles with the liquid's
+    velocity from t_start; the time series counts them."""
+    out = tmp_path / "inject"
+    sets = [
+        "injection.lo=[0.002, 0.002]",
+        "injection.hi=[0.008, 0.008]",
+        "injection.count=4",
+        "injection.rate=500.0",
+        "injection.t_start=0.01",
+        "injection.diameter=5e-4",
+        "injection.density=2500.0",
+        "time.t_end=0.03",
+    ]
+    assert (
+        main(["run", str(case_file), "--out", str(out), *sum([["--set", s] for s in sets], [])])
+        == 0
+    )
+    rs = rows(out)
+    injected = [int(r["injected"]) for r in rs]
+    assert injected[0] == 0 and injected[-1] == 4 and int(rs[-1]["particles"]) == 10
+    s = json.loads((out / "summary.json").read_text())
+    assert s["case"]["injection"]["enabled"] and s["case"]["injection"]["count"] == 4
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
