@@ -838,7 +838,15 @@ def _gmsh_info(path: Path | None) -> MeshInfo:
         emin = np.asarray(gmsh.model.mesh.getElementQualities(et, "minEdge"))
         emax = np.asarray(gmsh.model.mesh.getElementQualities(et, "maxEdge"))
         return MeshInfo(
-            dim, lo, hi, tags, float(emin.min()), float(np.median(emax)), float(emax.min()), len(et)
+            dim,
+            lo,
+            hi,
+            tags,
+            float(emin.min()),
+            float(np.median(emax)),
+            float(emax.min()),
+            len(et),
+            tag_ids=ids,
         )
     except Exception as e:  # gmsh raises plain Exceptions
         bad.error = f"cannot read {path} with gmsh ({e})"

@@ -302,6 +302,39 @@ def test_injection_from_the_case(case_file, tmp_path):
     assert s["case"]["injection"]["enabled"] and s["case"]["injection"]["count"] == 4
 
 
+def test_a_gmsh_file_case(tmp_path):
+    """A .msh file with physical groups: its boundary names are the tags; the filter
+    band comes from [filter]; the run goes."""
+    import gmsh
+
+    from meshes import geometries
+
+    gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    geometries.filter_channel(
+        length_up=0.02, length_down=0.01, height=0.01, h_filter=1e-3, h_coarse=2e-3, fine_width=3e-3
+    )
+    gmsh.write(str(tmp_path / "chan.msh"))
+    gmsh.finalize()
+    text = "\n".join(
+        [
+            '[mesh]\nkind = "gmsh"\nfile = "chan.msh"',
+            '[boundary]\ninlet = { type = "inlet", velocity = 0.02 }',
+            'wall = "wall"\noutlet = "outlet"',
+            "[filter]\nx = 0.02\nthickness = 5e-4",
+            "[time]\ndt = 1e-3\nt_end = 0.005",
+        ]
+    )
+    (tmp_path / "case.toml").write_text(text)
+    assert main(["check", str(tmp_path / "case.toml")]) == 0
+    bad = text.replace('wall = "wall"', 'walls = "wall"')
+    (tmp_path / "bad.toml").write_text(bad)
+    assert main(["check", str(tmp_path / "bad.toml")]) == 2
+    assert main(["run", str(tmp_path / "case.toml"), "--out", str(tmp_path / "out")]) == 0
+    rs = rows(tmp_path / "out")
+    assert len(rs) == 5 and 0 < float(rs[-1]["dp_filter"]) <= float(rs[-1]["dp_inlet_outlet"])
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
