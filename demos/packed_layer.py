@@ -63,7 +63,9 @@ def settled_layer(n: int = 40, seed: int = 3):
     return st.x.copy()
 
 
-def layer_pressure_drop(ratio: float, law: str, x_p: np.ndarray, comm, smoothing=0.0) -> dict:
+def layer_pressure_drop(
+    ratio: float, law: str, x_p: np.ndarray, comm, smoothing=0.0, sink="drag"
+) -> dict:
     """Steady Stokes-Brinkman flow through the frozen layer on a mesh of cell diameter
     D / ratio: the pressure drop between x = 5 mm and x = 28 mm."""
     from fem_dem.coupling import (
@@ -108,19 +110,21 @@ def layer_pressure_drop(ratio: float, law: str, x_p: np.ndarray, comm, smoothing
         fluid,
         SolidProjector(fluid.mesh),
         ParticleProbe(fluid),
-        CouplingParameters(drag_law=law, smoothing_length=smoothing),
+        CouplingParameters(drag_law=law, smoothing_length=smoothing, unresolved_sink=sink),
     )
     t0 = time.perf_counter()
     sink = forces.prepare(st)
     fluid.solve_steady(convection=False)
     p = fluid.p
     dp = cross_section_mean(p, 0.005, 0.0, H) - cross_section_mean(p, 0.028, 0.0, H)
+    F, _, _ = forces.compute(st, sink)
     return dict(
         ratio=float(np.nanmedian(sink.d_over_h)),
         resolved=float(sink.resolved.mean()),
         void=float(np.nanmedian(sink.void_fraction)),
         dofs=fluid.num_dofs,
         dp=float(dp),
+        force_x=float(F[:, 0].sum()),  # on the particles, per unit depth (N/m)
         seconds=time.perf_counter() - t0,
     )
 
@@ -132,6 +136,9 @@ def main() -> None:
     ap.add_argument("--ratios", default="0.5,1,1.5,2,3,4,6,8", help="d/h of the meshes")
     ap.add_argument("--laws", default="schiller-naumann,beetstra,koch-hill,gidaspow,di-felice")
     ap.add_argument("--smoothing", type=float, default=0.0, help="smoothing length / d")
+    ap.add_argument(
+        "--sink", default="drag", choices=["drag", "averaged"], help="unresolved particles' sink"
+    )
     args = ap.parse_args()
     comm = MPI.COMM_WORLD
     ratios = sorted(float(r) for r in args.ratios.split(","))
@@ -151,7 +158,15 @@ def main() -> None:
     rows = []
     for r in ratios:
         for law in laws if r <= 2 else laws[:1]:  # resolved meshes do not use the law
-            row = layer_pressure_drop(r, law, x_p, comm, args.smoothing * D if r <= 2 else 0.0)
+            unres = r <= 2
+            row = layer_pressure_drop(
+                r,
+                law,
+                x_p,
+                comm,
+                args.smoothing * D if unres else 0.0,
+                args.sink if unres else "drag",
+            )
             row["law"] = law if r <= 2 else "(resolved)"
             rows.append(row)
     ref = rows[-1]["dp"]

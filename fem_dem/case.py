@@ -294,11 +294,18 @@ class CouplingSection:
     resolved_ratio: float = K(
         _CP.resolved_ratio, "d/h above which a particle is resolved (penalized)", gt=0
     )
-    unresolved_sink: str = K(_CP.unresolved_sink, "drag (point forces) or penalty", choices=SINKS)
+    unresolved_sink: str = K(
+        _CP.unresolved_sink,
+        "drag (point forces), penalty, or averaged (dense regions: spread over a ball)",
+        choices=SINKS,
+    )
     smoothing_length: float = K(
         _CP.smoothing_length, "radius of the drag's averaging ball (0: point forces)", "m", ge=0
     )
     kernel_order: int = K(_CP.kernel_order, "quadrature order of that ball", ge=1, le=16)
+    ball_order: int = K(
+        _CP.ball_order, "3D quadrature order of the averaged sink's ball", ge=1, le=16
+    )
     projection_order: int = K(
         _CP.projection_order, "quadrature order of the 3D solid fraction", ge=1, le=16
     )

@@ -121,24 +121,36 @@ class Exchange:
     cell-wise polynomials whose weak form reproduces the point forces exactly
     (``fem_dem.coupling.point_sink``).
 
+    With a ``pressure_fraction`` ``phi_u`` the sink is ``beta u - m - phi_u grad p``:
+    the last term is the reaction of the pressure-gradient force ``-V_i grad p`` on
+    particles whose volume is spread over cells (``unresolved_sink = "averaged"``), so
+    that the liquid feels ``-(1 - phi_u) grad p`` as in volume-averaged Navier-Stokes
+    (model A).
+
     Attributes:
         resistance: the scalar field beta (e.g. DG 2k), tested exactly by ``dx``.
         momentum: the vector field m (DG k).
         resistance_mean: a non-negative cell-wise resistance (DG0), for the stabilization.
         degree: quadrature degree exact for ``beta u . v`` (4k).
+        pressure_fraction: a DG0 solid fraction phi_u, or None (no such term).
     """
 
     resistance: object
     momentum: object
     resistance_mean: object
     degree: int
+    pressure_fraction: object = None
 
 
-def exchange_residual(u, v, exchange: Exchange, dx):
+def exchange_residual(u, v, exchange: Exchange, dx, p=None):
     """Weak form ``(beta u - m, v)`` of an ``Exchange`` on the measure ``dx`` (which
-    should carry ``exchange.degree``). It is not part of the SUPG residual: it stands
-    for point forces, not for a term of the strong equations."""
-    return ufl.inner(exchange.resistance * u - exchange.momentum, v) * dx
+    should carry ``exchange.degree``), minus ``(phi_u grad p, v)`` when the exchange has
+    a ``pressure_fraction`` and the pressure ``p`` is given. It is not part of the SUPG
+    residual: it stands for particles' forces, not for a term of the strong equations."""
+    F = ufl.inner(exchange.resistance * u - exchange.momentum, v) * dx
+    if p is not None and exchange.pressure_fraction is not None:
+        F -= exchange.pressure_fraction * ufl.inner(ufl.grad(p), v) * dx
+    return F
 
 
 def sink(u, sigma, u_s):

@@ -34,6 +34,14 @@ How the unresolved particles act on the fluid is ``unresolved_sink``:
   ``demos/settling_unresolved.py`` measures it); keep ``d/h`` small where the
   single-particle drag matters, or give a ``smoothing_length`` (the drag then sees the
   mean of u over a ball and pushes on that ball).
+* ``"averaged"`` (dense regions; needs a ``smoothing_length`` L): each particle is
+  spread over the cells its ball of radius L overlaps (``BallKernel``). Its void
+  fraction is the ball mean of ``solid_fraction``, its drag sees the interstitial
+  slip ``ubar/alpha - v`` (ubar: the ball mean of u), its pressure-gradient force is
+  the ball mean of ``-V_i grad p``, and the fluid carries both reactions as cell-wise
+  constant fields: the resistance and momentum of the exchange and the pressure
+  fraction ``phi_u`` of ``-(1 - phi_u) grad p`` (implicit in u and p). The particles'
+  whole forces balance the fluid's sink to round-off (docs/method.md section 4).
 * ``"penalty"``: the unresolved particles' volume enters ``chi_s`` like the resolved
   ones and their drag uses the point value ``u(x_i)``; the fluid then feels
   ``chi_s^eta mu/K`` instead of the drag reaction (the third law does not hold for
@@ -58,10 +66,11 @@ from fem_dem.coupling.geometry import particle_quadrature
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.point_sink import PointSink
 from fem_dem.coupling.probe import ParticleProbe
+from fem_dem.coupling.projection import SolidProjector, _Subset
 from fem_dem.fluid.probes import first_owner
 from forms.navier_stokes import brinkman_resistance
 
-__all__ = ["ForceReport", "HydrodynamicForces", "ParticleSink"]
+__all__ = ["BallKernel", "ForceReport", "HydrodynamicForces", "ParticleSink"]
 
 
 @dataclass
@@ -92,6 +101,7 @@ class ParticleSink:
         penalized_volume: (local cells,) the penalized solid volume per cell (m^3).
         beta: (N,) the lagged drag coefficient of the point forces (kg/s; zero for
             resolved particles), or None when the unresolved sink is the penalty.
+        kernel: the averaged particles' ball weights (``"averaged"`` sink), or None.
     """
 
     n: int
@@ -101,6 +111,52 @@ class ParticleSink:
     void_fraction: np.ndarray
     penalized_volume: np.ndarray
     beta: np.ndarray | None
+    kernel: BallKernel | None = None
+
+
+@dataclass
+class BallKernel:
+    """Each averaged particle's ball (radius L) as weights on the owned cells it
+    overlaps: ``w_ic = |ball_i & c| / |ball_i & domain|`` (the weights of a particle sum
+    to 1 over all ranks). A field's ball mean is ``sum_c w_ic X_c`` (``mean``), and a
+    particle's share of a cell is ``w_ic / |c|`` per unit volume.
+
+    Attributes:
+        idx: the particles (indices into the state).
+        pid: (M,) index into ``idx`` of each (particle, cell) pair.
+        cells: (M,) the owned cell of each pair.
+        w: (M,) the weights.
+        inside: (len(idx),) bool, the ball overlaps the mesh.
+    """
+
+    idx: np.ndarray
+    pid: np.ndarray
+    cells: np.ndarray
+    w: np.ndarray
+    inside: np.ndarray
+
+    def mean(self, values: np.ndarray, comm) -> np.ndarray:
+        """Ball means (len(idx), k) of cell values (owned cells, k), the same on every
+        rank. Collective."""
+        vals = values.reshape(len(values), -1)
+        loc = np.zeros((len(self.idx), vals.shape[1]))
+        for a in range(vals.shape[1]):
+            loc[:, a] = np.bincount(
+                self.pid, weights=self.w * vals[self.cells, a], minlength=len(self.idx)
+            )
+        out = np.empty_like(loc)
+        comm.Allreduce(loc, out, op=MPI.SUM)
+        return out
+
+    def spread(self, per_particle: np.ndarray, n_cells: int) -> np.ndarray:
+        """Sum over particles of ``per_particle_i * w_ic`` per owned cell (n_cells, k)."""
+        vals = per_particle.reshape(len(self.idx), -1)
+        out = np.zeros((n_cells, vals.shape[1]))
+        for a in range(vals.shape[1]):
+            out[:, a] = np.bincount(
+                self.cells, weights=self.w * vals[self.pid, a], minlength=n_cells
+            )
+        return out
 
 
 class HydrodynamicForces:
@@ -145,7 +201,18 @@ class HydrodynamicForces:
         self._M_forms = [fem.form(ufl.inner(x[a] * f, v0) * ufl.dx) for a in range(g)]
         self.point_sink = PointSink(solver, projector.loc) if self.sink == "drag" else None
         self.smoothing_length = float(params.smoothing_length)
-        if self.smoothing_length > 0:
+        if self.sink == "averaged":
+            solver.enable_exchange()
+            # the balls' overlaps: exact in 2D, a quadrature of their own order in 3D
+            self._ball_projector = (
+                projector
+                if g == 2 and projector.exact
+                else SolidProjector(msh, order=params.ball_order, exact=projector.exact)
+            )
+            up = ufl.split(solver.solution)
+            self._u_form = fem.form(ufl.inner(up[0], v0) * ufl.dx)  # int_c u dx
+            self._gradp_form = fem.form(ufl.inner(ufl.grad(up[1]), v0) * ufl.dx)
+        elif self.smoothing_length > 0:
             ref, wq = particle_quadrature(g, params.kernel_order)
             self._kernel = (ref, wq / wq.sum())  # nodes and normalized weights of the ball
             self.kernel_probe = ParticleProbe(solver)
@@ -222,6 +289,71 @@ class HydrodynamicForces:
             ubar[:, a] = np.bincount(pid, weights=wn * np.nan_to_num(u[:, a]), minlength=len(idx))
         return ubar, ok, (pts, wn, pid, self.kernel_probe.cells)
 
+    def _ball_kernel(self, state, idx) -> BallKernel:
+        """The balls of radius L around the particles ``idx`` on the owned cells (exact
+        overlaps in 2D, the projector's quadrature in 3D). Collective."""
+        balls = _Subset(state, idx)
+        balls.r = np.full(len(idx), self.smoothing_length)
+        offs, cells, vols = self._ball_projector.overlaps(balls, np.arange(len(idx)))
+        pid = np.repeat(np.arange(len(idx)), np.diff(offs))
+        loc = np.bincount(pid, weights=vols, minlength=len(idx))
+        tot = np.empty_like(loc)
+        self.solver.comm.Allreduce(loc, tot, op=MPI.SUM)
+        inside = tot > 0
+        w = vols / np.where(inside, tot, 1.0)[pid]
+        return BallKernel(np.asarray(idx), pid, cells, w, inside)
+
+    def _cell_means(self, form) -> np.ndarray:
+        """Per owned cell, the mean of the vector integrand of ``form`` (n_own, gdim)."""
+        n = self.projector.loc.num_owned
+        return self._cell_vectors(form) / self.projector.cell_volume[:n, None]
+
+    def _prepare_averaged(self, state, idx, alpha) -> tuple[np.ndarray, BallKernel]:
+        """The averaged sink of the unresolved particles ``idx``: each one's ball void
+        fraction (into ``alpha``), its lagged drag coefficient at the interstitial slip
+        ``ubar/alpha - v`` (ubar: the ball mean of u^n, superficial), and the exchange
+        fields per cell: resistance ``sum_i beta_i w_ic / (alpha_i |c|)``, momentum
+        ``sum_i beta_i w_ic v_i / |c|``, pressure fraction ``sum_i V_i w_ic / |c|``.
+        Returns (beta (N,), kernel). Collective."""
+        s, g = self.solver, self.gdim
+        n_own = self.projector.loc.num_owned
+        vol_c = self.projector.cell_volume[:n_own]
+        K = self._ball_kernel(state, idx)
+        solid = np.minimum(s.solid_fraction.x.array[:n_own], 1.0)
+        a = 1.0 - K.mean(solid, s.comm)[:, 0]
+        if g == 2 and self.params.void_fraction_3d:
+            a = void_fraction_3d(a)
+        a = np.clip(a, self.params.min_void_fraction, 1.0 - 1e-12)
+        alpha[idx] = np.where(K.inside, a, np.nan)
+        ubar = K.mean(self._cell_means(self._u_form), s.comm)
+        beta = np.zeros(state.n)
+        sel = K.inside
+        if sel.any():
+            ii = idx[sel]
+            speed = np.linalg.norm(ubar[sel] / a[sel, None] - state.v[ii, :g], axis=1)
+            rho_f, mu = float(s.rho.value), float(s.mu.value)
+            beta[ii] = self.law.beta(
+                speed, state.r[ii], rho_f, mu, g, a[sel] if self.law.dense else None
+            )
+        b = beta[idx]
+        R = K.spread(b / np.where(K.inside, a, 1.0), n_own)[:, 0] / vol_c
+        M = K.spread(b[:, None] * state.v[idx, :g], n_own) / vol_c[:, None]
+        phi = K.spread(state.volume[idx], n_own)[:, 0] / vol_c
+        ex = s.exchange
+        res_dofs = ex.resistance.function_space.dofmap.list[:n_own]
+        mom_dofs = ex.momentum.function_space.dofmap.list[:n_own]
+        for f in (ex.resistance, ex.momentum, ex.resistance_mean, ex.pressure_fraction):
+            f.x.array[:] = 0.0
+        # cell constants in the DG fields (Lagrange bases sum to one)
+        ex.resistance.x.array[res_dofs] = R[:, None]
+        ex.momentum.x.array.reshape(-1, g)[mom_dofs] = M[:, None, :]
+        for f, vals in ((ex.resistance_mean, R), (ex.pressure_fraction, phi)):
+            f.x.array[f.function_space.dofmap.list[:n_own, 0]] = vals
+        for f in (ex.resistance, ex.momentum, ex.resistance_mean, ex.pressure_fraction):
+            f.x.scatter_forward()
+        s.set_exchange_cells(np.unique(K.cells))
+        return beta, K
+
     # ------------------------------------------------------------------- steps
     def prepare(self, state) -> ParticleSink:
         """Before the fluid step: classify the particles and fill the solver's sink
@@ -261,7 +393,10 @@ class HydrodynamicForces:
             owner = idx[pid[mine]]
             self.point_sink.set(pts[mine], cells[mine], beta_i[owner] * wn[mine], state.v[owner])
             ex = beta_i
-        return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex)
+        kernel = None
+        if self.sink == "averaged":
+            ex, kernel = self._prepare_averaged(state, np.flatnonzero(unres), alpha)
+        return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel)
 
     def compute(self, state, sink: ParticleSink) -> tuple[np.ndarray, np.ndarray, ForceReport]:
         """After the fluid step: force and torque on every particle (N, 3), the same on
@@ -283,7 +418,17 @@ class HydrodynamicForces:
         u, gradp = self.probe.evaluate(state.x)
         inside = ~np.isnan(u[:, 0])
         unres = ~resolved & inside
-        if unres.any():
+        if self.sink == "averaged":
+            # the ball means of the new u and of grad p: the drag at the interstitial
+            # slip and the pressure-gradient force, whose reactions the fluid carried
+            K = sink.kernel
+            ubar = K.mean(self._cell_means(self._u_form), s.comm)
+            gp = K.mean(self._cell_means(self._gradp_form), s.comm)
+            ii, ok = K.idx[K.inside], K.inside
+            a = sink.void_fraction[ii, None]
+            Fx[ii, :g] = sink.beta[ii, None] * (ubar[ok] / a - state.v[ii, :g])
+            F[ii, :g] -= state.volume[ii, None] * gp[ok]
+        elif unres.any():
             F[unres, :g] -= state.volume[unres, None] * gradp[unres]
         if self.sink == "drag":
             idx = np.flatnonzero(~resolved)

@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = ["SINKS", "CouplingParameters"]
 
-SINKS = ("drag", "penalty")
+SINKS = ("drag", "penalty", "averaged")
 
 
 @dataclass(frozen=True)
@@ -26,15 +26,25 @@ class CouplingParameters:
             and gets the integrated penalty force; at or below, the drag law.
         unresolved_sink: how unresolved particles act on the fluid: ``"drag"`` (the
             reaction of their drag as point forces, implicit in u; momentum balances
-            to round-off) or ``"penalty"`` (their volume in chi_s like resolved ones).
+            to round-off), ``"penalty"`` (their volume in chi_s like resolved ones), or
+            ``"averaged"`` (for dense regions: the particle's volume, drag and
+            pressure-gradient force spread over the cells its ball of radius
+            ``smoothing_length`` overlaps; the drag sees the interstitial slip
+            ``u/alpha - v`` at the ball's void fraction; the liquid feels
+            ``-(1 - phi_u) grad p``; momentum balances to round-off).
         smoothing_length: 0, or the radius L (m) of the ball over which the drag of an
             unresolved particle averages the fluid velocity and spreads its reaction
-            (needs ``unresolved_sink="drag"``).
+            (needs ``unresolved_sink="drag"`` or ``"averaged"``, which requires it;
+            about the particle diameter).
         kernel_order: quadrature order of that ball (2q x q [x q] nodes). Give the ball at
             least as many nodes as it covers cells: with fewer, the spread reaction is a
             few point forces again, and a dense region's resistance saturates (measured
             on a packed layer with Ls = d at d/h = 1 and 2: order 2 gives 6 % and 2 % of
             the resistance that order 8 gives, order 4 82 % and 24 %).
+        ball_order: quadrature order of the averaged sink's ball in 3D (q x 2q x q
+            nodes; in 2D its overlaps with the cells are exact). The ball covers many
+            cells: at d/h = 1.1 and L = d, order 4 (128 nodes) put the ball void
+            fraction of a packed bed at 0.553 for 0.5, order 8 at 0.50.
         projection_order: quadrature order of the particle volume in the 3D solid
             fraction (2D overlaps are exact; at least 2 in 3D).
         min_void_fraction: lower bound of the local void fraction a dense closure sees
@@ -50,6 +60,7 @@ class CouplingParameters:
     unresolved_sink: str = "drag"
     smoothing_length: float = 0.0
     kernel_order: int = 2
+    ball_order: int = 8
     projection_order: int = 4
     min_void_fraction: float = 0.3
     void_fraction_3d: bool = True
@@ -77,10 +88,15 @@ class CouplingParameters:
                 f"CouplingParameters.smoothing_length must be >= 0 (m), "
                 f"got {self.smoothing_length!r}"
             )
-        if self.smoothing_length > 0 and self.unresolved_sink != "drag":
+        if self.smoothing_length > 0 and self.unresolved_sink == "penalty":
             raise ValueError(
-                "CouplingParameters.smoothing_length needs unresolved_sink='drag' "
-                f"(got {self.unresolved_sink!r})"
+                "CouplingParameters.smoothing_length needs unresolved_sink='drag' or "
+                "'averaged' (got 'penalty')"
+            )
+        if self.unresolved_sink == "averaged" and self.smoothing_length == 0:
+            raise ValueError(
+                "CouplingParameters.unresolved_sink='averaged' spreads each particle over "
+                "a ball: give its radius smoothing_length > 0 (m), e.g. the particle diameter"
             )
         if not (np.isfinite(self.min_void_fraction) and 0 < self.min_void_fraction < 1):
             raise ValueError(
@@ -92,7 +108,7 @@ class CouplingParameters:
                 f"CouplingParameters.void_fraction_3d must be True or False, "
                 f"got {self.void_fraction_3d!r}"
             )
-        for name in ("kernel_order", "projection_order"):
+        for name in ("kernel_order", "ball_order", "projection_order"):
             v = getattr(self, name)
             if not (isinstance(v, int | np.integer) and 1 <= v <= 16):
                 raise ValueError(f"CouplingParameters.{name} must be an integer 1..16, got {v!r}")

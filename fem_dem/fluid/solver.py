@@ -235,8 +235,9 @@ class FluidSolver:
         return self._ksp
 
     def enable_exchange(self) -> Exchange:
-        """Add the drag-reaction sink ``beta_h u - m_p`` to the momentum equation (the
-        fields start at zero, on no cell). May be called at any time, also after steps
+        """Add the drag-reaction sink ``beta_h u - m_p - phi_u grad p`` to the momentum
+        equation (the fields start at zero, on no cell; ``phi_u`` is
+        ``pressure_fraction``). May be called at any time, also after steps
         of the fluid alone: the sink has forms of its own. Returns the ``Exchange``."""
         if self.exchange is None:
             msh, k = self.mesh, self.degree
@@ -244,7 +245,13 @@ class FluidSolver:
             self.m_p = fem.Function(
                 fem.functionspace(msh, ("DG", k, (msh.geometry.dim,))), name="m_p"
             )
-            self.exchange = Exchange(self.beta_h, self.m_p, self.exchange_resistance, 4 * k)
+            # phi_u: the spread solid fraction of averaged unresolved particles
+            self.pressure_fraction = fem.Function(
+                fem.functionspace(msh, ("DG", 0)), name="pressure_fraction"
+            )
+            self.exchange = Exchange(
+                self.beta_h, self.m_p, self.exchange_resistance, 4 * k, self.pressure_fraction
+            )
         return self.exchange
 
     @property
@@ -273,8 +280,8 @@ class FluidSolver:
             subdomain_data=[(1, self._exchange_cells)],
             metadata={"quadrature_degree": ex.degree},
         )
-        (u, _), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
-        F = exchange_residual(u, v, ex, dxe(1))
+        (u, p), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
+        F = exchange_residual(u, v, ex, dxe(1), p)
         return fem.form(ufl.lhs(F)), fem.form(ufl.rhs(F))
 
     def set_solid(self, chi: np.ndarray | None = None, u_s: np.ndarray | None = None) -> None:
@@ -570,7 +577,8 @@ class FluidSolver:
         F = self.residual(u, p, v, q, b=u if convection else None) + self._traction_terms(v)
         if self.exchange is not None:
             md = {"quadrature_degree": self.exchange.degree}
-            F += exchange_residual(u, v, self.exchange, ufl.Measure("dx", self.mesh, metadata=md))
+            dxe = ufl.Measure("dx", self.mesh, metadata=md)
+            F += exchange_residual(u, v, self.exchange, dxe, p)
         J = ufl.derivative(F, self.solution, ufl.TrialFunction(self.W))
         Fc, Jc = fem.form(F), fem.form(J)
         A = fpetsc.create_matrix(Jc)

@@ -57,14 +57,15 @@ def setup(comm, dim, d, centres, sink="drag", smoothing=0.0, **coupling):
 def sink_integrals(s):
     """int f dx and int x x f dx over the domain, f the fluid's whole particle sink:
     sigma_B (u - u_s) (solver quadrature) + beta_h u - m_p (the exchange's rule)."""
-    u = ufl.split(s.solution)[0]
+    u, p = ufl.split(s.solution)
     x = ufl.SpatialCoordinate(s.mesh)
     g = s.mesh.geometry.dim
     ex = s.exchange
     parts = [(brinkman_resistance(s.chi, s.eta, s.mu, s.K) * (u - s.u_s), s.dx)]
     if ex is not None:
         md = {"quadrature_degree": ex.degree}
-        parts.append((ex.resistance * u - ex.momentum, ufl.Measure("dx", s.mesh, metadata=md)))
+        f = ex.resistance * u - ex.momentum - ex.pressure_fraction * ufl.grad(p)
+        parts.append((f, ufl.Measure("dx", s.mesh, metadata=md)))
 
     def integ(fun):
         val = sum(fem.assemble_scalar(fem.form(fun(f) * dx)) for f, dx in parts)
@@ -126,6 +127,60 @@ def test_mixed_forces_balance_the_sink(dim, smoothing, law):
         np.testing.assert_allclose(L, sink_L, rtol=1e-2)
     # the unresolved exchange alone is a drag law's share: not a negligible part
     assert np.abs(Fx[1:4]).sum() > 1e-3 * scale
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("law", ["schiller-naumann", "beetstra"])
+def test_averaged_forces_balance_the_sink(dim, law):
+    """The averaged sink (volume, drag and pressure-gradient force spread over a ball,
+    one ball cut by the wall) with resolved particles: the particles' whole forces
+    (drag and pressure-gradient force) sum to the fluid's whole sink, phi_u grad p
+    included, to round-off; the ball void fraction sees the neighbours."""
+    d = [0.3, 0.05, 0.05, 0.06, 0.3] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.35]
+    centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.75, 0.38, 0.62], [0.8, 0.96, 0.2]]
+    centres.append([0.62, 0.68, 0.7])
+    s, state, hf, sink = setup(
+        MPI.COMM_WORLD, dim, d, centres, sink="averaged", smoothing=0.1, drag_law=law
+    )
+    F, T, rep = hf.compute(state, sink)
+    np.testing.assert_array_equal(rep.resolved, [True, False, False, False, True])
+    sink_F, _ = sink_integrals(s)
+    scale = np.abs(F[:, :dim]).sum()
+    np.testing.assert_allclose(F[:, :dim].sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
+    un = slice(1, 4)
+    assert np.abs(rep.exchange[un]).sum() > 1e-3 * scale
+    # the pressure-gradient force is the ball mean of grad p = (2, -1): exactly -V (2, -1)
+    gp = np.zeros(dim)
+    gp[:2] = (2.0, -1.0)
+    pressure = F[un, :dim] - rep.exchange[un, :dim]
+    np.testing.assert_allclose(pressure, -state.volume[un, None] * gp, rtol=1e-10)
+
+
+def test_averaged_void_fraction_is_the_packing_s():
+    """The ball void fraction of a particle inside a uniform square lattice of disks
+    (solid fraction pi/4 (d/s)^2 = 0.503) is the lattice's, though the cells are larger
+    than the spacing, and a lone particle's is 1 - V / |ball| (area fractions here)."""
+    d, sp = 0.02, 0.025
+    g = np.arange(0.3, 0.7 + 1e-9, sp)
+    lattice = [[a, b, 0] for a in g for b in g]
+    lone = [0.15, 0.15, 0]
+    s, state, hf, sink = setup(
+        MPI.COMM_WORLD,
+        2,
+        d,
+        [*lattice, lone],
+        sink="averaged",
+        smoothing=0.08,
+        drag_law="beetstra",
+        void_fraction_3d=False,
+    )
+    mid = int(np.argmin(np.linalg.norm(state.x[:-1, :2] - 0.5, axis=1)))
+    phi = np.pi / 4 * (d / sp) ** 2
+    assert 1 - sink.void_fraction[mid] == pytest.approx(phi, rel=0.01)  # measured 0.4 %
+    # the lone disk's ball: exactly its area over the ball's, since every cell the disk
+    # touches lies inside the ball (the ball mean of a cell-wise fraction is exact there)
+    assert 1 - sink.void_fraction[-1] == pytest.approx((d / 0.16) ** 2, rel=1e-10)
 
 
 @pytest.mark.parametrize("sink", ["drag", "penalty"])

@@ -21,6 +21,7 @@ from fem_dem.coupling.parameters import CouplingParameters
         ("unresolved_sink", "both", "unresolved_sink"),
         ("smoothing_length", -1e-3, "smoothing_length"),
         ("kernel_order", 0, "kernel_order"),
+        ("ball_order", 17, "ball_order"),
         ("projection_order", 2.5, "projection_order"),
         ("min_void_fraction", 1.0, "min_void_fraction"),
         ("void_fraction_3d", "yes", "void_fraction_3d"),
