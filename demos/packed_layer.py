@@ -1,21 +1,23 @@
 """A packed layer of disks, resolved or not: its pressure drop against the mesh size.
 
 The filter deposit is a packed bed: whether its particles are resolved (d/h above the
-resolved ratio, penalized) or not (drag law with the local void fraction, point forces),
-the layer should resist the flow alike (docs/method.md section 4). This study builds one
-layer of 2 mm disks, settled by the DEM against a wall at x = 20 mm across a 20 mm
-channel, freezes it, and for meshes from d/h = 0.5 to 8 solves the steady Stokes-Brinkman
-flow through it at a slow uniform inflow (free slip on the sides, so the empty channel
-has no pressure drop). It prints the layer's pressure drop for a single-particle drag
-law and for each dense closure (unresolved meshes) against the finest, resolved mesh.
+resolved ratio, penalized) or not (a dense closure at their void fraction), the layer
+should resist the flow alike (docs/method.md section 4). This study builds one layer of
+2 mm disks, settled by the DEM against a wall at x = 20 mm across a 20 mm channel,
+freezes it, and for meshes from d/h = 0.5 to 8 solves the steady Stokes-Brinkman flow
+through it at a slow uniform inflow (free slip on the sides, so the empty channel has no
+pressure drop). It prints the layer's pressure drop for each closure on the unresolved
+meshes (d/h <= 2) against the finest, resolved mesh.
 
     tools/run python3 demos/packed_layer.py [--ratios 0.5,1,2,4,8] [--laws ...]
+        [--sink averaged|drag] [--smoothing 2]
 
-The particles' permeability K in 2D is Kozeny-Carman's for the 3D random packing of the
-same beads (porosity 0.4: 3.95e-9 m^2), as in the filter case (docs/method.md section 7).
-The figures are a measurement, not a target yet (the goal, within about 10 % of the
-finest mesh for d/h >= 1, is not met; docs/method.md section 4): the last line gives
-the finest mesh's pressure drop and the range of the unresolved meshes' ratios to it.
+By default the unresolved particles use the averaged sink with a ball of radius 2 d;
+``--sink drag --smoothing 0`` gives point forces, whose resistance saturates. The
+particles' permeability K in 2D is Kozeny-Carman's for the 3D random packing of the same
+beads (porosity 0.4: 3.95e-9 m^2), as in the filter case (docs/method.md section 7).
+Target: with Gidaspow (Ergun), every unresolved mesh with d/h >= 1 within 10 % of the
+finest resolved one (the last line, and the exit code, say whether it is met).
 Outputs: the table on screen, output/packed_layer.csv.
 """
 
@@ -131,13 +133,14 @@ def layer_pressure_drop(
 
 def main() -> None:
     from fem_dem.coupling.drag import LAWS
+    from fem_dem.verdict import report_targets
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--ratios", default="0.5,1,1.5,2,3,4,6,8", help="d/h of the meshes")
     ap.add_argument("--laws", default="schiller-naumann,beetstra,koch-hill,gidaspow,di-felice")
-    ap.add_argument("--smoothing", type=float, default=0.0, help="smoothing length / d")
+    ap.add_argument("--smoothing", type=float, default=2.0, help="smoothing length / d")
     ap.add_argument(
-        "--sink", default="drag", choices=["drag", "averaged"], help="unresolved particles' sink"
+        "--sink", default="averaged", choices=["drag", "averaged"], help="unresolved sink"
     )
     args = ap.parse_args()
     comm = MPI.COMM_WORLD
@@ -190,8 +193,21 @@ def main() -> None:
         span = f"{min(unres):.3f}-{max(unres):.3f}" if unres else "none"
         print(
             f"finest mesh (d/h = {ratios[-1]:g}): dp = {ref:.4f} Pa; unresolved meshes at "
-            f"{span} of it (a measurement, no target yet); {out}"
+            f"{span} of it; {out}"
         )
+    gid = [
+        row["dp"] / ref - 1
+        for row in rows
+        if row["law"] == "gidaspow" and row["resolved"] == 0 and row["ratio"] >= 0.9
+    ]
+    worst = max(map(abs, gid), default=0.0)
+    misses = (
+        [f"Gidaspow layer {100 * worst:.1f} % from the resolved one at d/h >= 1 (target 10 %)"]
+        if worst > 0.1
+        else []
+    )
+    summary = f"Gidaspow within {100 * worst:.1f} % of the resolved layer at d/h >= 1"
+    report_targets(misses, comm, summary if gid else "")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
-"""A packed layer of unresolved disks resists the flow as its dense closure says, on
-any mesh, when the particles' sink is averaged over a ball (``unresolved_sink =
-"averaged"``); point forces do not (demos/packed_layer.py is the full study)."""
+"""A packed layer of disks resists the flow alike whether its particles are resolved or
+not, when the unresolved ones' sink is averaged over a ball of radius 2 d
+(``unresolved_sink = "averaged"``); point forces do not (demos/packed_layer.py is the
+full study)."""
 
 from __future__ import annotations
 
@@ -22,18 +23,23 @@ def positions():
 
 
 @pytest.mark.validation
-def test_averaged_layer_is_mesh_independent(positions):
-    """Gidaspow at d/h = 1 and 2: the same pressure drop within 8 % (measured 5 %); the
-    layer holds the liquid's pressure drop, dp H = the particles' whole force (drag and
-    pressure-gradient force; free-slip sides, uniform flow); the point forces' layer,
-    at d/h = 2, resists less than a tenth as much (their resistance saturates)."""
+def test_unresolved_layer_resists_like_the_resolved_one(positions):
+    """Gidaspow (Ergun), ball radius 2 d, at d/h = 1 and 2: within 10 % of the resolved
+    layer at d/h = 4 (measured -7.2 % and -2.2 %), and no jump at the resolved threshold
+    (d/h = 2 unresolved against 3 resolved: measured 1.4 %); the layer holds the
+    liquid's pressure drop, dp H = the particles' whole force (free-slip sides, uniform
+    flow; measured to 4e-7); point forces at d/h = 2 give less than a tenth (their
+    resistance saturates)."""
     comm = MPI.COMM_WORLD
     runs = [
-        layer.layer_pressure_drop(r, "gidaspow", positions, comm, layer.D, "averaged")
+        layer.layer_pressure_drop(r, "gidaspow", positions, comm, 2 * layer.D, "averaged")
         for r in (1.0, 2.0)
     ]
-    assert runs[1]["dp"] == pytest.approx(runs[0]["dp"], rel=0.08)
+    resolved = {r: layer.layer_pressure_drop(r, "gidaspow", positions, comm) for r in (3.0, 4.0)}
+    assert resolved[4.0]["resolved"] == 1.0 and runs[1]["resolved"] == 0.0
     for run in runs:
-        assert run["dp"] * layer.H == pytest.approx(run["force_x"], rel=1e-5)  # 4e-7
+        assert run["dp"] == pytest.approx(resolved[4.0]["dp"], rel=0.1)
+        assert run["dp"] * layer.H == pytest.approx(run["force_x"], rel=1e-5)
+    assert runs[1]["dp"] == pytest.approx(resolved[3.0]["dp"], rel=0.05)
     point = layer.layer_pressure_drop(2.0, "gidaspow", positions, comm)["dp"]
     assert 0 < point < 0.1 * runs[1]["dp"]
