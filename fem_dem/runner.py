@@ -497,13 +497,17 @@ def versions() -> dict:
 
 # ----------------------------------------------------------------------- checkpoints
 def _valid_checkpoint(sub: Path, comm) -> bool:
-    """Every file of the step folder ``sub`` loads (this rank's fluid file, the
-    particles, the meta data) on every rank. Collective."""
+    """Every file of the step folder ``sub`` loads (the fluid, the particles, the meta
+    data) on every rank; a checkpoint of the older per-rank fluid format only on the
+    number of ranks that wrote it. Collective."""
     ok = True
     try:
         meta = json.loads((sub / "meta.json").read_text())
-        ok = meta.get("ranks") == comm.size
-        for name in (f"fluid_rank{comm.rank}.npz", "particles.npz"):
+        fluid = "fluid.npz"
+        if not (sub / fluid).exists():  # the format before fluid.npz: one file per rank
+            ok = meta.get("ranks") == comm.size
+            fluid = f"fluid_rank{comm.rank}.npz"
+        for name in (fluid, "particles.npz"):
             with np.load(sub / name, allow_pickle=False) as d:
                 for k in d.files:
                     np.asarray(d[k])

@@ -369,3 +369,43 @@ def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
         s = json.loads((mpi_tmp_path / "two" / "summary.json").read_text())
         assert s["ranks"] == 2
     comm.barrier()
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_a_run_resumes_on_another_number_of_ranks(mpi_tmp_path):
+    """Started serially (rank 0, COMM_SELF) and resumed under mpirun -n 2, or started on
+    2 ranks and resumed serially, the case gives the uninterrupted serial run's rows and
+    particles to 1e-8 relative (no collisions in its 10 steps)."""
+    from fem_dem.runner import Run
+
+    comm = MPI.COMM_WORLD
+    p = mpi_tmp_path / "channel.toml"
+    if comm.rank == 0:
+        p.write_text(CASE)
+    comm.barrier()
+    half, full = (cs.load(p, [f"time.t_end={t}"])[0] for t in (0.01, 0.02))
+    one, one_two, two_one = (mpi_tmp_path / n for n in ("one", "one_two", "two_one"))
+    if comm.rank == 0:
+        assert Run(full, one, comm=MPI.COMM_SELF, quiet=True).execute() == 0
+        assert Run(half, one_two, comm=MPI.COMM_SELF, quiet=True).execute() == 0
+    comm.barrier()
+    resume = ["--resume", "--set", "time.t_end=0.02"]
+    assert main(["run", str(p), "--out", str(one_two), *resume]) == 0
+    assert main(["run", str(p), "--out", str(two_one), "--set", "time.t_end=0.01"]) == 0
+    if comm.rank == 0:
+        assert Run(full, two_one, comm=MPI.COMM_SELF, resume=True, quiet=True).execute() == 0
+        ref = rows(one)
+        assert len(ref) == 10
+        for out in (one_two, two_one):
+            assert "resumed at t = 0.010 s (step 5)" in (out / "run.log").read_text()
+            rs = rows(out)
+            assert len(rs) == 10
+            for a, b in zip(rs, ref, strict=True):
+                assert a["t"] == b["t"]
+                for k in ("dp_inlet_outlet", "kinetic_energy", "max_fluid_speed"):
+                    assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-8)
+            np.testing.assert_allclose(
+                final_particles(out), final_particles(one), rtol=1e-8, atol=1e-14
+            )
+    comm.barrier()

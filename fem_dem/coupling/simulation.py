@@ -150,18 +150,32 @@ class Simulation:
 
     # ------------------------------------------------------------------ restarts
     def checkpoint(self, directory: str | Path, keep: int = 2) -> Path:
-        """Write everything needed to continue (fluid per rank, particles, counters) to
+        """Write everything needed to continue (fluid, particles, counters) to
         ``directory/step_NNNNNNNN/``; ``directory/latest`` names the newest complete one
         only once it is complete, so a crash while writing keeps the previous one. The
-        ``keep`` newest are kept. Collective. Returns the step folder."""
+        ``keep`` newest are kept. Collective. Returns the step folder.
+
+        The fluid goes to ``fluid.npz`` cell by cell (``FluidSolver.state_dict``: the
+        values at each cell's dofs, keyed by the cell's original input index, gathered on
+        rank 0), so the checkpoint restores on any number of ranks."""
         comm = self.fluid.comm
         root = Path(directory)
         sub = root / f"step_{self.fluid.n_steps:08d}"
         if comm.rank == 0:
             sub.mkdir(parents=True, exist_ok=True)
+        fluid = {}
+        for key, value in self.fluid.state_dict().items():
+            if key.startswith("fluid_w"):  # this partition's dof arrays
+                continue
+            value = np.asarray(value)
+            fluid[key] = value if value.ndim == 0 else _gather_rows(comm, value)
         comm.barrier()
-        np.savez(sub / f"fluid_rank{comm.rank}.npz", **self.fluid.state_dict())
         if comm.rank == 0:
+            order = np.argsort(fluid["fluid_cells"], kind="stable")
+            np.savez(
+                sub / "fluid.npz",
+                **{k: (v if v.ndim == 0 else v[order]) for k, v in fluid.items()},
+            )
             inj = {
                 f"inj{k}_{key}": value
                 for k, injector in enumerate(self.injectors)
@@ -188,7 +202,8 @@ class Simulation:
 
     def restore(self, directory: str | Path) -> float:
         """Continue from the newest checkpoint in ``directory`` (written by a run set up
-        the same way, on the same number of ranks). Returns its time. Collective."""
+        the same way, on any number of ranks; one of the older per-rank format on the
+        same number). Returns its time. Collective."""
         root = Path(directory)
         latest = root / "latest"
         if not latest.exists():
@@ -196,10 +211,12 @@ class Simulation:
         sub = root / latest.read_text().strip()
         meta = json.loads((sub / "meta.json").read_text())
         comm = self.fluid.comm
-        if meta["ranks"] != comm.size:
+        per_rank = not (sub / "fluid.npz").exists()  # the format before fluid.npz
+        if per_rank and meta["ranks"] != comm.size:
             raise ValueError(
-                f"the checkpoint in {sub} was written by {meta['ranks']} ranks; restore it "
-                f"with mpirun -n {meta['ranks']} (this run has {comm.size})"
+                f"the checkpoint in {sub} has the fluid per rank (the format before "
+                f"fluid.npz), written by {meta['ranks']} ranks; restore it with mpirun -n "
+                f"{meta['ranks']} (this run has {comm.size})"
             )
         with np.load(sub / "particles.npz") as d:
             particles = dict(d)
@@ -210,7 +227,8 @@ class Simulation:
                 f"the checkpoint in {sub} has {n_inj} injector(s), this Simulation "
                 f"{len(self.injectors)}: set the case up as it was before restoring"
             )
-        with np.load(sub / f"fluid_rank{comm.rank}.npz") as d:
+        fluid_file = sub / (f"fluid_rank{comm.rank}.npz" if per_rank else "fluid.npz")
+        with np.load(fluid_file) as d:
             self.fluid.load_state_dict(dict(d))
         self.dem.load_state_dict(particles)
         self.removed = int(particles["sim_removed"])
@@ -220,3 +238,17 @@ class Simulation:
                 {key[len(prefix) :]: v for key, v in particles.items() if key.startswith(prefix)}
             )
         return self.t
+
+
+def _gather_rows(comm, a: np.ndarray) -> np.ndarray | None:
+    """The arrays ``a`` of all ranks stacked along their first axis, on rank 0 (None on
+    the others). Their other axes and dtype must agree. Collective."""
+    a = np.ascontiguousarray(a)
+    counts = comm.gather(a.size, root=0)
+    if comm.rank != 0:
+        comm.Gatherv(a, None, root=0)
+        return None
+    row = int(np.prod(a.shape[1:], dtype=np.int64))
+    out = np.empty((sum(counts) // max(row, 1), *a.shape[1:]), dtype=a.dtype)
+    comm.Gatherv(a, (out, counts), root=0)
+    return out

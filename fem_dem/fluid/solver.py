@@ -332,32 +332,96 @@ class FluidSolver:
 
     # ------------------------------------------------------------------ restarts
     def state_dict(self) -> dict:
-        """This rank's part of the time-stepping state (to continue exactly)."""
-        return dict(
-            fluid_w=self.solution.x.array.copy(),
-            fluid_w_n=self.solution_n.x.array.copy(),
-            fluid_w_nm1=self.solution_nm1.x.array.copy(),
+        """This rank's part of the time-stepping state (to continue exactly).
+
+        The fields (newest, t^n, t^{n-1}) are there twice:
+
+        * cell by cell, independent of the partition: ``fluid_cells`` is the original
+          (input) index of each cell this rank owns, ``fluid_cw``, ``fluid_cw_n``,
+          ``fluid_cw_nm1`` the fields' values at that cell's dofs (rows of W's cell
+          dofmap, so a dof shared by cells is there once per cell) and
+          ``fluid_cell_x`` its geometry nodes. The input index and the cell's dof
+          layout depend only on how the mesh was built (``create_rectangle``,
+          ``create_box``, a gmsh model read on rank 0), not on the number of ranks, so
+          these arrays of all ranks concatenated (in any order) restore on any number of
+          ranks;
+        * ``fluid_w``, ``fluid_w_n``, ``fluid_w_nm1``: this rank's dof arrays (owned and
+          ghosts) as they stand, valid on this partition only.
+
+        The rest are scalars (time, step count, previous step size, global dof count).
+        """
+        msh = self.mesh
+        n_own = msh.topology.index_map(msh.topology.dim).size_local
+        cell_dofs = self.W.dofmap.list[:n_own]
+        d = dict(
+            fluid_cells=np.asarray(msh.topology.original_cell_index[:n_own], dtype=np.int64),
+            fluid_cell_x=msh.geometry.x[msh.geometry.dofmap[:n_own]],
+        )
+        for name, f in (("", self.solution), ("_n", self.solution_n), ("_nm1", self.solution_nm1)):
+            d[f"fluid_w{name}"] = f.x.array.copy()
+            d[f"fluid_cw{name}"] = f.x.array[cell_dofs]
+        d.update(
             fluid_t=self.t,
             fluid_n_steps=self.n_steps,
             fluid_dt_prev=np.nan if self._dt_prev is None else self._dt_prev,
             fluid_ndofs=self.W.dofmap.index_map.size_global,
         )
+        return d
 
     def load_state_dict(self, d: dict) -> None:
-        """Continue from ``state_dict()`` of the same case on the same number of ranks."""
+        """Continue from ``state_dict()`` of the same case: its cell-wise fields (those of
+        all ranks gathered: any number of ranks; this rank's own: the same partition), or
+        without them its ``fluid_w*`` arrays (the same number of ranks only). Refuses
+        another mesh. Collective when the cell-wise fields are given."""
         n = self.W.dofmap.index_map.size_global
-        if int(d["fluid_ndofs"]) != n or len(d["fluid_w"]) != len(self.solution.x.array):
-            raise ValueError(
-                f"the checkpoint's fluid has {int(d['fluid_ndofs'])} dofs "
-                f"({len(d['fluid_w'])} on this rank), this one {n} ({len(self.solution.x.array)}): "
-                "restore on the same mesh and the same number of ranks"
-            )
-        for name, f in (
-            ("w", self.solution),
-            ("w_n", self.solution_n),
-            ("w_nm1", self.solution_nm1),
-        ):
-            f.x.array[:] = d[f"fluid_{name}"]
+        fields = (("", self.solution), ("_n", self.solution_n), ("_nm1", self.solution_nm1))
+        if "fluid_cells" in d:
+            msh, comm = self.mesh, self.comm
+            imap = msh.topology.index_map(msh.topology.dim)
+            cells = np.asarray(d["fluid_cells"], dtype=np.int64)
+            saved_x = np.asarray(d["fluid_cell_x"])
+            problem = ""
+            outside = cells.size > 0 and (cells.min() < 0 or cells.max() >= imap.size_global)
+            if int(d["fluid_ndofs"]) != n or outside:
+                problem = (
+                    f"its fluid has {int(d['fluid_ndofs'])} dofs, this one {n} "
+                    f"({imap.size_global} cells)"
+                )
+            else:
+                row = np.full(imap.size_global, -1, dtype=np.int64)
+                row[cells] = np.arange(len(cells))
+                rows = row[np.asarray(msh.topology.original_cell_index, dtype=np.int64)]
+                local = np.flatnonzero(rows >= 0)  # owned cells first, then ghosts
+                cell_dofs = self.W.dofmap.list[local]
+                x = msh.geometry.x[msh.geometry.dofmap[local]]
+                tol = 1e-10 * max(float(np.abs(saved_x).max(initial=0.0)), 1e-300)
+                if (rows[: imap.size_local] < 0).any():
+                    problem = "it lacks cells of this rank (give the parts of all ranks)"
+                elif saved_x[rows[local]].shape != x.shape or not np.allclose(
+                    saved_x[rows[local]], x, rtol=0.0, atol=tol
+                ):
+                    problem = "its mesh has other cells (another geometry or cell order)"
+                elif any(np.shape(d[f"fluid_cw{k}"])[1:] != cell_dofs.shape[1:] for k, _ in fields):
+                    problem = "its cells have another number of dofs (another element)"
+            problems = [p for p in comm.allgather(problem) if p]
+            if problems:
+                raise ValueError(
+                    f"the checkpoint does not fit this fluid: {problems[0]}; restore it into "
+                    "the case set up as it was written (the same mesh and degree)"
+                )
+            for k, f in fields:
+                f.x.array[cell_dofs] = np.asarray(d[f"fluid_cw{k}"])[rows[local]]
+                f.x.scatter_forward()
+        else:
+            if int(d["fluid_ndofs"]) != n or len(d["fluid_w"]) != len(self.solution.x.array):
+                raise ValueError(
+                    f"the checkpoint's fluid has {int(d['fluid_ndofs'])} dofs "
+                    f"({len(d['fluid_w'])} on this rank), this one {n} "
+                    f"({len(self.solution.x.array)}): restore on the same mesh and the same "
+                    "number of ranks"
+                )
+            for k, f in fields:
+                f.x.array[:] = d[f"fluid_w{k}"]
         self.t = float(d["fluid_t"])
         self.t_const.value = self.t
         self.n_steps = int(d["fluid_n_steps"])

@@ -1,9 +1,11 @@
 """A coupled run stopped and resumed from its checkpoint continues as if it had not
 stopped (non-smooth and soft contacts, resolved and unresolved particles, removal at
-the outlet), serially and on 2 ranks; bad restores are refused with a reason."""
+the outlet), serially and on 2 ranks; a checkpoint written on 1 rank restores on 2 and
+one written on 2 on 1; bad restores are refused with a reason."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 
@@ -19,8 +21,8 @@ from fem_dem.mesh import Tags, rectangle
 DT = 2e-3
 
 
-def make(comm, contact):
-    tm = rectangle(comm, (0, 0), (0.04, 0.01), (40, 10))
+def make(comm, contact, hi=(0.04, 0.01), cells=(40, 10)):
+    tm = rectangle(comm, (0, 0), hi, cells)
     bcs = {Tags.INLET: Inlet(U=0.05, profile="parabolic"), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
     fl = FluidSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3, K=1e-8))
     # two resolved disks (d/h = 2.1) and three unresolved ones, one near the outlet
@@ -80,6 +82,42 @@ def test_bad_restores_are_refused(tmp_path):
         sim.run(1.0, checkpoint_every=2)
 
 
+def test_restore_into_another_mesh_is_refused(tmp_path):
+    sim = make(MPI.COMM_SELF, "nonsmooth")
+    sim.step()
+    sim.checkpoint(tmp_path)
+    for hi, cells, why in [
+        ((0.04, 0.01), (40, 12), "dofs"),  # finer
+        ((0.04, 0.012), (40, 10), "mesh has other cells"),  # as many cells, elsewhere
+    ]:
+        with pytest.raises(ValueError, match=why):
+            make(MPI.COMM_SELF, "nonsmooth", hi, cells).restore(tmp_path)
+
+
+def test_per_rank_checkpoints_still_restore(tmp_path):
+    """A checkpoint of the format before fluid.npz (one fluid_rank{r}.npz of this rank's
+    dof arrays per rank) restores on the number of ranks that wrote it, exactly, and is
+    refused on another, naming it."""
+    ref = make(MPI.COMM_SELF, "nonsmooth")
+    sub = ref.checkpoint(tmp_path / "ck")
+    state = ref.fluid.state_dict()
+    keep = [k for k in state if k.startswith("fluid_w") or np.ndim(state[k]) == 0]
+    np.savez(sub / "fluid_rank0.npz", **{k: state[k] for k in keep})
+    (sub / "fluid.npz").unlink()
+    for _ in range(3):
+        ref.step()
+    again = make(MPI.COMM_SELF, "nonsmooth")
+    again.restore(tmp_path / "ck")
+    for _ in range(3):
+        again.step()
+    for u, v in zip(snapshot(ref), snapshot(again), strict=True):
+        np.testing.assert_array_equal(u, v)
+    meta = json.loads((sub / "meta.json").read_text())
+    (sub / "meta.json").write_text(json.dumps({**meta, "ranks": 2}))
+    with pytest.raises(ValueError, match="mpirun -n 2"):
+        make(MPI.COMM_SELF, "nonsmooth").restore(tmp_path / "ck")
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_resume_on_two_ranks():
@@ -93,6 +131,93 @@ def test_resume_on_two_ranks():
         # yet found (README "Reproducibility"): compare to 1e-5, which a wrong restore
         # (another rank's dofs, a lost particle, a missing history) exceeds by far.
         resume_matches(comm, "nonsmooth", path, rtol=1e-5)
+    finally:
+        comm.barrier()
+        if comm.rank == 0:
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def fields(sim):
+    """Velocity and pressure at the dof points (owned dofs of all ranks, in the order of
+    the points) and the points, on rank 0 (None on the others). Collective."""
+    fl, comm = sim.fluid, sim.fluid.comm
+    out = []
+    for f, space in ((fl.u, fl.V), (fl.p, fl.Q)):
+        n, bs = space.dofmap.index_map.size_local, space.dofmap.index_map_bs
+        x = space.tabulate_dof_coordinates()[:n]
+        parts = comm.gather((x, f.x.array[: n * bs].reshape(n, bs)), root=0)
+        if comm.rank == 0:
+            x = np.concatenate([a for a, _ in parts])
+            v = np.concatenate([b for _, b in parts])
+            order = np.lexsort(np.round(x, 12).T[::-1])  # the points are 0.5 mm apart
+            out += [x[order], v[order]]
+    return out if comm.rank == 0 else None
+
+
+def assert_same_state(a, b):
+    """fields() and dem.state_dict() of two simulations: the points to round-off, the
+    values and the particles bitwise."""
+    (fa, da), (fb, db) = a, b
+    for k in (0, 2):  # the dof points, tabulated on each partition
+        np.testing.assert_allclose(fa[k], fb[k], rtol=0, atol=1e-15)
+    for k in (1, 3):
+        np.testing.assert_array_equal(fa[k], fb[k])
+    assert da.keys() == db.keys()
+    for k in da:
+        np.testing.assert_array_equal(da[k], db[k], err_msg=k)
+
+
+def assert_close(a, b, rtol=1e-8):
+    """Positions, velocities, fluid velocity and pressure of continuation()s: 2 ranks vs
+    1 differ by ~1e-14 relative after 3 steps."""
+    for u, v in zip(a, b, strict=True):
+        np.testing.assert_allclose(u, v, rtol=rtol, atol=rtol * np.abs(u).max())
+
+
+def continuation(sim, steps):
+    for _ in range(steps):
+        sim.step()
+    s, f = sim.dem.state, fields(sim)
+    return (s.x.copy(), s.v.copy(), f[1], f[3]) if f is not None else None
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_restore_on_another_number_of_ranks():
+    """A checkpoint written serially restores on 2 ranks, one written on 2 ranks
+    serially: right after the restore the fluid at every dof point and the particles
+    are bitwise the written ones; a short continuation agrees with the writer's (to
+    round-off amplified by the solvers and the non-smooth contacts)."""
+    comm = MPI.COMM_WORLD
+    path = comm.bcast(tempfile.mkdtemp(prefix="fem-dem-ckpt-") if comm.rank == 0 else None)
+    K = 3
+    try:
+        # 1 -> 2: rank 0 alone writes (and continues), then both ranks restore
+        if comm.rank == 0:
+            one = make(MPI.COMM_SELF, "nonsmooth")
+            one.run(3 * DT, checkpoint_every=3, checkpoint_dir=f"{path}/one")
+            written = fields(one), one.dem.state_dict()
+            one_cont = continuation(one, K)
+        comm.barrier()
+        two = make(comm, "nonsmooth")
+        assert two.restore(f"{path}/one") == pytest.approx(3 * DT)
+        assert two.fluid.n_steps == 3
+        restored = fields(two), two.dem.state_dict()
+        if comm.rank == 0:
+            assert_same_state(written, restored)
+        two_cont = continuation(two, K)
+        if comm.rank == 0:
+            assert_close(one_cont, two_cont)
+        # 2 -> 1: both ranks write (and continue), then rank 0 alone restores
+        two.checkpoint(f"{path}/two")
+        written = fields(two), two.dem.state_dict()
+        two_cont = continuation(two, K)
+        if comm.rank == 0:
+            one = make(MPI.COMM_SELF, "nonsmooth")
+            assert one.restore(f"{path}/two") == pytest.approx((3 + K) * DT)
+            assert_same_state(written, (fields(one), one.dem.state_dict()))
+            one_cont = continuation(one, K)
+            assert_close(one_cont, two_cont)
     finally:
         comm.barrier()
         if comm.rank == 0:
