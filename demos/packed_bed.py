@@ -27,13 +27,13 @@ output/packed_bed.csv; the last line says whether Gidaspow's bulk met 5 % of Erg
 from __future__ import annotations
 
 import argparse
-import csv
 import time
-from pathlib import Path
 
 import numpy as np
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
+
+from fem_dem.io import write_table
 
 D = 2e-3  # sphere diameter (m)
 EPS = 0.5  # bed porosity
@@ -184,12 +184,7 @@ def main() -> int:
                 f"{r['dp'] * r['area'] / r['force_x']:8.5f} "
                 f"{r['iterations']:3d} {r['seconds']:6.1f}"
             )
-        out = Path("output/packed_bed.csv")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        out = write_table("output/packed_bed.csv", rows)
         print(f"table: {out}")
     gid = [r["dp_bulk"] / r["ergun_bulk"] - 1 for r in rows if r["law"] == "gidaspow"]
     worst = max(map(abs, gid), default=0.0)

@@ -24,13 +24,13 @@ Outputs: the table on screen, output/packed_layer.csv.
 from __future__ import annotations
 
 import argparse
-import csv
 import time
-from pathlib import Path
 
 import numpy as np
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
+
+from fem_dem.io import write_table
 
 D = 2e-3  # bead diameter (m)
 L, H = 0.030, 0.020  # channel (m)
@@ -183,12 +183,7 @@ def main() -> None:
                 f"{row['ratio']:5.2f} {row['law']:>17} {row['resolved']:8.2f} {row['void']:6.3f} "
                 f"{row['dofs']:8d} {row['dp']:10.4f} {row['dp'] / ref:9.3f} {row['seconds']:6.1f}"
             )
-        out = Path("output/packed_layer.csv")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        out = write_table("output/packed_layer.csv", rows)
         unres = [row["dp"] / ref for row in rows if row["resolved"] == 0]
         span = f"{min(unres):.3f}-{max(unres):.3f}" if unres else "none"
         print(

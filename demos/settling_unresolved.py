@@ -28,15 +28,14 @@ on stderr (exit 1) if a required row misses 2 %, the same exit code on every ran
 from __future__ import annotations
 
 import argparse
-import csv
 import time
-from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
 from fem_dem.cases.settling import run_settling
 from fem_dem.coupling.parameters import CouplingParameters
+from fem_dem.io import write_table
 from fem_dem.verdict import report_targets
 
 CASES_2D = [(2, rho, 2e-4, n, 0.08, 0.0) for rho in (2500.0, 1200.0) for n in (2, 4, 8, 16)]
@@ -126,12 +125,7 @@ def main() -> None:
                 flush=True,
             )
     if comm.rank == 0:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with out.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        out = write_table(args.out, rows)
         print("pass: speed at 8 tau within 2 % of v_t; (in brackets): informative, d/h beyond")
         print("the regime of 2 % (the known self-induced excess)")
         print(f"wrote {out}")

@@ -15,7 +15,7 @@ import basix.ufl
 from dolfinx import fem
 from dolfinx.io import XDMFFile
 
-__all__ = ["FieldWriter", "TimeSeries"]
+__all__ = ["FieldWriter", "TimeSeries", "write_table"]
 
 
 class FieldWriter:
@@ -97,3 +97,15 @@ class TimeSeries:
     def close(self) -> None:
         if self._f is not None:
             self._f.close()
+
+
+def write_table(path, rows: list[dict]) -> Path:
+    """Write ``rows`` (dicts with the same keys) as a CSV table with a header row, the
+    folders created. Not collective: call it on one rank. Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
