@@ -20,7 +20,7 @@ from mpi4py import MPI
 from fem_dem.fluid.boundary import Inlet, Outlet
 from fem_dem.mesh import Tags
 
-__all__ = ["MMSCase", "convergence_rates", "errors", "mms_steady", "mms_transient"]
+__all__ = ["MMSCase", "convergence_rates", "errors", "mms_steady", "mms_transient", "mms_vans"]
 
 pi = np.pi
 
@@ -35,6 +35,7 @@ class MMSCase:
     dudt: Callable | None = None  # (x, t, m) -> components of du/dt
     chi: Callable | None = None  # (x) numpy -> solid fraction in [0, 1]
     u_s: Callable | None = None  # (x) numpy -> solid velocity (gdim, n)
+    alpha: Callable | None = None  # (x) numpy -> void fraction in (0, 1] (VANS)
 
     def u_ufl(self, x, t=0.0):
         return ufl.as_vector(self.u(x, t, ufl))
@@ -46,19 +47,33 @@ class MMSCase:
         return lambda x: np.vstack([np.broadcast_to(c, x.shape[1]) for c in self.u(x, t, np)])
 
     def source(self, solver, convection: bool):
-        """Body force f(x, t) (callable for FluidSolver's ``source``) making (u, p) exact."""
+        """Body force f(x, t) (callable for FluidSolver's ``source``) making (u, p) exact.
+        For a VANSSolver the volume-averaged momentum equation with the solver's own
+        (discrete, P1) void fraction."""
+        a = getattr(solver, "alpha", 1.0)
 
         def f(x, t):
             u, p = self.u_ufl(x, t), self.p_ufl(x, t)
-            r = -solver.mu * ufl.div(ufl.grad(u)) + ufl.grad(p)
+            r = -ufl.div(a * solver.mu * ufl.grad(u)) + a * ufl.grad(p)
             r = r + solver.sigma * (u - solver.u_s)
             if convection:
-                r = r + solver.rho * ufl.dot(ufl.grad(u), u)
+                r = r + solver.rho * a * ufl.dot(ufl.grad(u), u)
             if self.dudt is not None:
-                r = r + solver.rho * ufl.as_vector(self.dudt(x, t, ufl))
+                r = r + solver.rho * a * ufl.as_vector(self.dudt(x, t, ufl))
             return r
 
         return f
+
+    def mass_source(self, solver):
+        """VANS: the mass source ``g = div(alpha_h u)`` (steady void fraction) that makes
+        ``u`` satisfy the volume-averaged continuity equation with the solver's alpha."""
+        return lambda x, t: ufl.div(solver.alpha * self.u_ufl(x, t))
+
+    def dirichlet_conditions(self) -> dict:
+        """The exact velocity on every boundary (the pressure then has zero mean, as the
+        manufactured ones do)."""
+        exact = Inlet(profile=lambda x, t: self.u_numpy(t)(x))
+        return {Tags.INLET: exact, Tags.WALL: exact, Tags.OUTLET: exact}
 
     def conditions(self, mu: float) -> dict:
         """Exact velocity (Dirichlet) on inlet and walls, exact traction on the outlet."""
@@ -111,6 +126,24 @@ def mms_steady(dim: int) -> MMSCase:
     else:
         raise ValueError(f"dim must be 2 or 3, got {dim}")
     return MMSCase(dim, u, p, chi=chi, u_s=u_s)
+
+
+def mms_vans(dim: int) -> MMSCase:
+    """``mms_steady(dim)`` with a void fraction between 0.3 and 0.9 (VANS): its velocity
+    is not volume-averaged divergence free, so the case needs ``mass_source``."""
+    case = mms_steady(dim)
+    if dim == 2:
+
+        def alpha(x):
+            return 0.6 + 0.3 * np.sin(pi * x[0]) * np.cos(pi * x[1])
+
+    else:
+
+        def alpha(x):
+            return 0.6 + 0.3 * np.sin(pi * x[0]) * np.cos(pi * x[1]) * np.cos(pi * x[2])
+
+    case.alpha = alpha
+    return case
 
 
 def mms_transient() -> MMSCase:

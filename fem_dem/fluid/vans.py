@@ -1,0 +1,158 @@
+"""The volume-averaged Navier-Stokes solver (VANS, model A): the FluidSolver with a void
+fraction (docs/method.md section 3).
+
+``VANSSolver`` is a ``FluidSolver`` whose forms are ``forms.vans`` with the void
+fraction ``alpha`` as a P1 field (continuous, so that ``div(alpha v)`` is the exact
+weak pressure term). Everything else is the FluidSolver's: Taylor-Hood P2/P1, BDF2,
+the Brinkman and Darcy terms (filter zone), SUPG and grad-div, boundary conditions,
+linear solvers, the exchange fields of the coupling, checkpoints. The velocity is the
+interstitial one: the flux through a section is ``int alpha u . n``.
+
+``alpha`` is set before a step (``set_void_fraction``); its history for the
+``d(alpha)/dt`` term (``alpha_rate=True``) moves on with every step. Collective.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+from dolfinx import fem
+
+from fem_dem.fluid.solver import FluidSolver
+from forms.vans import vans_residual
+
+__all__ = ["VANSSolver"]
+
+
+class VANSSolver(FluidSolver):
+    """FluidSolver of the volume-averaged equations (model A).
+
+    Args (besides FluidSolver's):
+        alpha_rate: keep the ``d(alpha)/dt`` term of the continuity equation (BDF of
+            the void fraction's history, the velocity's scheme); False drops it.
+        mass_source: a mass source ``g`` (1/s) in ``d(alpha)/dt + div(alpha u) = g``:
+            a UFL scalar or a callable ``g(x, t)`` (manufactured solutions), or None.
+    """
+
+    def __init__(self, tmesh, conditions, params=None, *, alpha_rate=True, mass_source=None, **kw):
+        super().__init__(tmesh, conditions, params, **kw)
+        P1 = fem.functionspace(self.mesh, ("Lagrange", 1))
+        self.alpha = fem.Function(P1, name="void_fraction")
+        self.alpha_n = fem.Function(P1, name="void_fraction_n")
+        self.alpha_nm1 = fem.Function(P1, name="void_fraction_nm1")
+        for f in (self.alpha, self.alpha_n, self.alpha_nm1):
+            f.x.array[:] = 1.0
+        self.alpha_rate = bool(alpha_rate)
+        self.mass_source = mass_source
+
+    def set_void_fraction(self, alpha) -> None:
+        """The void fraction of the next step: P1 dof values (local, with ghosts), a
+        callable ``x -> values`` (as for ``interpolate``), or a Function to interpolate.
+        Before the first step it is also the history (a bed at rest). Values must lie
+        in (0, 1]. Collective."""
+        if callable(alpha) and not isinstance(alpha, fem.Function):
+            self.alpha.interpolate(alpha)
+        elif isinstance(alpha, fem.Function):
+            self.alpha.interpolate(alpha)
+        else:
+            a = np.asarray(alpha, dtype=float)
+            if a.shape != self.alpha.x.array.shape:
+                raise ValueError(
+                    f"void fraction values have shape {a.shape}, the P1 field "
+                    f"{self.alpha.x.array.shape} (local dofs with ghosts)"
+                )
+            self.alpha.x.array[:] = a
+        self.alpha.x.scatter_forward()
+        bad = ~((self.alpha.x.array > 0) & (self.alpha.x.array <= 1))
+        if self.comm.allreduce(int(bad.sum())):
+            raise ValueError("the void fraction must lie in (0, 1] (NaN or a value outside)")
+        if self.n_steps == 0:
+            self.alpha_n.x.array[:] = self.alpha.x.array
+            self.alpha_nm1.x.array[:] = self.alpha.x.array
+
+    def _g(self):
+        g = self.mass_source
+        if callable(g):
+            return g(ufl.SpatialCoordinate(self.mesh), self.t_const)
+        return g
+
+    def residual(self, u, p, v, q, b=None, dudt=None, dt=None):
+        """The weak VANS residual with this solver's coefficients (no outlet tractions)."""
+        rate = None
+        if dudt is not None and self.alpha_rate:
+            rate = self.bdf.time_derivative(self.alpha, self.alpha_n, self.alpha_nm1)
+        return vans_residual(
+            u,
+            p,
+            v,
+            q,
+            alpha=self.alpha,
+            rho=self.rho,
+            mu=self.mu,
+            sigma=self.sigma,
+            u_s=self.u_s,
+            f=self.f,
+            h=self.h,
+            b=b,
+            dudt=dudt,
+            dt=dt,
+            alpha_rate=rate,
+            g=self._g(),
+            stabilization=self.params.stabilization,
+            dx=self.dx,
+            tau_resistance=self.exchange_resistance,
+        )
+
+    def step(self, dt: float):
+        info = super().step(dt)
+        self.alpha_nm1.x.array[:] = self.alpha_n.x.array
+        self.alpha_n.x.array[:] = self.alpha.x.array
+        return info
+
+    _ALPHA = (("", "alpha"), ("_n", "alpha_n"), ("_nm1", "alpha_nm1"))
+
+    def state_dict(self) -> dict:
+        """FluidSolver's, and the void fraction's history cell by cell
+        (``fluid_calpha*``: its values at each owned cell's P1 dofs, in the rows of
+        ``fluid_cells``), so that a resumed run has the same ``d(alpha)/dt``."""
+        d = super().state_dict()
+        n_own = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
+        dofs = self.alpha.function_space.dofmap.list[:n_own]
+        for suffix, name in self._ALPHA:
+            d[f"fluid_calpha{suffix}"] = getattr(self, name).x.array[dofs]
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        super().load_state_dict(d)
+        if "fluid_calpha" not in d or "fluid_cells" not in d:
+            raise ValueError(
+                "the checkpoint has no void fraction: it was not written by a VANSSolver"
+            )
+        msh = self.mesh
+        imap = msh.topology.index_map(msh.topology.dim)
+        row = np.full(imap.size_global, -1, dtype=np.int64)
+        row[np.asarray(d["fluid_cells"], dtype=np.int64)] = np.arange(len(d["fluid_cells"]))
+        rows = row[np.asarray(msh.topology.original_cell_index, dtype=np.int64)]
+        local = np.flatnonzero(rows >= 0)
+        dofs = self.alpha.function_space.dofmap.list[local]
+        for suffix, name in self._ALPHA:
+            f = getattr(self, name)
+            f.x.array[dofs] = np.asarray(d[f"fluid_calpha{suffix}"])[rows[local]]
+            f.x.scatter_forward()
+
+    def fluid_mass_balance(self, tag_in: int, tag_out: int) -> dict:
+        """Flux of ``alpha u`` through two tagged boundaries and the volume integral of
+        ``d(alpha)/dt`` (the last step's BDF): their imbalance is the mass error of the
+        discrete solution (a diagnostic). Collective."""
+        from mpi4py import MPI
+
+        ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
+        n = ufl.FacetNormal(self.mesh)
+        u = ufl.split(self.solution)[0]
+
+        def integral(expr):
+            return self.comm.allreduce(fem.assemble_scalar(fem.form(expr)), op=MPI.SUM)
+
+        q_in = -integral(self.alpha * ufl.dot(u, n) * ds(tag_in))
+        q_out = integral(self.alpha * ufl.dot(u, n) * ds(tag_out))
+        return dict(inflow=q_in, outflow=q_out, imbalance=q_in - q_out)

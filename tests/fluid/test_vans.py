@@ -1,0 +1,125 @@
+"""The volume-averaged Navier-Stokes solver (VANS, model A): manufactured solutions with a
+varying void fraction converge at the Taylor-Hood rates of the fluid solver (2D, 3D);
+with alpha = 1 it is the FluidSolver; the mass balance holds; checkpoints keep alpha."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, VANSSolver, Wall
+from fem_dem.fluid.verification import convergence_rates, errors, mms_vans
+from fem_dem.mesh import Tags, box, rectangle
+
+MU = 0.1
+
+
+def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD):
+    """Errors (u L2, u H1, p L2) of the steady VANS-Brinkman MMS on an N^dim mesh."""
+    case = mms_vans(dim)
+    if dim == 2:
+        tm = rectangle(comm, (0, 0), (1, 1), (N, N))
+    else:
+        tm = box(comm, (0, 0, 0), (1, 1, 1), (N, N, N))
+    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, stabilization=stabilization)
+    s = VANSSolver(tm, case.dirichlet_conditions(), params)
+    s.set_void_fraction(case.alpha)
+    s.source = case.source(s, convection=convection)
+    s.mass_source = case.mass_source(s)
+    s.chi.interpolate(case.chi)
+    s.u_s.interpolate(case.u_s)
+    s.solve_steady(convection=convection)
+    x = ufl.SpatialCoordinate(s.mesh)
+    return np.array(errors(s, case.u_ufl(x), case.p_ufl(x)))
+
+
+def assert_rates(Ns, E, minimum):
+    h = 1.0 / np.asarray(Ns, float)
+    for k, (name, rmin) in enumerate(zip(("u L2", "u H1", "p L2"), minimum, strict=True)):
+        r = convergence_rates(E[:, k], h)
+        print(f"{name}: errors {E[:, k]}, rates {r}")
+        assert np.all(r >= rmin), f"{name} rates {r} below {rmin}"
+
+
+@pytest.mark.mms
+@pytest.mark.parametrize("stabilization", [True, False], ids=["stab", "galerkin"])
+def test_vans_rates_2d(stabilization):
+    Ns = [8, 16, 32]
+    E = np.array([vans_errors(2, N, stabilization) for N in Ns])
+    assert_rates(Ns, E, (2.8, 1.8, 1.8))
+
+
+@pytest.mark.mms
+def test_vans_rates_3d():
+    Ns = [3, 5, 8]
+    E = np.array([vans_errors(3, N) for N in Ns])
+    assert_rates(Ns, E, (2.8, 1.8, 1.8))
+
+
+def channel(comm, cls, **kw):
+    tm = rectangle(comm, (0, 0), (0.04, 0.01), (40, 10))
+    bcs = {Tags.INLET: Inlet(U=0.05, profile="parabolic"), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
+    return cls(tm, bcs, FluidParameters(rho=998.0, mu=1e-3, K=1e-8), **kw)
+
+
+def test_unit_void_fraction_is_the_fluid_solver():
+    """alpha = 1: five BDF2 steps of the VANS solver equal the FluidSolver's to
+    round-off (the forms are the same equations, written with alpha)."""
+    a, b = channel(MPI.COMM_SELF, FluidSolver), channel(MPI.COMM_SELF, VANSSolver)
+    for _ in range(5):
+        a.step(2e-3)
+        b.step(2e-3)
+    scale = np.abs(a.solution.x.array).max()
+    np.testing.assert_allclose(b.solution.x.array, a.solution.x.array, rtol=0, atol=1e-10 * scale)
+
+
+def test_mass_balance_and_checkpoint_with_a_varying_void_fraction():
+    """A bed-like void fraction dip across the channel, changing in time: the flux of
+    alpha u in equals the flux out plus the volume integral of d(alpha)/dt, to
+    round-off (the continuity equation tested with q = 1); a state_dict round trip
+    continues bitwise (the void fraction's history included)."""
+
+    def alpha_at(t):
+        return lambda x: 1.0 - (0.4 + 0.1 * np.sin(50 * t)) * np.exp(
+            -(((x[0] - 0.02) / 0.004) ** 2)
+        )
+
+    s = channel(MPI.COMM_SELF, VANSSolver)
+    dt = 2e-3
+    for k in range(6):
+        s.set_void_fraction(alpha_at((k + 1) * dt))
+        s.step(dt)
+    m = s.fluid_mass_balance(Tags.INLET, Tags.OUTLET)
+    assert m["inflow"] > 0
+    # the storage term of the last step: BDF2 (constant dt) of the void fraction at
+    # t^n+1, t^n, t^n-1 (the solver's history has moved on: rebuild them)
+    V = s.alpha.function_space
+    a2, a1, a0 = (fem.Function(V) for _ in range(3))
+    a2.interpolate(alpha_at(6 * dt))
+    a1.interpolate(alpha_at(5 * dt))
+    a0.interpolate(alpha_at(4 * dt))
+    storage = fem.assemble_scalar(fem.form((1.5 * a2 - 2.0 * a1 + 0.5 * a0) / dt * ufl.dx))
+    assert abs(m["imbalance"] - storage) < 1e-10 * m["inflow"]
+    assert abs(storage) > 1e-3 * m["inflow"]  # the storage term is not negligible here
+    # checkpoint round trip
+    d = s.state_dict()
+    t = channel(MPI.COMM_SELF, VANSSolver)
+    t.load_state_dict(d)
+    for solver in (s, t):
+        solver.set_void_fraction(alpha_at(7 * dt))
+        solver.step(dt)
+    np.testing.assert_array_equal(t.solution.x.array, s.solution.x.array)
+    np.testing.assert_array_equal(t.alpha_nm1.x.array, s.alpha_nm1.x.array)
+
+
+def test_bad_void_fraction_is_refused():
+    s = channel(MPI.COMM_SELF, VANSSolver)
+    with pytest.raises(ValueError, match="void fraction"):
+        s.set_void_fraction(lambda x: 0.0 * x[0])
+    with pytest.raises(ValueError, match="shape"):
+        s.set_void_fraction(np.ones(3))
+    with pytest.raises(ValueError, match="VANSSolver"):
+        s.load_state_dict(channel(MPI.COMM_SELF, FluidSolver).state_dict())
