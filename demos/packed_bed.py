@@ -59,7 +59,14 @@ def lattice(shift: float = 0.0) -> np.ndarray:
 
 
 def bed_pressure_drop(
-    re: float, cells: int, law: str, comm, smoothing: float = 1.0, shift: float = 0.0, max_it=30
+    re: float,
+    cells: int,
+    law: str,
+    comm,
+    smoothing: float = 1.0,
+    shift: float = 0.0,
+    max_it=30,
+    method: str = "brinkman",
 ) -> dict:
     """Steady flow through the bed at the superficial Reynolds number ``re`` (rho U d /
     mu) on a mesh of ``cells`` cubes per spacing: the pressure drop between the
@@ -71,7 +78,7 @@ def bed_pressure_drop(
         SolidProjector,
     )
     from fem_dem.dem import ParticleState
-    from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Symmetry
+    from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Symmetry, VANSSolver
     from fem_dem.fluid.probes import evaluate
     from fem_dem.mesh import TaggedMesh, Tags, box
 
@@ -90,15 +97,15 @@ def bed_pressure_drop(
     tm = TaggedMesh(msh, dmesh.meshtags(msh, 2, tags.indices, values))
     bcs = {Tags.INLET: Inlet(U=U, profile="uniform"), Tags.OUTLET: Outlet()}
     bcs.update({t: Symmetry() for t in SIDES})
-    fluid = FluidSolver(tm, bcs, FluidParameters(rho=RHO, mu=MU, K=1e-8))
+    solver = VANSSolver if method == "vans" else FluidSolver
+    fluid = solver(tm, bcs, FluidParameters(rho=RHO, mu=MU, K=1e-8))
     x = lattice(shift)
     k = len(x)
     st = ParticleState(
         x=x, v=np.zeros((k, 3)), w=np.zeros((k, 3)), r=np.full(k, D / 2), rho=2500.0, type=0, dim=3
     )
-    params = CouplingParameters(
-        drag_law=law, unresolved_sink="averaged", smoothing_length=smoothing * D
-    )
+    kind = "vans" if method == "vans" else "averaged"
+    params = CouplingParameters(drag_law=law, unresolved_sink=kind, smoothing_length=smoothing * D)
     projector = SolidProjector(fluid.mesh, order=params.projection_order)
     forces = HydrodynamicForces(fluid, projector, ParticleProbe(fluid), params)
     # Initial guess: the uniform flow (the drag coefficients of the first sink see it)
@@ -152,6 +159,7 @@ def main() -> int:
     ap.add_argument("--laws", default="gidaspow,beetstra,koch-hill,di-felice")
     ap.add_argument("--smoothing", type=float, default=1.0, help="ball radius / d")
     ap.add_argument("--shift", type=float, default=0.0, help="lattice shift along x / spacing")
+    ap.add_argument("--method", default="brinkman", choices=["brinkman", "vans"])
     args = ap.parse_args()
     comm = MPI.COMM_WORLD
     res = [float(v) for v in args.re.split(",")]
@@ -161,7 +169,7 @@ def main() -> int:
     if unknown or min(res) <= 0 or min(cells) < 1:
         raise SystemExit(f"bad --laws {unknown} (choose from {sorted(LAWS)}), --re or --cells")
     rows = [
-        bed_pressure_drop(r, c, law, comm, args.smoothing, args.shift)
+        bed_pressure_drop(r, c, law, comm, args.smoothing, args.shift, method=args.method)
         for law in laws
         for c in cells
         for r in res

@@ -42,6 +42,11 @@ How the unresolved particles act on the fluid is ``unresolved_sink``:
   constant fields: the resistance and momentum of the exchange and the pressure
   fraction ``phi_u`` of ``-(1 - phi_u) grad p`` (implicit in u and p). The particles'
   whole forces balance the fluid's sink to round-off (docs/method.md section 4).
+* ``"vans"`` (with a ``fem_dem.fluid.VANSSolver``): the same balls, but the spread solid
+  fraction becomes the fluid's void fraction (projected onto P1, lumped), the drag sees
+  the interstitial ``ubar - v``, and the pressure-gradient force's reaction is the
+  fluid's own ``-alpha grad p`` (no pressure fraction): model A of VANS. The momentum
+  balances up to the P1 projection of the void fraction (docs/method.md section 3).
 * ``"penalty"``: the unresolved particles' volume enters ``chi_s`` like the resolved
   ones and their drag uses the point value ``u(x_i)``; the fluid then feels
   ``chi_s^eta mu/K`` instead of the drag reaction (the third law does not hold for
@@ -58,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import ufl
-from dolfinx import fem
+from dolfinx import fem, la
 from mpi4py import MPI
 
 from fem_dem.coupling.drag import get_law, void_fraction_3d
@@ -201,7 +206,13 @@ class HydrodynamicForces:
         self._M_forms = [fem.form(ufl.inner(x[a] * f, v0) * ufl.dx) for a in range(g)]
         self.point_sink = PointSink(solver, projector.loc) if self.sink == "drag" else None
         self.smoothing_length = float(params.smoothing_length)
-        if self.sink == "averaged":
+        self._vans = self.sink == "vans"
+        if self._vans and not hasattr(solver, "set_void_fraction"):
+            raise ValueError(
+                "unresolved_sink='vans' needs the volume-averaged fluid: build the fluid as "
+                "fem_dem.fluid.VANSSolver (or use 'averaged' with the FluidSolver)"
+            )
+        if self.sink in ("averaged", "vans"):
             solver.enable_exchange()
             # the balls' overlaps: exact in 2D, a quadrature of their own order in 3D
             self._ball_projector = (
@@ -212,7 +223,18 @@ class HydrodynamicForces:
             up = ufl.split(solver.solution)
             self._u_form = fem.form(ufl.inner(up[0], v0) * ufl.dx)  # int_c u dx
             self._gradp_form = fem.form(ufl.inner(ufl.grad(up[1]), v0) * ufl.dx)
-        elif self.smoothing_length > 0:
+        if self._vans:
+            # the fluid's void fraction: the spread solid fraction (DG0) projected onto
+            # P1 with a lumped mass (bounds kept)
+            P1 = solver.alpha.function_space
+            v1 = ufl.TestFunction(P1)
+            self._phi_cells = fem.Function(fem.functionspace(msh, ("DG", 0)))
+            self._phi_form = fem.form(self._phi_cells * v1 * ufl.dx)
+            lumped = fem.assemble_vector(fem.form(v1 * ufl.dx))
+            lumped.scatter_reverse(la.InsertMode.add)
+            lumped.scatter_forward()
+            self._lumped = lumped.array.copy()
+        if self.sink == "drag" and self.smoothing_length > 0:
             ref, wq = particle_quadrature(g, params.kernel_order)
             self._kernel = (ref, wq / wq.sum())  # nodes and normalized weights of the ball
             self.kernel_probe = ParticleProbe(solver)
@@ -326,19 +348,24 @@ class HydrodynamicForces:
         a = np.clip(a, self.params.min_void_fraction, 1.0 - 1e-12)
         alpha[idx] = np.where(K.inside, a, np.nan)
         ubar = K.mean(self._cell_means(self._u_form), s.comm)
+        # the interstitial velocity: VANS solves for it, the Brinkman velocity is superficial
+        inter = np.ones_like(a) if self._vans else a
         beta = np.zeros(state.n)
         sel = K.inside
         if sel.any():
             ii = idx[sel]
-            speed = np.linalg.norm(ubar[sel] / a[sel, None] - state.v[ii, :g], axis=1)
+            speed = np.linalg.norm(ubar[sel] / inter[sel, None] - state.v[ii, :g], axis=1)
             rho_f, mu = float(s.rho.value), float(s.mu.value)
             beta[ii] = self.law.beta(
                 speed, state.r[ii], rho_f, mu, g, a[sel] if self.law.dense else None
             )
         b = beta[idx]
-        R = K.spread(b / np.where(K.inside, a, 1.0), n_own)[:, 0] / vol_c
+        R = K.spread(b / np.where(K.inside, inter, 1.0), n_own)[:, 0] / vol_c
         M = K.spread(b[:, None] * state.v[idx, :g], n_own) / vol_c[:, None]
         phi = K.spread(state.volume[idx], n_own)[:, 0] / vol_c
+        if self._vans:  # the fluid's alpha carries the pressure term (-alpha grad p)
+            self._set_fluid_void_fraction(phi)
+            phi = np.zeros_like(phi)
         ex = s.exchange
         res_dofs = ex.resistance.function_space.dofmap.list[:n_own]
         mom_dofs = ex.momentum.function_space.dofmap.list[:n_own]
@@ -353,6 +380,19 @@ class HydrodynamicForces:
             f.x.scatter_forward()
         s.set_exchange_cells(np.unique(K.cells))
         return beta, K
+
+    def _set_fluid_void_fraction(self, phi) -> None:
+        """VANS: the solver's void fraction, 1 minus the spread solid fraction ``phi``
+        (owned cells) projected onto P1 (lumped mass), bounded below by
+        ``min_void_fraction``. Collective."""
+        n_own = len(phi)
+        self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0)
+        self._phi_cells.x.scatter_forward()
+        vec = fem.assemble_vector(self._phi_form)
+        vec.scatter_reverse(la.InsertMode.add)
+        vec.scatter_forward()
+        a = 1.0 - vec.array / self._lumped
+        self.solver.set_void_fraction(np.clip(a, self.params.min_void_fraction, 1.0))
 
     # ------------------------------------------------------------------- steps
     def prepare(self, state) -> ParticleSink:
@@ -394,7 +434,7 @@ class HydrodynamicForces:
             self.point_sink.set(pts[mine], cells[mine], beta_i[owner] * wn[mine], state.v[owner])
             ex = beta_i
         kernel = None
-        if self.sink == "averaged":
+        if self.sink in ("averaged", "vans"):
             ex, kernel = self._prepare_averaged(state, np.flatnonzero(unres), alpha)
         return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel)
 
@@ -418,14 +458,14 @@ class HydrodynamicForces:
         u, gradp = self.probe.evaluate(state.x)
         inside = ~np.isnan(u[:, 0])
         unres = ~resolved & inside
-        if self.sink == "averaged":
+        if self.sink in ("averaged", "vans"):
             # the ball means of the new u and of grad p: the drag at the interstitial
             # slip and the pressure-gradient force, whose reactions the fluid carried
             K = sink.kernel
             ubar = K.mean(self._cell_means(self._u_form), s.comm)
             gp = K.mean(self._cell_means(self._gradp_form), s.comm)
             ii, ok = K.idx[K.inside], K.inside
-            a = sink.void_fraction[ii, None]
+            a = 1.0 if self._vans else sink.void_fraction[ii, None]
             Fx[ii, :g] = sink.beta[ii, None] * (ubar[ok] / a - state.v[ii, :g])
             F[ii, :g] -= state.volume[ii, None] * gp[ok]
         elif unres.any():

@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = ["SINKS", "CouplingParameters"]
 
-SINKS = ("drag", "penalty", "averaged")
+SINKS = ("drag", "penalty", "averaged", "vans")
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,9 @@ class CouplingParameters:
             pressure-gradient force spread over the cells its ball of radius
             ``smoothing_length`` overlaps; the drag sees the interstitial slip
             ``u/alpha - v`` at the ball's void fraction; the liquid feels
-            ``-(1 - phi_u) grad p``; momentum balances to round-off).
+            ``-(1 - phi_u) grad p``; momentum balances to round-off), or ``"vans"``
+            (the same spreading for a ``VANSSolver``: the spread solid fraction becomes
+            the fluid's void fraction, the drag sees the interstitial ``u - v``).
         smoothing_length: 0, or the radius L (m) of the ball over which the drag of an
             unresolved particle averages the fluid velocity and spreads its reaction
             (needs ``unresolved_sink="drag"`` or ``"averaged"``, which requires it;
@@ -93,10 +95,11 @@ class CouplingParameters:
                 "CouplingParameters.smoothing_length needs unresolved_sink='drag' or "
                 "'averaged' (got 'penalty')"
             )
-        if self.unresolved_sink == "averaged" and self.smoothing_length == 0:
+        if self.unresolved_sink in ("averaged", "vans") and self.smoothing_length == 0:
             raise ValueError(
-                "CouplingParameters.unresolved_sink='averaged' spreads each particle over "
-                "a ball: give its radius smoothing_length > 0 (m), e.g. the particle diameter"
+                f"CouplingParameters.unresolved_sink={self.unresolved_sink!r} spreads each "
+                "particle over a ball: give its radius smoothing_length > 0 (m), e.g. twice "
+                "the particle diameter"
             )
         if not (np.isfinite(self.min_void_fraction) and 0 < self.min_void_fraction < 1):
             raise ValueError(

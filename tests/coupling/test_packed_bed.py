@@ -1,6 +1,6 @@
-"""A fixed bed of unresolved spheres (3D) with the averaged sink: the bed's interior
-pressure gradient is Ergun's with the Gidaspow closure, and the channel's momentum
-balances (demos/packed_bed.py is the full study, Re 0.1 to 100)."""
+"""A fixed bed of unresolved spheres (3D), in the Brinkman method's averaged sink and in
+VANS: the bed's interior pressure gradient is Ergun's with the Gidaspow closure, and the
+channel's momentum balances (demos/packed_bed.py is the full study, Re 0.1 to 100)."""
 
 from __future__ import annotations
 
@@ -18,6 +18,18 @@ _spec.loader.exec_module(bed)
 
 def run(re, **kw):
     return bed.bed_pressure_drop(re, 1, "gidaspow", MPI.COMM_WORLD, **kw)
+
+
+@pytest.mark.validation
+def test_vans_bed_interior_follows_ergun():
+    """The same bed in VANS (the spread solid fraction as the fluid's void fraction, P1;
+    the drag at the interstitial slip; -alpha grad p in the fluid): the interior within
+    5 % of Ergun (measured -2.4 %); the momentum balance holds to the P1 projection of
+    the void fraction (measured 0.7 %: the fluid's alpha is not exactly one minus the
+    particles' spread volume)."""
+    r = run(0.1, method="vans")
+    assert r["dp_bulk"] == pytest.approx(r["ergun_bulk"], rel=0.05)
+    assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=0.02)
 
 
 @pytest.mark.validation

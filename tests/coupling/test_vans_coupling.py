@@ -1,0 +1,65 @@
+"""The VANS coupling (``unresolved_sink = "vans"`` with a ``VANSSolver``) in the coupled
+time loop: a settling particle reaches the drag law's terminal velocity (2D, 3D)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fem_dem.cases.settling import G, drag_law_ode, terminal_velocity
+from fem_dem.coupling import CouplingParameters, Simulation
+from fem_dem.dem import DEM, Material, ParticleState
+from fem_dem.fluid import FluidParameters, VANSSolver, Wall
+from fem_dem.mesh import Tags, box, rectangle
+
+
+def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0):
+    """One particle released at rest in a closed water box of n cells per side, coupled
+    by VANS for n_tau response times: (times, speeds, ODE speeds, fluid alpha range)."""
+    from fem_dem.coupling.drag import drag_coefficient
+
+    rho_f, mu = 998.0, 1e-3
+    law = "schiller-naumann"
+    vt = terminal_velocity(d, rho_p, rho_f, mu, dim, law)
+    vol = np.pi * d**2 / 4 if dim == 2 else np.pi * d**3 / 6
+    tau = rho_p * vol / drag_coefficient(vt, d / 2, rho_f, mu, dim, law)
+    dt = tau / per_tau
+    comm = MPI.COMM_WORLD
+    tm = (
+        rectangle(comm, (0, 0), (L, L), (n, n))
+        if dim == 2
+        else box(comm, (0,) * 3, (L,) * 3, (n,) * 3)
+    )
+    walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
+    fluid = VANSSolver(tm, walls, FluidParameters(rho=rho_f, mu=mu))
+    x = np.zeros((1, 3))
+    x[0, :dim] = 0.5 * L + np.array([0.0123, 0.0311, 0.0217])[:dim] * L / n
+    st = ParticleState(
+        x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim
+    )
+    dem = DEM(st, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
+    cp = CouplingParameters(drag_law=law, unresolved_sink="vans", smoothing_length=2 * d)
+    sim = Simulation(fluid, dem, dt, coupling=cp)
+    steps = int(np.ceil(n_tau * per_tau))
+    t, v = np.zeros(steps), np.zeros(steps)
+    for k in range(steps):
+        sim.step()
+        t[k], v[k] = sim.t, -st.v[0, 1]
+    a = fluid.alpha.x.array
+    amin = comm.allreduce(float(a.min()), op=MPI.MIN)
+    return t, v, drag_law_ode(t, d, rho_p, rho_f, mu, dim, law), vt, amin
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("dim", [2, 3])
+def test_vans_settling_reaches_the_terminal_velocity(dim):
+    """d/h far below 1: after 8 response times the speed is within 2 % of the drag-law
+    terminal velocity (measured -0.008 % in 2D, -0.001 % in 3D) and from 4 response
+    times on within 1 % of the drag-law ODE (measured 0.4 %; the force held over a step
+    of tau/4 lags the ODE by up to 3 % while the particle accelerates); the fluid's void
+    fraction holds the particle (below 1 in its cell)."""
+    t, v, v_ode, vt, amin = settle_vans(dim)
+    assert v[-1] == pytest.approx(vt, rel=0.02)
+    np.testing.assert_allclose(v[len(v) // 2 :], v_ode[len(v) // 2 :], rtol=0.01)
+    assert amin < 1.0
