@@ -3,6 +3,7 @@
 fem-dem defaults > case.toml         # a complete case, every key explained
 fem-dem check case.toml              # every problem at once (exit 2), or the numbers
 fem-dem run case.toml [--out DIR] [--set section.key=value ...] [--resume]
+fem-dem settle [--dim 2] [--d 2e-4] ...  # one particle settling; exit 2 bad values, 3 stopped
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ def _settle(args) -> int:
     from mpi4py import MPI
 
     from fem_dem.cases.settling import run_settling
+    from fem_dem.checks import ParticleOutsideFluid
     from fem_dem.coupling.parameters import CouplingParameters
 
     try:
@@ -59,8 +61,13 @@ def _settle(args) -> int:
             steps_per_tau=args.steps_per_tau,
             coupling=coupling,
         )
-    except ValueError as e:
-        print(f"fem-dem settle: {e}", file=sys.stderr)
+    except ParticleOutsideFluid as e:  # a running check: no result to print
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"fem-dem settle: stopped: {e}", file=sys.stderr)
+        return 3
+    except (ValueError, TypeError) as e:
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"fem-dem settle: {e}", file=sys.stderr)
         return 2
     if MPI.COMM_WORLD.rank == 0:
         print(

@@ -663,8 +663,14 @@ class Run:
             linear_solver=case.fluid.linear_solver,
         )
         self.n_sub = cs.substeps(case)
-        state = initial_particles(case)
-        dem = build_dem(case, state, self.n_sub)
+        from fem_dem.checks import check_particles_in_fluid
+
+        try:  # what the case checker cannot see: overlaps, walls, holes of the mesh
+            state = initial_particles(case)
+            dem = build_dem(case, state, self.n_sub)
+            check_particles_in_fluid(fluid.mesh, state)
+        except ValueError as e:
+            raise CaseError(f"particles: {e}") from None
         info = cs.mesh_info(case)
         outlet_x = None
         if any(b.type == "outlet" for b in case.boundary.values()):
@@ -833,6 +839,7 @@ class Run:
                     f"t = {t:.6g} s (x = {s.x[k].tolist()}, v = {s.v[k].tolist()})"
                 )
             self._check_left(s, t)
+            self._check_in_mesh(s, t)
             sp = np.linalg.norm(s.v, axis=1)
             k = int(np.argmax(sp))
             if sp[k] > self.speed_limit:
@@ -901,6 +908,16 @@ class Run:
             "particles out: check the walls, the time step (a particle may jump a wall in one "
             "step) and the forces"
         )
+
+    def _check_in_mesh(self, s, t) -> None:
+        """A particle in no cell of the mesh (e.g. in a hole: a cylinder of a gmsh mesh)
+        left the fluid too. Collective."""
+        from fem_dem.checks import ParticleOutsideFluid, check_particles_in_fluid
+
+        try:
+            check_particles_in_fluid(self.sim.fluid.mesh, s, t=t, outlet_x=self.outlet_x)
+        except ParticleOutsideFluid as e:
+            raise Stop(str(e)) from None
 
     # --------------------------------------------------------------- the loop
     def execute(self) -> int:

@@ -21,3 +21,21 @@ def test_settle_bad_input_is_refused_before_running(capsys):
     assert "heavier than the liquid" in capsys.readouterr().err
     assert main(["settle", "--d", "0.015", "--cells", "16"]) == 2
     assert "resolved regime" in capsys.readouterr().err
+
+
+def test_settle_refuses_non_finite_values_and_a_fall_through_the_floor(capsys):
+    assert main(["settle", "--n-tau", "inf"]) == 2
+    assert "n_tau must be a finite number" in capsys.readouterr().err
+    assert main(["settle", "--rho-p", "nan"]) == 2
+    assert "rho_p must be a finite number" in capsys.readouterr().err
+    # a 1 cm disk falls 0.5 m in 8 response times: the box has no DEM floor
+    assert main(["settle", "--d", "0.01"]) == 2
+    assert "reaches the floor" in capsys.readouterr().err
+
+
+def test_settle_stops_when_the_particle_leaves_the_fluid(capsys):
+    """The coupled particle falls a little faster than the ODE the check before the run
+    uses: at n_tau = 1 it leaves through the floor; no result (exit 3), not a bogus one."""
+    assert main(["settle", "--d", "0.01", "--n-tau", "1"]) == 3
+    captured = capsys.readouterr()
+    assert "left the fluid mesh" in captured.err and "final speed" not in captured.out

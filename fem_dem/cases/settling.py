@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from mpi4py import MPI
 
+from fem_dem.checks import ParticleOutsideFluid, check_particles_in_fluid
 from fem_dem.coupling import Simulation
 from fem_dem.coupling.drag import check_law, drag_coefficient
 from fem_dem.coupling.parameters import CouplingParameters
@@ -113,14 +114,34 @@ def run_settling(
 ) -> SettlingResult:
     """Release one particle at rest at the centre of a closed box of side ``box_size``
     (``n_cells`` per side) and couple for ``n_tau`` response times. These defaults are
-    ``fem-dem settle``'s; ``coupling``: CouplingParameters (None: the defaults)."""
+    ``fem-dem settle``'s; ``coupling``: CouplingParameters (None: the defaults).
+
+    Bad values raise ValueError/TypeError naming the argument before anything is
+    built, and so does a run long enough for the particle to reach the floor (the box
+    has no DEM walls); a particle that leaves the fluid mesh anyway raises
+    ``fem_dem.checks.ParticleOutsideFluid`` (a ValueError) at that step."""
+    if coupling is not None and not isinstance(coupling, CouplingParameters):
+        raise TypeError(f"coupling must be CouplingParameters, got {type(coupling).__name__}")
     coupling = coupling or CouplingParameters()
     check_law(coupling.drag_law, allow_dense=False)  # one particle: no void fraction
     drag_law = coupling.drag_law
-    if dim not in (2, 3):
+    if isinstance(dim, bool) or dim not in (2, 3):
         raise ValueError(f"dim must be 2 or 3, got {dim}")
-    if not (d > 0 and box_size > 0 and n_cells >= 1 and n_tau > 0 and steps_per_tau > 0):
-        raise ValueError("need d > 0, box_size > 0, n_cells >= 1, n_tau > 0 and steps_per_tau > 0")
+    for name, v, unit in (
+        ("d", d, "m"),
+        ("rho_p", rho_p, "kg/m^3"),
+        ("box_size", box_size, "m"),
+        ("n_tau", n_tau, "response times"),
+        ("steps_per_tau", steps_per_tau, "steps"),
+        ("rho_f", rho_f, "kg/m^3"),
+        ("mu", mu, "Pa s"),
+    ):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise TypeError(f"{name} must be a number ({unit}), got {v!r}")
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {v!r}")
+    if isinstance(n_cells, bool) or not isinstance(n_cells, int | np.integer) or n_cells < 1:
+        raise ValueError(f"n_cells must be an integer >= 1 (cells per box side), got {n_cells!r}")
     h_edge = box_size / n_cells  # the cells' longest edge is sqrt(dim) times this
     if d > 2.0 * np.sqrt(dim) * h_edge:
         raise ValueError(
@@ -135,23 +156,51 @@ def run_settling(
     dt = tau / steps_per_tau
     n_steps = int(np.ceil(n_tau * steps_per_tau))
     L = box_size
+    x = np.zeros((1, 3))
+    # off the mesh's faces and edges: a generic point of a cell
+    x[0, :dim] = 0.5 * L + np.array([0.0123, 0.0311, 0.0217])[:dim] * L / n_cells
+    # The box has no DEM floor: refuse a run in which the drag-law particle would fall
+    # through it (before building anything; the coupled one falls a little faster, and
+    # the check after each step catches it)
+    t_ode = np.linspace(0.0, n_steps * dt, 401)
+    v_ode = drag_law_ode(t_ode, d, rho_p, rho_f, mu, dim, drag_law, substeps=20)
+    fall = np.concatenate([[0.0], np.cumsum(np.diff(t_ode) * 0.5 * (v_ode[1:] + v_ode[:-1]))])
+    room = x[0, 1] - d / 2
+    if fall[-1] >= room:
+        t_floor = float(np.interp(room, fall, t_ode))
+        n_ok = np.floor(t_floor / dt) / steps_per_tau  # the run is a whole number of steps
+        raise ValueError(
+            f"in n_tau = {n_tau:g} response times ({n_steps} steps, {n_steps * dt:.3g} s) the "
+            f"particle would fall {fall[-1]:.3g} m (drag-law ODE) but starts {room:.3g} m above "
+            f"the floor of the box, which has no DEM wall: it reaches the floor after "
+            f"{t_floor / tau:.3g} response times; use n_tau <= {n_ok:.3g}, or box_size > "
+            f"{2 * (fall[-1] + d):.3g} m"
+        )
     if dim == 2:
         tm = rectangle(comm, (0, 0), (L, L), (n_cells, n_cells))
     else:
         tm = box(comm, (0, 0, 0), (L, L, L), (n_cells,) * 3)
     walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
     fluid = FluidSolver(tm, walls, FluidParameters(rho=rho_f, mu=mu))
-    x = np.zeros((1, 3))
-    # off the mesh's faces and edges: a generic point of a cell
-    x[0, :dim] = 0.5 * L + np.array([0.0123, 0.0311, 0.0217])[:dim] * L / n_cells
     state = ParticleState(
         x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim
     )
     dem = DEM(state, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
     sim = Simulation(fluid, dem, dt, coupling=coupling)
     t, v = np.zeros(n_steps), np.zeros(n_steps)
+    check_particles_in_fluid(fluid.mesh, state)
     for k in range(n_steps):
         sim.step()
+        try:  # no DEM walls: the coupled particle falls faster than the ODE's
+            check_particles_in_fluid(fluid.mesh, state, t=sim.t)
+        except ParticleOutsideFluid as e:
+            raise ParticleOutsideFluid(
+                f"{e} (here: the box has no DEM floor; use a smaller n_tau or a larger box)",
+                e.index,
+                e.id,
+                e.x,
+                e.t,
+            ) from None
         t[k], v[k] = sim.t, -state.v[0, 1]
     if sim.last_report.resolved.any():
         raise ValueError(f"the particle is resolved (d/h = {sim.last_report.d_over_h[0]:.2f})")

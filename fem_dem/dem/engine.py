@@ -13,6 +13,7 @@ over the steps of one ``step`` call. Never imports dolfinx.
 
 from __future__ import annotations
 
+import hashlib
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -25,7 +26,12 @@ from fem_dem.dem.neighbors import build_pairs, max_displacement, transfer_histor
 from fem_dem.dem.nonsmooth import nonsmooth_velocities
 from fem_dem.dem.state import Material, PairTable, ParticleState, rayleigh_time
 
-__all__ = ["DEM", "Timings"]
+__all__ = ["DEM", "RAYLEIGH_LIMIT", "Timings"]
+
+# soft contacts: a DEM step above this many Rayleigh times is refused (velocity Verlet
+# on a Hertz contact gains energy from about 0.8 and blows up to NaN from about 1;
+# rayleigh_fraction, 0.2 by default, is where the warning starts)
+RAYLEIGH_LIMIT = 1.0
 
 
 @dataclass
@@ -76,7 +82,8 @@ class DEM:
         wall_material: Material of the walls (default: the first particle material).
         gravity: (m/s^2), 3 components (in 2D use the y axis: ``(0, -9.81, 0)``).
         dt: time step (s). For soft contacts it must be a fraction of the Rayleigh
-            time (``rayleigh_fraction``, default 0.2): a warning says when it is not.
+            time (``rayleigh_fraction``, default 0.2): a warning says when it is not,
+            and above ``RAYLEIGH_LIMIT`` (1) Rayleigh times it is an error.
         skin: neighbour-list skin (m), default 0.2 of the smallest diameter; for
             non-smooth contacts, pairs closer than it are constraints.
         contact: "soft" (Hertz-Mindlin / linear) or "nonsmooth".
@@ -90,6 +97,13 @@ class DEM:
         fluid_density: density of a surrounding fluid (kg/m^3): gravity then acts as
             the buoyant weight ``(m - rho_f V) g``. 0 (default) for dry particles, or
             when the coupling puts buoyancy into ``f_ext`` itself.
+        overlap_tolerance: the largest overlap of two particles, or of a particle and
+            a wall (``add_wall``), accepted at the start, as a fraction of the smaller
+            radius (settled beds have a few percent); larger ones are refused.
+
+    Every argument is checked here (and the walls in ``add_wall``): bad input raises
+    ValueError or TypeError naming it, before any step. With soft contacts a step above
+    ``RAYLEIGH_LIMIT`` Rayleigh times is refused, one above ``rayleigh_fraction`` warned.
     """
 
     def __init__(
@@ -112,20 +126,47 @@ class DEM:
         rotation: bool = True,
         pair_overrides: dict | None = None,
         fluid_density: float = 0.0,
+        overlap_tolerance: float = 0.05,
     ):
+        if not isinstance(state, ParticleState):
+            raise TypeError(f"DEM state must be a ParticleState, got {type(state).__name__}")
         if contact not in ("soft", "nonsmooth"):
             raise ValueError(f"contact must be 'soft' or 'nonsmooth', got {contact!r}")
         if model not in ("hertz", "linear"):
             raise ValueError(f"model must be 'hertz' or 'linear', got {model!r}")
-        if model == "linear" and not (k_linear and k_linear > 0):
-            raise ValueError("the linear spring-dashpot model needs k_linear > 0 (N/m)")
-        if not (dt > 0 and np.isfinite(dt)):
+        if model == "linear" and not (
+            _is_real(k_linear) and np.isfinite(k_linear) and k_linear > 0
+        ):
+            raise ValueError(
+                f"the linear spring-dashpot model needs k_linear > 0 (N/m), got {k_linear!r}"
+            )
+        if not (_is_real(dt) and dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        if isinstance(materials, Material) or not hasattr(materials, "__len__"):
+            raise TypeError(
+                f"materials must be a list of Material (one per particle type), got {materials!r}"
+            )
         ntypes = int(state.type.max()) + 1 if state.n else 1
         if len(materials) < ntypes:
             raise ValueError(
                 f"particle types go up to {ntypes - 1} but only {len(materials)} materials given"
             )
+        gravity = _vector(gravity, "gravity", "m/s^2")
+        if state.dim == 2 and gravity[2] != 0:
+            raise ValueError(f"gravity has a z component {gravity[2]!r} in 2D: use (gx, gy, 0)")
+        _check_number(fluid_density, "fluid_density", ">= 0 (kg/m^3)", lambda v: v >= 0)
+        if skin is not None:
+            _check_number(skin, "skin", ">= 0 (m)", lambda v: v >= 0)
+        _check_number(rayleigh_fraction, "rayleigh_fraction", "> 0", lambda v: v > 0)
+        _check_number(omega, "omega", "in (0, 2) (relaxation)", lambda v: 0 < v < 2)
+        _check_number(tol, "tol", "> 0 (fraction of the smallest diameter)", lambda v: v > 0)
+        _check_number(overlap_tolerance, "overlap_tolerance", ">= 0", lambda v: v >= 0)
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int | np.integer):
+            raise TypeError(f"max_iterations must be an integer, got {max_iterations!r}")
+        if max_iterations < 1:
+            raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+        self.overlap_tolerance = float(overlap_tolerance)
+        _check_overlaps(state, self.overlap_tolerance)
         self.state = state
         self.materials = list(materials)
         self.wall_material = wall_material or materials[0]
@@ -133,11 +174,8 @@ class DEM:
         self.kn_lin = np.full_like(self.table.E_star, k_linear or 0.0)
         self.model = HERTZ if model == "hertz" else LINEAR
         self.contact = contact
-        self.gravity = np.zeros(3)
-        self.gravity[: len(gravity)] = gravity
+        self.gravity = gravity
         self.dt = float(dt)
-        if fluid_density < 0:
-            raise ValueError(f"fluid_density must be >= 0, got {fluid_density}")
         self.fluid_density = float(fluid_density)
         self._default_skin = skin is None  # 0.2 of the smallest diameter, set by add() too
         self.skin = float(skin) if skin is not None else 0.2 * 2.0 * state.r.min(initial=np.inf)
@@ -155,6 +193,7 @@ class DEM:
         self._next_id = int(state.id.max(initial=-1)) + 1  # ids given by add() start here
         self.max_overlap = 0.0
         self.n_contacts = 0
+        self._initial = _fingerprint(state)  # a restore must come from the same start
         self._prepare()
         if contact == "soft":
             self.check_time_step()
@@ -176,16 +215,53 @@ class DEM:
         self._forces_ready = False
 
     def add_wall(self, point, normal) -> None:
-        """A plane wall through ``point`` whose unit ``normal`` points into the domain."""
-        p = np.zeros(3)
-        p[: len(point)] = point
-        nvec = np.zeros(3)
-        nvec[: len(normal)] = normal
+        """A plane wall through ``point`` whose unit ``normal`` points into the domain.
+
+        Refused (ValueError) if a particle's centre lies beyond it, or a particle
+        penetrates it by more than ``overlap_tolerance`` of its radius."""
+        p, nvec = self._wall(point, normal)
+        self._check_wall(p, nvec)
+        self._append_wall(p, nvec)
+
+    def _wall(self, point, normal, what: str = "wall"):
+        p = _vector(point, f"{what} point", "m")
+        nvec = _vector(normal, f"{what} normal", "")
         nn = np.linalg.norm(nvec)
         if nn == 0:
-            raise ValueError("wall normal must be non-zero")
+            raise ValueError(f"{what} normal must be non-zero, got {np.asarray(normal).tolist()}")
+        nvec = nvec / nn
+        if self.state.dim == 2 and nvec[2] != 0:
+            raise ValueError(
+                f"{what} normal {np.asarray(normal).tolist()} has a z component: in 2D the "
+                "walls are lines of the x-y plane, give (nx, ny)"
+            )
+        return p, nvec
+
+    def _check_wall(self, p, nvec, what: str = "wall") -> None:
+        s = self.state
+        if s.n == 0:
+            return
+        d = (s.x - p) @ nvec  # signed distance of the centres, positive inside
+        bad = np.flatnonzero(d < s.r * (1.0 - self.overlap_tolerance))
+        if not len(bad):
+            return
+        k = int(bad[np.argmin(d[bad] / s.r[bad])])
+        where = (
+            f"its centre lies {-d[k]:.3g} m beyond it"
+            if d[k] < 0
+            else f"it penetrates it by {1 - d[k] / s.r[k]:.3g} of its radius "
+            f"(more than overlap_tolerance = {self.overlap_tolerance:g})"
+        )
+        raise ValueError(
+            f"{len(bad)} particle(s) lie outside the {what} through "
+            f"{_fmt(p, s.dim)} with inward normal {_fmt(nvec, s.dim)}: particle {k} "
+            f"(id {int(s.id[k])}) at {_fmt(s.x[k], s.dim)}, radius {s.r[k]:.3g} m: {where}; "
+            "move the particles inside, or the wall (is its normal pointing into the domain?)"
+        )
+
+    def _append_wall(self, p, nvec) -> None:
         self.wall_p = np.vstack([self.wall_p, p])
-        self.wall_n = np.vstack([self.wall_n, nvec / nn])
+        self.wall_n = np.vstack([self.wall_n, nvec])
         old_h, old_f = self.wall_hist, self.f_wall
         self.wall_hist = np.zeros((self.state.n, len(self.wall_p), 3))
         self.wall_hist[:, : old_h.shape[1]] = old_h
@@ -195,37 +271,67 @@ class DEM:
 
     def add_box(self, lo, hi, open_top: bool = False) -> None:
         """Walls on the faces of the box [lo, hi] (dim of the state); ``open_top``
-        leaves out the face at the top of the last axis."""
+        leaves out the face at the top of the last axis. Refused (nothing added) if
+        lo is not below hi on every axis, or a particle lies outside the box."""
         dim = self.state.dim
+        lo_v = _vector(lo, "add_box lo", "m", min_len=dim)
+        hi_v = _vector(hi, "add_box hi", "m", min_len=dim)
+        for k in range(dim):
+            if not lo_v[k] < hi_v[k]:
+                raise ValueError(
+                    f"add_box: lo must be below hi on every axis, but lo[{k}] = {lo_v[k]:g} >= "
+                    f"hi[{k}] = {hi_v[k]:g} m: swap them or fix the box"
+                )
+        faces = []
         for k in range(dim):
             e = np.zeros(3)
             e[k] = 1.0
             p_lo = np.zeros(3)
-            p_lo[k] = lo[k]
+            p_lo[k] = lo_v[k]
             p_hi = np.zeros(3)
-            p_hi[k] = hi[k]
-            self.add_wall(p_lo, e)
+            p_hi[k] = hi_v[k]
+            faces.append((p_lo, e, f"box face {'xyz'[k]} = lo"))
             if not (open_top and k == dim - 1):
-                self.add_wall(p_hi, -e)
+                faces.append((p_hi, -e, f"box face {'xyz'[k]} = hi"))
+        for p, nvec, what in faces:
+            self._check_wall(p, nvec, what)
+        for p, nvec, _ in faces:
+            self._append_wall(p, nvec)
 
     def check_time_step(self) -> float:
-        """dt as a fraction of the smallest Rayleigh time; warns above rayleigh_fraction."""
+        """dt as a fraction of the smallest Rayleigh time; warns above
+        ``rayleigh_fraction``, raises ValueError above ``RAYLEIGH_LIMIT`` (soft contacts
+        would blow up) naming the number of sub-steps that would resolve them."""
         s = self.state
-        if s.n == 0:
+        frac = self._rayleigh_ratio(s.r, s.rho, s.type)
+        self.rayleigh_ratio = frac
+        return frac
+
+    def _rayleigh_ratio(self, r, rho, types) -> float:
+        if len(r) == 0:
             return 0.0
         tr = min(
-            rayleigh_time(s.r[i], s.rho[i], self.materials[s.type[i]])
-            for t in np.unique(s.type)
-            for i in [np.flatnonzero(s.type == t)[np.argmin(s.r[s.type == t])]]
+            rayleigh_time(r[i], rho[i], self.materials[types[i]])
+            for t in np.unique(types)
+            for i in [np.flatnonzero(types == t)[np.argmin(r[types == t])]]
         )
         frac = self.dt / tr
-        self.rayleigh_ratio = frac
+        if frac > max(RAYLEIGH_LIMIT, self.rayleigh_fraction):
+            k = int(np.ceil(frac / self.rayleigh_fraction))
+            raise ValueError(
+                f"DEM time step dt = {self.dt:.3g} s is {frac:.3g} Rayleigh times "
+                f"({tr:.3g} s, the smallest particle's): soft contacts blow up (NaN) above "
+                f"{RAYLEIGH_LIMIT:g}. Use dt <= {self.rayleigh_fraction * tr:.3g} s "
+                f"(rayleigh_fraction = {self.rayleigh_fraction:g}): in a coupled Simulation "
+                f"{k} times as many DEM sub-steps (n_sub) per fluid step; or lower E, or "
+                "contact='nonsmooth'"
+            )
         if frac > self.rayleigh_fraction:
             warnings.warn(
                 f"DEM time step {self.dt:.3g} s is {frac:.1%} of the Rayleigh time {tr:.3g} s, "
                 f"above {self.rayleigh_fraction:.0%}: soft contacts are not resolved. Reduce dt, "
                 "lower E, or use contact='nonsmooth'.",
-                stacklevel=2,
+                stacklevel=3,
             )
         return frac
 
@@ -285,6 +391,8 @@ class DEM:
 
     def step(self, n: int = 1) -> None:
         """Advance n time steps with the current external forces held fixed."""
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+            raise ValueError(f"step takes a number of steps n >= 0 (an integer), got {n!r}")
         if self.state.n == 0:  # every particle gone (e.g. through an outlet)
             self.t += n * self.dt
             self.timings.steps += n
@@ -367,8 +475,15 @@ class DEM:
         external part, so the next step starts from the new force without recomputing
         (and so without advancing) the contact histories."""
         s = self.state
-        force = np.asarray(force, dtype=float).reshape(s.n, 3)
-        torque = np.asarray(torque, dtype=float).reshape(s.n, 3)
+        force = np.asarray(force, dtype=float)
+        torque = np.asarray(torque, dtype=float)
+        for name, a in (("force", force), ("torque", torque)):
+            if a.size != 3 * s.n:
+                raise ValueError(
+                    f"set_external: {name} must have shape (N, 3) = ({s.n}, 3), got {a.shape}"
+                )
+        force = force.reshape(s.n, 3)
+        torque = torque.reshape(s.n, 3)
         if self._forces_ready:
             self.F += force - s.f_ext
             if self.rotation:
@@ -392,6 +507,7 @@ class DEM:
             dem_n_walls=len(self.wall_p),
             dem_dt=self.dt,
             dem_next_id=self._next_id,
+            dem_initial=self._initial,
         )
         return out
 
@@ -405,6 +521,12 @@ class DEM:
             )
         if not np.isclose(float(d["dem_dt"]), self.dt, rtol=1e-12):
             raise ValueError(f"the checkpoint's DEM step is {float(d['dem_dt'])}, this {self.dt}")
+        if "dem_initial" in d and str(d["dem_initial"]) != self._initial:
+            raise ValueError(
+                "the checkpoint was written by a run that started from other particles than "
+                f"this DEM's ({self.state.n} particles at the start here): restoring would "
+                "silently replace them; set the particles up as that run did before restoring"
+            )
         s = self.state
         for k in self._STATE_ARRAYS:
             setattr(s, k, np.ascontiguousarray(d[f"state_{k}"]))
@@ -474,6 +596,12 @@ class DEM:
                 f"particle types must lie in 0..{len(self.materials) - 1} (one per material), "
                 f"got {sorted(set(new.type.tolist()))}"
             )
+        if self.contact == "soft":  # refused before anything changes
+            self.rayleigh_ratio = self._rayleigh_ratio(
+                np.concatenate([s.r, new.r]),
+                np.concatenate([s.rho, new.rho]),
+                np.concatenate([s.type, new.type]),
+            )
         bad = self.overlaps_of(new)
         if len(bad):
             raise ValueError(
@@ -508,8 +636,6 @@ class DEM:
         # the old pairs keep their indices: re-key them for the new count, then rebuild
         self.keys = self.pi.astype(np.int64) * n1 + self.pj
         self._rebuild()
-        if self.contact == "soft":
-            self.check_time_step()
         return ids
 
     def overlaps_of(self, new: ParticleState) -> np.ndarray:
@@ -536,3 +662,69 @@ class DEM:
         d = np.linalg.norm(s.x[self.pj] - s.x[self.pi], axis=1)
         touching = np.count_nonzero(d < s.r[self.pi] + s.r[self.pj])
         return 2.0 * touching / max(s.n, 1)
+
+
+# ------------------------------------------------------------------ input checks
+def _is_real(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating)
+
+
+def _check_number(v, name: str, rule: str, ok) -> None:
+    if not _is_real(v):
+        raise TypeError(f"{name} must be a number {rule}, got {v!r}")
+    if not (np.isfinite(v) and ok(v)):
+        raise ValueError(f"{name} must be a finite number {rule}, got {v!r}")
+
+
+def _vector(v, name: str, unit: str, min_len: int = 1) -> np.ndarray:
+    """1 to 3 finite components (the rest zero) as a (3,) array."""
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a vector of numbers, got {v!r}") from None
+    if a.ndim != 1 or not min_len <= len(a) <= 3:
+        need = f"{min_len} to 3" if min_len < 3 else "3"
+        raise ValueError(f"{name} must be a vector of {need} components ({unit}), got {v!r}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    out = np.zeros(3)
+    out[: len(a)] = a
+    return out
+
+
+def _fmt(x, dim: int) -> str:
+    return "(" + ", ".join(f"{v + 0.0:.4g}" for v in np.asarray(x)[:dim]) + ")"
+
+
+def _fingerprint(s: ParticleState) -> str:
+    """A digest of the particles' start (count, dim, positions, velocities, radii,
+    densities, types, ids)."""
+    h = hashlib.sha1(f"{s.n} {s.dim}".encode())
+    for a in (s.x, s.v, s.w, s.r, s.rho, s.type, s.id):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _check_overlaps(state: ParticleState, tolerance: float) -> None:
+    """Refuse particles that overlap by more than ``tolerance`` of the smaller radius."""
+    s = state
+    if s.n < 2:
+        return
+    pi, pj, _ = build_pairs(s.x, s.r, 0.0, s.dim)
+    if not len(pi):
+        return
+    rmin = np.minimum(s.r[pi], s.r[pj])
+    depth = (s.r[pi] + s.r[pj] - np.linalg.norm(s.x[pj] - s.x[pi], axis=1)) / rmin
+    bad = np.flatnonzero(depth > tolerance)
+    if not len(bad):
+        return
+    k = int(bad[np.argmax(depth[bad])])
+    i, j = int(pi[k]), int(pj[k])
+    raise ValueError(
+        f"{len(bad)} pair(s) of particles overlap at the start by more than "
+        f"overlap_tolerance = {tolerance:g} of the smaller radius; the deepest: particles {i} "
+        f"and {j} (ids {int(s.id[i])}, {int(s.id[j])}) at {_fmt(s.x[i], s.dim)} and "
+        f"{_fmt(s.x[j], s.dim)} m, radii {s.r[i]:.3g} and {s.r[j]:.3g} m, overlap "
+        f"{depth[k]:.3g} of the smaller radius. The contacts would push them apart "
+        "violently: place them apart (or raise overlap_tolerance for a settled bed)"
+    )

@@ -32,15 +32,26 @@ class Material:
     friction: float = 0.3
     rolling_friction: float = 0.0
 
+    def __post_init__(self):
+        self.validate()
+
     def validate(self) -> None:
+        """Raise ValueError/TypeError naming the first bad attribute and its range."""
+        for name in ("E", "nu", "restitution", "friction", "rolling_friction"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+                raise TypeError(f"Material.{name} must be a number, got {v!r}")
+            if not np.isfinite(v):
+                raise ValueError(f"Material.{name} must be a finite number, got {v!r}")
         if not self.E > 0:
             raise ValueError(f"Material.E must be > 0 (Pa), got {self.E}")
         if not 0 <= self.nu < 0.5:
             raise ValueError(f"Material.nu must be in [0, 0.5), got {self.nu}")
         if not 0 < self.restitution <= 1:
             raise ValueError(f"Material.restitution must be in (0, 1], got {self.restitution}")
-        if self.friction < 0 or self.rolling_friction < 0:
-            raise ValueError("Material friction coefficients must be >= 0")
+        for name in ("friction", "rolling_friction"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"Material.{name} must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass
@@ -68,6 +79,10 @@ class PairTable:
                 walls): per-pair values that replace the means.
         """
         mats = [*materials, wall]
+        for k, m in enumerate(mats):
+            if not isinstance(m, Material):
+                what = "wall_material" if k == len(mats) - 1 else f"materials[{k}]"
+                raise TypeError(f"{what} must be a Material, got {type(m).__name__}: {m!r}")
         n = len(mats)
         E_star, G_star, beta, mu_f, mu_r = (np.zeros((n, n)) for _ in range(5))
         for a, ma in enumerate(mats):
@@ -93,12 +108,19 @@ class PairTable:
                 if "restitution" in vals:
                     e = vals["restitution"]
                     if not 0 < e <= 1:
-                        raise ValueError(f"pair override {(a, b)}: restitution must be in (0, 1]")
+                        raise ValueError(
+                            f"pair override {(a, b)}: restitution must be in (0, 1], got {e!r}"
+                        )
                     beta[i, j] = np.log(e) / np.sqrt(np.log(e) ** 2 + np.pi**2)
-                if "friction" in vals:
-                    mu_f[i, j] = vals["friction"]
-                if "rolling_friction" in vals:
-                    mu_r[i, j] = vals["rolling_friction"]
+                for key, arr in (("friction", mu_f), ("rolling_friction", mu_r)):
+                    if key in vals:
+                        v = vals[key]
+                        if not (np.isfinite(v) and v >= 0):
+                            raise ValueError(
+                                f"pair override {(a, b)}: {key} must be a finite number >= 0, "
+                                f"got {v!r}"
+                            )
+                        arr[i, j] = v
         return cls(E_star, G_star, beta, mu_f, mu_r)
 
 
@@ -130,27 +152,72 @@ class ParticleState:
     t_ext: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        if self.dim not in (2, 3):
-            raise ValueError(f"dim must be 2 or 3, got {self.dim}")
-        n = len(self.r)
-        self.x = _as3(self.x, n, "x")
-        self.v = _as3(self.v, n, "v")
-        self.w = _as3(self.w, n, "w")
-        self.r = np.ascontiguousarray(self.r, dtype=np.float64)
-        self.rho = np.ascontiguousarray(np.broadcast_to(self.rho, (n,)), dtype=np.float64)
-        self.type = np.ascontiguousarray(np.broadcast_to(self.type, (n,)), dtype=np.int32)
-        if np.any(self.r <= 0):
-            raise ValueError("particle radii must be > 0")
-        if np.any(self.rho <= 0):
-            raise ValueError("particle densities must be > 0")
+        if isinstance(self.dim, bool) or self.dim not in (2, 3):
+            raise ValueError(
+                f"ParticleState.dim must be 2 (disks) or 3 (spheres), got {self.dim!r}"
+            )
+        self.dim = int(self.dim)
+        r = _numbers(self.r, "r")
+        if r.ndim != 1:
+            raise ValueError(
+                f"ParticleState.r (radii) must be a 1-D array (N,), got shape {r.shape}"
+            )
+        n = len(r)
+        self.r = np.ascontiguousarray(r)
+        _finite_positive(self.r, "r", "radius", "m")
+        self.x = _as3(self.x, n, "x", self.dim)
+        self.v = _as3(self.v, n, "v", self.dim)
+        self.w = _as3(self.w, n, "w", self.dim)
+        for name, what in (("x", "position"), ("v", "velocity"), ("w", "angular velocity")):
+            a = getattr(self, name)
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+            if len(bad):
+                k = int(bad[0])
+                raise ValueError(
+                    f"ParticleState.{name}: particle {k} has a non-finite {what} "
+                    f"{a[k].tolist()} ({len(bad)} particle(s) in all): give finite values"
+                )
+        self.rho = _per_particle(self.rho, n, "rho", np.float64)
+        _finite_positive(self.rho, "rho", "density", "kg/m^3")
+        t = _per_particle(self.type, n, "type", None)
+        if t.size and (
+            not np.issubdtype(t.dtype, np.number) or np.any(t != np.round(t)) or t.dtype == bool
+        ):
+            raise ValueError(
+                f"ParticleState.type must hold integer material indices, got {t.tolist()[:5]}"
+            )
+        self.type = np.ascontiguousarray(t, dtype=np.int32)
+        if np.any(self.type < 0):
+            k = int(np.flatnonzero(self.type < 0)[0])
+            raise ValueError(
+                f"ParticleState.type: particle {k} has type {int(self.type[k])}; types are "
+                "indices into the DEM's materials, from 0"
+            )
         if self.dim == 2 and (np.any(self.x[:, 2] != 0) or np.any(self.v[:, 2] != 0)):
             raise ValueError("2D particles must have z = 0 and v_z = 0")
         if self.id is None:
             self.id = np.arange(n, dtype=np.int64)
-        if self.f_ext is None:
-            self.f_ext = np.zeros((n, 3))
-        if self.t_ext is None:
-            self.t_ext = np.zeros((n, 3))
+        else:
+            ids = np.asarray(self.id)
+            if ids.shape != (n,) or (n and not np.issubdtype(ids.dtype, np.integer)):
+                raise ValueError(
+                    f"ParticleState.id must be N = {n} integers, got shape {ids.shape}, "
+                    f"dtype {ids.dtype}"
+                )
+            if len(np.unique(ids)) != n:
+                raise ValueError("ParticleState.id must be unique (one id per particle)")
+            self.id = np.ascontiguousarray(ids, dtype=np.int64)
+        for name in ("f_ext", "t_ext"):
+            a = getattr(self, name)
+            if a is None:
+                setattr(self, name, np.zeros((n, 3)))
+            else:
+                a = np.asarray(a, dtype=np.float64)
+                if a.shape != (n, 3):
+                    raise ValueError(
+                        f"ParticleState.{name} must have shape (N, 3) = ({n}, 3), got {a.shape}"
+                    )
+                setattr(self, name, np.ascontiguousarray(a))
 
     @property
     def n(self) -> int:
@@ -181,13 +248,53 @@ class ParticleState:
         return np.sum(self.mass[:, None] * self.v, axis=0)
 
 
-def _as3(a, n, name):
-    a = np.asarray(a, dtype=np.float64)
-    if a.ndim != 2 or a.shape[0] != n or a.shape[1] not in (2, 3):
-        raise ValueError(f"{name} must have shape (N, 2) or (N, 3) with N = {n}, got {a.shape}")
+def _numbers(a, name):
+    try:
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"ParticleState.{name} must be numbers, got {a!r}") from None
+
+
+def _as3(a, n, name, dim=3):
+    a = _numbers(a, name)
+    cols = (2, 3) if dim == 2 else (3,)
+    if a.ndim != 2 or a.shape[0] != n or a.shape[1] not in cols:
+        want = "(N, 2) or (N, 3)" if dim == 2 else "(N, 3)"
+        hint = (
+            ": 2 components are for dim=2 (disks); pass dim=2, or give x, y and z"
+            if dim == 3 and a.ndim == 2 and a.shape == (n, 2)
+            else ""
+        )
+        raise ValueError(
+            f"ParticleState.{name} must have shape {want} with N = {n} (the length of r), "
+            f"got {a.shape}{hint}"
+        )
     out = np.zeros((n, 3))
     out[:, : a.shape[1]] = a
     return out
+
+
+def _per_particle(a, n, name, dtype):
+    """A scalar (the same for all) or one value per particle, as a contiguous (n,) array."""
+    arr = _numbers(a, name) if dtype is not None else np.asarray(a)
+    if arr.ndim == 0 or arr.shape == (1,):
+        arr = np.full(n, arr.reshape(-1)[0], dtype=arr.dtype)
+    if arr.shape != (n,):
+        raise ValueError(
+            f"ParticleState.{name} must be a scalar or have shape (N,) = ({n},) (the length "
+            f"of r), got shape {arr.shape}"
+        )
+    return np.ascontiguousarray(arr, dtype=dtype)
+
+
+def _finite_positive(a, name, what, unit):
+    bad = np.flatnonzero(~(np.isfinite(a) & (a > 0)))
+    if len(bad):
+        k = int(bad[0])
+        raise ValueError(
+            f"ParticleState.{name}: particle {k} has {what} {float(a[k])!r} {unit}; every {what} must "
+            f"be a finite number > 0 ({len(bad)} bad value(s))"
+        )
 
 
 def rayleigh_time(r: float, rho: float, material: Material) -> float:

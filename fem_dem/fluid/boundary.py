@@ -14,7 +14,7 @@ boundary (free slip).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +53,12 @@ class Inlet:
             raise ValueError(
                 f"Inlet profile must be 'uniform', 'parabolic' or a callable, got {self.profile!r}"
             )
+        for name in ("U", "ramp_time"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+                raise TypeError(f"Inlet {name} must be a number, got {v!r}")
+            if not np.isfinite(v):
+                raise ValueError(f"Inlet {name} must be finite, got {v!r}")
         if self.ramp_time < 0:
             raise ValueError(f"Inlet ramp_time must be >= 0, got {self.ramp_time}")
 
@@ -146,8 +152,33 @@ class InletFunction:
         self._t = key
 
 
+_TAG_NAMES = {1: "INLET", 2: "OUTLET", 3: "WALL", 4: "CYLINDER"}  # fem_dem.mesh.Tags
+
+
+def _tag_name(tag) -> str:
+    name = _TAG_NAMES.get(tag)
+    return f"{tag} (Tags.{name})" if name else str(tag)
+
+
+def _exterior_tags(msh, facet_tags, comm) -> tuple[set, int]:
+    """The tags found on the mesh's exterior facets (all ranks) and the number of
+    exterior facets without a tag. Collective."""
+    tdim = msh.topology.dim
+    msh.topology.create_connectivity(tdim - 1, tdim)
+    ext = dmesh.exterior_facet_indices(msh.topology)
+    nloc = msh.topology.index_map(tdim - 1).size_local
+    ext = ext[ext < nloc]  # owned facets: each counted once
+    tagged = np.isin(ext, facet_tags.indices)
+    values = facet_tags.values[np.searchsorted(facet_tags.indices, ext[tagged])]
+    tags = set().union(*comm.allgather(set(np.unique(values).tolist())))
+    return tags, comm.allreduce(int(np.count_nonzero(~tagged)))
+
+
 def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
     """Dirichlet BCs on the mixed space ``W`` (velocity block ``W.sub(0)`` ~ ``V``).
+
+    Every boundary tag of the mesh must have a condition (ValueError naming the ones
+    that have none, or a tag the mesh lacks). Collective.
 
     Returns:
         (bcs, inlets, natural_facets, tractions): the DirichletBC list, the
@@ -158,6 +189,11 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
     msh = W.mesh
     fdim = msh.topology.dim - 1
     gdim = msh.geometry.dim
+    if not isinstance(conditions, Mapping):
+        raise TypeError(
+            "boundary conditions must be a dict {facet tag: Inlet | Wall | Outlet | Symmetry}, "
+            f"got {type(conditions).__name__}"
+        )
     present = set(np.unique(facet_tags.values).tolist())
     present = set().union(*comm.allgather(present))
     unknown = set(conditions) - present
@@ -165,6 +201,21 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
         raise ValueError(
             f"boundary conditions name facet tags {sorted(unknown)} that the mesh does not have "
             f"(it has {sorted(present)}); fix the tags in the case's boundary conditions"
+        )
+    boundary_tags, untagged = _exterior_tags(msh, facet_tags, comm)
+    missing = sorted(boundary_tags - set(conditions))
+    if missing:
+        names = ", ".join(_tag_name(t) for t in missing)
+        raise ValueError(
+            f"the mesh's boundary tag(s) {names} have no boundary condition (the conditions "
+            f"give {sorted(conditions)}): a boundary left out would silently be traction-free; "
+            f"give each one Inlet, Wall, Outlet or Symmetry, e.g. conditions[{missing[0]}] = Wall()"
+        )
+    if untagged:
+        raise ValueError(
+            f"{untagged} boundary facet(s) of the mesh carry no facet tag, so no boundary "
+            "condition: they would silently be traction-free; tag every boundary of the mesh "
+            "(a physical group in gmsh) and give each tag a condition"
         )
     bcs, inlets, natural, tractions = [], [], [], []
     zero = fem.Function(V)

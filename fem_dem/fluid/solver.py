@@ -66,8 +66,19 @@ class FluidParameters:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"FluidParameters.{name} must be a positive number, got {v!r}")
-        if not self.eta > 0:
-            raise ValueError(f"FluidParameters.eta must be > 0, got {self.eta!r}")
+        if not (np.isfinite(self.eta) and self.eta > 0):
+            raise ValueError(f"FluidParameters.eta must be a finite number > 0, got {self.eta!r}")
+        if not isinstance(self.stabilization, bool | np.bool_):
+            raise TypeError(
+                f"FluidParameters.stabilization must be True or False, got {self.stabilization!r}"
+            )
+        if self.body_force is not None:
+            f = np.asarray(self.body_force, dtype=float)
+            if f.ndim != 1 or len(f) not in (2, 3) or not np.isfinite(f).all():
+                raise ValueError(
+                    "FluidParameters.body_force must be None or finite, one component per "
+                    f"space dimension (N/m^3), got {self.body_force!r}"
+                )
 
 
 @dataclass
@@ -110,9 +121,23 @@ class FluidSolver:
         degree: int = 2,
     ):
         self.params = params or FluidParameters()
+        if not isinstance(self.params, FluidParameters):
+            raise TypeError(f"params must be FluidParameters, got {type(params).__name__}")
         self.params.validate()
         if linear_solver not in KINDS:
             raise ValueError(f"linear_solver must be one of {KINDS}, got {linear_solver!r}")
+        if not (hasattr(tmesh, "mesh") and hasattr(tmesh, "facet_tags")):
+            raise TypeError(f"tmesh must be a fem_dem.mesh.TaggedMesh, got {type(tmesh).__name__}")
+        if isinstance(degree, bool) or not isinstance(degree, int) or degree < 2:
+            raise ValueError(
+                f"degree must be an integer >= 2 (velocity P_k, pressure P_k-1), got {degree!r}"
+            )
+        body = self.params.body_force
+        if body is not None and len(body) != tmesh.mesh.geometry.dim:
+            raise ValueError(
+                f"FluidParameters.body_force has {len(body)} components, the mesh is "
+                f"{tmesh.mesh.geometry.dim}D"
+            )
         msh = tmesh.mesh
         self.mesh, self.tmesh = msh, tmesh
         self.comm = msh.comm

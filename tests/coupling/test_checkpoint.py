@@ -75,7 +75,7 @@ def test_bad_restores_are_refused(tmp_path):
     sim.step()
     sim.checkpoint(tmp_path)
     other = make(MPI.COMM_SELF, "nonsmooth")
-    other.dem.add_wall((0.03, 0), (-1, 0))
+    other.dem.add_wall((0.04, 0), (-1, 0))  # one wall more (a wall through particles is refused)
     with pytest.raises(ValueError, match="walls"):
         other.restore(tmp_path)
     with pytest.raises(ValueError, match="checkpoint_dir"):

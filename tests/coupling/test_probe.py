@@ -18,7 +18,7 @@ def solver_with_fields(comm, dim):
         if dim == 2
         else box(comm, (0, 0, 0), (1, 1, 1), (4, 5, 3))
     )
-    s = FluidSolver(tm, {Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
+    s = FluidSolver(tm, {Tags.INLET: Outlet(), Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
     u = s.solution.sub(0).collapse()
     if dim == 2:  # quadratic velocity (in P2), linear pressure (in P1)
         u.interpolate(lambda x: np.vstack([1 + x[0] ** 2 - x[0] * x[1], 2 * x[1] ** 2 - x[0]]))

@@ -196,7 +196,9 @@ def test_energy_conserved_elastic_box():
 
 def test_time_step_warning_and_bad_input():
     s = pair_state()
-    with pytest.warns(UserWarning, match="Rayleigh"):
+    with pytest.warns(UserWarning, match="Rayleigh"):  # 0.58 Rayleigh times: marginal
+        DEM(s, [Material(E=1e9)], dt=5e-6)
+    with pytest.raises(ValueError, match="Rayleigh times.*sub-steps"):  # 11.7: would blow up
         DEM(s, [Material(E=1e9)], dt=1e-4)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -259,8 +261,8 @@ def test_buoyant_weight():
         s = ParticleState(
             x=[[0, 0, 0]], v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=[R], rho=RHO, type=0
         )
-        dem = DEM(s, [Material()], gravity=(0, 0, -9.81), dt=1e-4, fluid_density=rho_f)
-        dem.step(100)
+        dem = DEM(s, [Material()], gravity=(0, 0, -9.81), dt=2e-5, fluid_density=rho_f)
+        dem.step(500)
         assert s.v[0, 2] == pytest.approx(-9.81 * (1 - rho_f / RHO) * 0.01, abs=1e-15)
 
 

@@ -110,7 +110,7 @@ def test_bad_parameters_are_named():
     with pytest.raises(ValueError, match="mu"):
         FluidParameters(mu=-1.0).validate()
     tm = rectangle(MPI.COMM_WORLD, (0, 0), (L, H), (4, 2))
-    s = FluidSolver(tm, {Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
+    s = FluidSolver(tm, {Tags.INLET: Outlet(), Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
     with pytest.raises(ValueError, match="time step"):
         s.step(0.0)
     assert isinstance(fem.Function(s.V), fem.Function)

@@ -14,7 +14,7 @@ from fem_dem.mesh import Tags, rectangle
 
 def write_known_fields(path, comm):
     tm = rectangle(comm, (0, 0), (2, 1), (8, 4))
-    s = FluidSolver(tm, {Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
+    s = FluidSolver(tm, {Tags.INLET: Outlet(), Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
     with FieldWriter(s, path) as out:
         for t in (0.0, 0.5):
             u = s.solution.sub(0).collapse()
