@@ -50,6 +50,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fem_dem import case as cs
+from fem_dem.checks import ParticleOutsideFluid
 
 __all__ = ["Run", "run_command"]
 
@@ -1002,11 +1003,13 @@ class Run:
         try:
             while sim.t < t_end - 1e-12 * dt:
                 t0 = time.perf_counter()
-                nan = 0
+                nan, left = 0, None
                 try:
                     sim.step()
                 except FloatingPointError as e:
                     nan, self.message = 1, str(e)
+                except ParticleOutsideFluid as e:  # the step is complete: report it below
+                    left = e
                 step += 1
                 row = self.row(time.perf_counter() - t0)
                 series.write(**row)
@@ -1017,7 +1020,9 @@ class Run:
                         + "; reduce time.dt or check the boundary conditions",
                         finite=False,
                     )
-                self.check_state()
+                self.check_state()  # names the boundary the particle left through
+                if left is not None:
+                    raise Stop(str(left))
                 done = sim.t >= t_end - 1e-12 * dt
                 output = step % o.every == 0 or done
                 if output:

@@ -9,7 +9,8 @@ One coupled step of size ``dt``:
 3. mesh -> particles: u(x_i), grad p(x_i), hydrodynamic force and torque
    (``HydrodynamicForces``), stored in ``state.f_ext``/``state.t_ext``;
 4. ``n_sub`` DEM sub-steps of ``dt / n_sub`` with that force held fixed;
-5. particles past the outlet plane are removed and counted.
+5. particles past the outlet plane are removed and counted; any other particle whose
+   centre left the fluid mesh stops the run (``fem_dem.checks.ParticleOutsideFluid``).
 
 Before 1, the injectors (``fem_dem.coupling.injection``) add the particles due at the
 step's start time; until the first comes the fluid runs alone.
@@ -27,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fem_dem.checks import check_particles_in_fluid
 from fem_dem.coupling.forces import ForceReport, HydrodynamicForces
 from fem_dem.coupling.injection import Injector
 from fem_dem.coupling.parameters import CouplingParameters
@@ -87,6 +89,8 @@ class Simulation:
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0
         self.last_report: ForceReport | None = None
+        # a particle outside the fluid would get no fluid force and fall on silently
+        check_particles_in_fluid(fluid.mesh, dem.state)
         self.injectors: list[Injector] = []
         for inj in injectors or []:
             self.add_injector(inj)
@@ -123,6 +127,8 @@ class Simulation:
             if out.any():
                 self.removed += int(out.sum())
                 self.dem.remove(out)
+        # only the outlet lets particles out (ParticleOutsideFluid otherwise)
+        check_particles_in_fluid(self.fluid.mesh, s, t=self.t, outlet_x=self.outlet_x)
 
     def run(
         self,

@@ -26,7 +26,9 @@ def setup(comm, dim, d, centres, sink="drag", smoothing=0.0, **coupling):
         else box(comm, (0, 0, 0), (1, 1, 1), (10, 10, 10))
     )
     s = FluidSolver(
-        tm, {Tags.WALL: Wall(), Tags.OUTLET: Outlet()}, FluidParameters(rho=1000.0, mu=1e-3, K=1e-6)
+        tm,
+        {Tags.INLET: Outlet(), Tags.WALL: Wall(), Tags.OUTLET: Outlet()},
+        FluidParameters(rho=1000.0, mu=1e-3, K=1e-6),
     )
     u = s.solution.sub(0).collapse()
     if dim == 2:
