@@ -252,7 +252,7 @@ class SectionProbe:
     41 x 41 grid in 3D, inside the bounding box); the cells are found once. Collective."""
 
     def __init__(self, fluid, x0: float, lo, hi):
-        from dolfinx import geometry
+        from fem_dem.fluid.probes import owned_cells
 
         msh = fluid.mesh
         dim = msh.geometry.dim
@@ -266,17 +266,7 @@ class SectionProbe:
         pts[:, 0] = x0
         for k in range(1, dim):
             pts[:, k] = grid[k - 1].ravel()
-        tree = geometry.bb_tree(msh, msh.topology.dim)
-        coll = geometry.compute_colliding_cells(
-            msh, geometry.compute_collisions_points(tree, pts), pts
-        )
-        nloc = msh.topology.index_map(msh.topology.dim).size_local
-        cells = np.full(len(pts), -1, dtype=np.int32)
-        for i in range(len(pts)):
-            links = coll.links(i)
-            own = links[links < nloc]
-            if len(own):
-                cells[i] = own[0]
+        cells = owned_cells(msh, pts)
         self.pts, self.cells, self.found = pts, cells, cells >= 0
         self.comm = msh.comm
         self.dim = dim

@@ -292,8 +292,8 @@ def _finite_positive(a, name, what, unit):
     if len(bad):
         k = int(bad[0])
         raise ValueError(
-            f"ParticleState.{name}: particle {k} has {what} {float(a[k])!r} {unit}; every {what} must "
-            f"be a finite number > 0 ({len(bad)} bad value(s))"
+            f"ParticleState.{name}: particle {k} has {what} {float(a[k])!r} {unit}; every "
+            f"{what} must be a finite number > 0 ({len(bad)} bad value(s))"
         )
 
 

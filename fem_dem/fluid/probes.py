@@ -12,7 +12,24 @@ import numpy as np
 from dolfinx import geometry
 from mpi4py import MPI
 
-__all__ = ["cross_section_mean", "evaluate", "gather_from_owners"]
+__all__ = ["cross_section_mean", "evaluate", "gather_from_owners", "owned_cells"]
+
+
+def owned_cells(msh, pts: np.ndarray) -> np.ndarray:
+    """For points ``pts`` (n, 3): an owned local cell of this rank that holds each one
+    (bounding-box tree, colliding cells), -1 where none does. Local."""
+    tree = geometry.bb_tree(msh, msh.topology.dim)
+    colliding = geometry.compute_colliding_cells(
+        msh, geometry.compute_collisions_points(tree, pts), pts
+    )
+    nloc = msh.topology.index_map(msh.topology.dim).size_local
+    cells = np.full(len(pts), -1, dtype=np.int32)
+    for i in range(len(pts)):
+        links = colliding.links(i)
+        owned = links[links < nloc]
+        if len(owned):
+            cells[i] = owned[0]
+    return cells
 
 
 def evaluate(f, points: np.ndarray) -> np.ndarray:
@@ -29,16 +46,7 @@ def evaluate(f, points: np.ndarray) -> np.ndarray:
     comm = msh.comm
     pts = np.zeros((len(points), 3))
     pts[:, : np.shape(points)[1]] = points
-    tree = geometry.bb_tree(msh, msh.topology.dim)
-    candidates = geometry.compute_collisions_points(tree, pts)
-    colliding = geometry.compute_colliding_cells(msh, candidates, pts)
-    nloc = msh.topology.index_map(msh.topology.dim).size_local
-    cells = np.full(len(pts), -1, dtype=np.int32)
-    for i in range(len(pts)):
-        links = colliding.links(i)
-        owned = links[links < nloc]
-        if len(owned):
-            cells[i] = owned[0]
+    cells = owned_cells(msh, pts)
     vs = f.function_space.value_size if hasattr(f.function_space, "value_size") else 1
     vals = np.zeros((len(pts), vs))
     found = cells >= 0

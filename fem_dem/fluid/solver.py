@@ -498,26 +498,25 @@ class FluidSolver:
             f = f + (s(ufl.SpatialCoordinate(msh), self.t_const) if callable(s) else s)
         return f
 
-    def residual(self, u, p, v, q, b=None, dudt=None, dt=None):
-        """The weak residual of ``forms.navier_stokes`` with this solver's coefficients,
-        stabilization switch and quadrature (no outlet tractions)."""
-        return navier_stokes_residual(
-            u,
-            p,
-            v,
-            q,
+    def _residual_coefficients(self) -> dict:
+        """The coefficients, stabilization switch and quadrature every residual takes."""
+        return dict(
             rho=self.rho,
             mu=self.mu,
             sigma=self.sigma,
             u_s=self.u_s,
             f=self.f,
             h=self.h,
-            b=b,
-            dudt=dudt,
-            dt=dt,
             stabilization=self.params.stabilization,
             dx=self.dx,
             tau_resistance=self.exchange_resistance,
+        )
+
+    def residual(self, u, p, v, q, b=None, dudt=None, dt=None):
+        """The weak residual of ``forms.navier_stokes`` with this solver's coefficients,
+        stabilization switch and quadrature (no outlet tractions)."""
+        return navier_stokes_residual(
+            u, p, v, q, b=b, dudt=dudt, dt=dt, **self._residual_coefficients()
         )
 
     def _traction_terms(self, v):

@@ -87,20 +87,12 @@ class VANSSolver(FluidSolver):
             v,
             q,
             alpha=self.alpha,
-            rho=self.rho,
-            mu=self.mu,
-            sigma=self.sigma,
-            u_s=self.u_s,
-            f=self.f,
-            h=self.h,
             b=b,
             dudt=dudt,
             dt=dt,
             alpha_rate=rate,
             g=self._g(),
-            stabilization=self.params.stabilization,
-            dx=self.dx,
-            tau_resistance=self.exchange_resistance,
+            **self._residual_coefficients(),
         )
 
     def step(self, dt: float):

@@ -11,8 +11,9 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, VANSSolver, Wall
-from fem_dem.fluid.verification import convergence_rates, errors, mms_vans
+from fem_dem.fluid.verification import errors, mms_vans
 from fem_dem.mesh import Tags, box, rectangle
+from tests.fluid.test_mms import assert_rates
 
 MU = 0.1
 
@@ -34,14 +35,6 @@ def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD
     s.solve_steady(convection=convection)
     x = ufl.SpatialCoordinate(s.mesh)
     return np.array(errors(s, case.u_ufl(x), case.p_ufl(x)))
-
-
-def assert_rates(Ns, E, minimum):
-    h = 1.0 / np.asarray(Ns, float)
-    for k, (name, rmin) in enumerate(zip(("u L2", "u H1", "p L2"), minimum, strict=True)):
-        r = convergence_rates(E[:, k], h)
-        print(f"{name}: errors {E[:, k]}, rates {r}")
-        assert np.all(r >= rmin), f"{name} rates {r} below {rmin}"
 
 
 @pytest.mark.mms
