@@ -51,11 +51,13 @@ from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.checks import ParticleOutsideFluid
+from fem_dem.coupling.simulation import checkpoint_loads
 
 __all__ = ["Run", "run_command"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CASE, EXIT_STOPPED = 0, 1, 2, 3
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+CAP_STEPS = 50  # consecutive steps at the contact solver's cap before the run warns
 SPEED_FACTOR = 20.0  # the automatic speed limit: this times the case's velocity scale
 TOUCH = 0.02  # deposit: touching means a gap below this fraction of the smaller radius
 
@@ -487,26 +489,6 @@ def versions() -> dict:
 
 
 # ----------------------------------------------------------------------- checkpoints
-def _valid_checkpoint(sub: Path, comm) -> bool:
-    """Every file of the step folder ``sub`` loads (the fluid, the particles, the meta
-    data) on every rank; a checkpoint of the older per-rank fluid format only on the
-    number of ranks that wrote it. Collective."""
-    ok = True
-    try:
-        meta = json.loads((sub / "meta.json").read_text())
-        fluid = "fluid.npz"
-        if not (sub / fluid).exists():  # the format before fluid.npz: one file per rank
-            ok = meta.get("ranks") == comm.size
-            fluid = f"fluid_rank{comm.rank}.npz"
-        for name in (fluid, "particles.npz"):
-            with np.load(sub / name, allow_pickle=False) as d:
-                for k in d.files:
-                    np.asarray(d[k])
-    except Exception:  # any unreadable, truncated or missing file
-        ok = False
-    return bool(comm.allreduce(int(not ok), op=MPI.MAX) == 0)
-
-
 def restore_newest_valid(sim, directory: Path, log) -> float:
     """Restore the newest checkpoint in ``directory`` whose files all load; a damaged
     newest one is skipped (and ``latest`` pointed at the one restored). Collective."""
@@ -517,7 +499,7 @@ def restore_newest_valid(sim, directory: Path, log) -> float:
     if latest in [s.name for s in subs]:  # the one 'latest' names first
         subs.sort(key=lambda s: s.name != latest)
     for sub in subs:
-        if _valid_checkpoint(sub, comm):
+        if checkpoint_loads(sub, comm):
             if sub.name != latest:
                 log(
                     f"checkpoint {latest or '(none)'} is damaged or incomplete: resuming from "
@@ -710,6 +692,7 @@ class Run:
             }
         scale, _ = cs.velocity_scale(case)
         self.speed_limit = case.time.speed_limit or SPEED_FACTOR * scale
+        self._capped = 0  # consecutive steps at the contact solver's cap
         self.scale = scale
         return self.sim
 
@@ -817,6 +800,24 @@ class Run:
         self.comm.barrier()
 
     # --------------------------------------------------------------- checks
+    def _check_contact_cap(self, t) -> None:
+        """Warn (once, in the log) when the non-smooth contact solver has ended at its
+        iteration cap for CAP_STEPS steps in a row: its contacts are then not resolved
+        (overlaps, energy). The same on every rank (the DEM is replicated)."""
+        dem = self.sim.dem
+        if dem.contact != "nonsmooth":
+            return
+        it, res = dem.last_nonsmooth
+        capped = it >= dem.max_iterations and res > 0
+        self._capped = self._capped + 1 if capped else 0
+        if self._capped == CAP_STEPS:
+            self.log(
+                f"warning: the non-smooth contact solver ended at its cap of "
+                f"{dem.max_iterations} iterations in each of the last {CAP_STEPS} steps (t = "
+                f"{t:.6g} s): raise contacts.max_iterations or omega, or reduce time.dt",
+                err=True,
+            )
+
     def check_state(self) -> None:
         """Raise Stop if a particle left the fluid other than through the outlet, a value
         is not finite, or a speed exceeds the limit. Collective (same verdict everywhere)."""
@@ -840,6 +841,7 @@ class Run:
                     f"({self._limit_text()}); reduce time.dt, check the contacts and forces, or "
                     "raise time.speed_limit"
                 )
+        self._check_contact_cap(t)
         u = self.sim.fluid.velocity_values()
         sp = np.sqrt((u**2).sum(axis=1)) if len(u) else np.zeros(1)
         sp = np.where(np.isfinite(sp), sp, np.inf)

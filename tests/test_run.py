@@ -409,3 +409,18 @@ def test_a_run_resumes_on_another_number_of_ranks(mpi_tmp_path):
                 final_particles(out), final_particles(one), rtol=1e-8, atol=1e-14
             )
     comm.barrier()
+
+
+def test_a_contact_solver_at_its_cap_is_reported(case_file, tmp_path, monkeypatch):
+    """Touching disks and a non-smooth solver capped at one iteration: after CAP_STEPS
+    capped steps in a row the log says so, with the fix; the run goes on."""
+    from fem_dem import runner
+
+    monkeypatch.setattr(runner, "CAP_STEPS", 3)
+    out = tmp_path / "capped"
+    sets = ["contacts.max_iterations=1", "particles.jitter=0", "particles.spacing=1.0"]
+    sets.append("time.t_end=0.012")
+    args = ["run", str(case_file), "--out", str(out)]
+    assert main(args + [a for x in sets for a in ("--set", x)]) == 0
+    log = (out / "run.log").read_text()
+    assert "contact solver ended at its cap of 1 iterations in each of the last 3 steps" in log

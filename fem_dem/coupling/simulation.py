@@ -24,9 +24,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
+from mpi4py import MPI
 
 from fem_dem.checks import check_particles_in_fluid
 from fem_dem.coupling.forces import ForceReport, HydrodynamicForces
@@ -209,21 +211,31 @@ class Simulation:
     def restore(self, directory: str | Path) -> float:
         """Continue from the newest checkpoint in ``directory`` (written by a run set up
         the same way, on any number of ranks; one of the older per-rank format on the
-        same number). Returns its time. Collective."""
+        same number). If the one ``latest`` names does not load (damaged, truncated), the
+        newest older one that does is used, with a warning. Returns its time.
+        Collective."""
         root = Path(directory)
         latest = root / "latest"
         if not latest.exists():
             raise FileNotFoundError(f"no checkpoint in {root} (no 'latest' file)")
-        sub = root / latest.read_text().strip()
-        meta = json.loads((sub / "meta.json").read_text())
+        name = latest.read_text().strip()
+        older = sorted((s for s in root.glob("step_*") if s.name < name), reverse=True)
         comm = self.fluid.comm
-        per_rank = not (sub / "fluid.npz").exists()  # the format before fluid.npz
-        if per_rank and meta["ranks"] != comm.size:
+        for sub in [root / name, *older]:
+            if checkpoint_loads(sub, comm):
+                break
+        else:
+            _refuse_other_rank_count(root / name, comm)
             raise ValueError(
-                f"the checkpoint in {sub} has the fluid per rank (the format before "
-                f"fluid.npz), written by {meta['ranks']} ranks; restore it with mpirun -n "
-                f"{meta['ranks']} (this run has {comm.size})"
+                f"no checkpoint in {root} loads: {name} and the {len(older)} older one(s) are "
+                "damaged or incomplete"
             )
+        if sub.name != name:
+            warnings.warn(
+                f"checkpoint {name} in {root} is damaged or incomplete: restoring {sub.name}",
+                stacklevel=2,
+            )
+        per_rank = not (sub / "fluid.npz").exists()  # the format before fluid.npz
         with np.load(sub / "particles.npz") as d:
             particles = dict(d)
         # a checkpoint without injectors (or from before them): these start afresh
@@ -244,6 +256,41 @@ class Simulation:
                 {key[len(prefix) :]: v for key, v in particles.items() if key.startswith(prefix)}
             )
         return self.t
+
+
+def _refuse_other_rank_count(sub: Path, comm) -> None:
+    """A checkpoint of the older per-rank format written on another number of ranks is
+    refused with that number (it is not damaged)."""
+    try:
+        meta = json.loads((Path(sub) / "meta.json").read_text())
+    except Exception:
+        return
+    if not (Path(sub) / "fluid.npz").exists() and meta.get("ranks") != comm.size:
+        raise ValueError(
+            f"the checkpoint in {sub} has the fluid per rank (the format before "
+            f"fluid.npz), written by {meta['ranks']} ranks; restore it with mpirun -n "
+            f"{meta['ranks']} (this run has {comm.size})"
+        )
+
+
+def checkpoint_loads(sub: Path, comm) -> bool:
+    """Every file of the checkpoint folder ``sub`` loads (the fluid, the particles, the
+    meta data) on every rank; a checkpoint of the older per-rank fluid format only on the
+    number of ranks that wrote it. Collective."""
+    ok = True
+    try:
+        meta = json.loads((Path(sub) / "meta.json").read_text())
+        fluid = "fluid.npz"
+        if not (Path(sub) / fluid).exists():  # the format before fluid.npz: one file per rank
+            ok = meta.get("ranks") == comm.size
+            fluid = f"fluid_rank{comm.rank}.npz"
+        for name in (fluid, "particles.npz"):
+            with np.load(Path(sub) / name, allow_pickle=False) as d:
+                for k in d.files:
+                    np.asarray(d[k])
+    except Exception:  # any unreadable, truncated or missing file
+        ok = False
+    return bool(comm.allreduce(int(not ok), op=MPI.MAX) == 0)
 
 
 def _gather_rows(comm, a: np.ndarray) -> np.ndarray | None:

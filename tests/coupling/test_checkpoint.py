@@ -82,6 +82,27 @@ def test_bad_restores_are_refused(tmp_path):
         sim.run(1.0, checkpoint_every=2)
 
 
+def test_a_damaged_newest_checkpoint_falls_back_to_the_older(tmp_path):
+    """The newest checkpoint truncated (a crash while a disk filled up): restore warns
+    and continues from the older one, exactly as a restore of that one would; both
+    damaged: a clear error, not a zip error."""
+    sim = make(MPI.COMM_SELF, "nonsmooth")
+    sim.step()
+    sim.checkpoint(tmp_path)
+    sim.step()
+    newest = sim.checkpoint(tmp_path)
+    older = sorted(tmp_path.glob("step_*"))[0]
+    data = (newest / "fluid.npz").read_bytes()
+    (newest / "fluid.npz").write_bytes(data[: len(data) // 2])
+    again = make(MPI.COMM_SELF, "nonsmooth")
+    with pytest.warns(UserWarning, match=f"restoring {older.name}"):
+        t = again.restore(tmp_path)
+    assert t == pytest.approx(DT) and again.fluid.n_steps == 1
+    (older / "particles.npz").write_bytes(b"not a zip file")
+    with pytest.raises(ValueError, match="no checkpoint .* loads"):
+        make(MPI.COMM_SELF, "nonsmooth").restore(tmp_path)
+
+
 def test_restore_into_another_mesh_is_refused(tmp_path):
     sim = make(MPI.COMM_SELF, "nonsmooth")
     sim.step()
