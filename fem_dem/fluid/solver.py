@@ -618,7 +618,10 @@ class FluidSolver:
         self._dt_prev = dt
         self.t = t_new
         self.n_steps += 1
-        if not np.all(np.isfinite(self.solution.x.array)):
+        # every rank raises, or none does (a rank alone would leave the others waiting
+        # in the next collective call)
+        finite = bool(np.all(np.isfinite(self.solution.x.array)))
+        if not self.comm.allreduce(finite, op=MPI.LAND):
             raise FloatingPointError(f"fluid solution is not finite at t = {t_new:g}")
         return StepInfo(t1 - t0, t2 - t1, self._ksp.getIterationNumber())
 
