@@ -59,6 +59,7 @@ since ``p`` is the hydrodynamic pressure.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -207,6 +208,7 @@ class HydrodynamicForces:
         self.point_sink = PointSink(solver, projector.loc) if self.sink == "drag" else None
         self.smoothing_length = float(params.smoothing_length)
         self._vans = self.sink == "vans"
+        self._warned_cells = False
         if self._vans and not hasattr(solver, "set_void_fraction"):
             raise ValueError(
                 "unresolved_sink='vans' needs the volume-averaged fluid: build the fluid as "
@@ -381,6 +383,25 @@ class HydrodynamicForces:
         s.set_exchange_cells(np.unique(K.cells))
         return beta, K
 
+    def _warn_small_cells(self, state, ratio) -> None:
+        """VANS averages over cells: warn once when a particle sits in a cell smaller
+        than 1.5 d (d/h > 1/1.5) while the smoothing length is below 1.5 d."""
+        small = np.flatnonzero(ratio > 1 / 1.5)
+        if self._warned_cells or not len(small):
+            return
+        k = int(small[np.argmax(ratio[small])])
+        d = 2 * state.r[k]
+        if self.smoothing_length >= 1.5 * d:
+            return
+        self._warned_cells = True
+        warnings.warn(
+            f"VANS: particle {int(state.id[k])} (d = {d:.3g} m) is in a cell of h = "
+            f"{d / ratio[k]:.3g} m, smaller than 1.5 d ({len(small)} particles so): the void "
+            f"fraction is then not an average over many particles; raise smoothing_length "
+            f"(now {self.smoothing_length:.3g} m) to 2 d or more, or use coarser cells",
+            stacklevel=3,
+        )
+
     def _set_fluid_void_fraction(self, phi) -> None:
         """VANS: the solver's void fraction, 1 minus the spread solid fraction ``phi``
         (owned cells) projected onto P1 (lumped mass), bounded below by
@@ -403,6 +424,9 @@ class HydrodynamicForces:
         s, P, comm, g = self.solver, self.projector, self.solver.comm, self.gdim
         n_own = P.loc.num_owned
         resolved, ratio = self._classify(state)
+        if self._vans:  # VANS: every particle is unresolved, by definition
+            resolved[:] = False
+            self._warn_small_cells(state, ratio)
         pen = np.arange(state.n) if self.sink == "penalty" else np.flatnonzero(resolved)
         vols = P.volumes(state, None if len(pen) == state.n else pen)
         vol_all = vols[0] if len(pen) == state.n else P.solid_volume(state)

@@ -63,3 +63,29 @@ def test_vans_settling_reaches_the_terminal_velocity(dim):
     assert v[-1] == pytest.approx(vt, rel=0.02)
     np.testing.assert_allclose(v[len(v) // 2 :], v_ode[len(v) // 2 :], rtol=0.01)
     assert amin < 1.0
+
+
+def test_vans_warns_of_cells_smaller_than_the_particles_and_resolves_none():
+    """A particle in cells smaller than 1.5 d: one warning naming the smoothing length;
+    with L = 2 d none; no particle is resolved (penalized) in VANS, whatever d/h."""
+    import warnings
+
+    from fem_dem.coupling import HydrodynamicForces, ParticleProbe, SolidProjector
+
+    comm = MPI.COMM_WORLD
+    tm = rectangle(comm, (0, 0), (0.01, 0.01), (20, 20))  # h = 0.7 mm
+    walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
+    fluid = VANSSolver(tm, walls, FluidParameters())
+    x = np.array([[0.005, 0.005, 0.0], [0.002, 0.003, 0.0]])
+    z = np.zeros((2, 3))
+    st = ParticleState(x=x, v=z, w=z.copy(), r=np.full(2, 1e-3), rho=2500.0, type=0, dim=2)
+    for L, warns in ((1e-3, True), (4e-3, False)):
+        cp = CouplingParameters(unresolved_sink="vans", smoothing_length=L)
+        hf = HydrodynamicForces(fluid, SolidProjector(fluid.mesh), ParticleProbe(fluid), cp)
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            sink = hf.prepare(st)
+            hf.prepare(st)
+        msgs = [str(m.message) for m in w if "smoothing_length" in str(m.message)]
+        assert len(msgs) == (1 if warns else 0), msgs
+        assert not sink.resolved.any() and np.nanmax(sink.d_over_h) > 2
