@@ -296,7 +296,8 @@ class CouplingSection:
     )
     unresolved_sink: str = K(
         _CP.unresolved_sink,
-        "drag (point forces), penalty, or averaged (dense regions: spread over a ball)",
+        "drag (point forces), penalty, averaged (dense regions: spread over a ball), or "
+        "vans (the volume-averaged fluid and coupling)",
         choices=SINKS,
     )
     smoothing_length: float = K(
@@ -305,6 +306,9 @@ class CouplingSection:
     kernel_order: int = K(_CP.kernel_order, "quadrature order of that ball", ge=1, le=16)
     ball_order: int = K(
         _CP.ball_order, "3D quadrature order of the averaged sink's ball", ge=1, le=16
+    )
+    void_fraction_filter: float = K(
+        _CP.void_fraction_filter, "vans: Helmholtz filter length of the void fraction", "m", ge=0
     )
     projection_order: int = K(
         _CP.projection_order, "quadrature order of the 3D solid fraction", ge=1, le=16
@@ -1212,19 +1216,21 @@ def check(case: Case) -> list[Problem]:
 
 
 def _check_coupling(cs: CouplingSection) -> list[Problem]:
-    out = []
+    """The section as a whole first (keys that only go together, e.g. the vans sink and a
+    smoothing length); if it fails, each key alone, to name the bad ones."""
     values = dataclasses.asdict(cs)
+    try:
+        CouplingParameters(**values)
+        return []
+    except ValueError as e:
+        whole = Problem("coupling", str(e).replace("CouplingParameters.", "coupling."))
+    out = []
     for k, v in values.items():
         try:
             CouplingParameters(**{k: v})
         except ValueError as e:
             out.append(Problem(f"coupling.{k}", str(e).replace("CouplingParameters.", "coupling.")))
-    if not out:
-        try:
-            CouplingParameters(**values)
-        except ValueError as e:
-            out.append(Problem("coupling", str(e).replace("CouplingParameters.", "coupling.")))
-    return out
+    return out or [whole]
 
 
 def _overlaps_band(box, f: FilterSection) -> bool:

@@ -624,11 +624,13 @@ class Run:
 
     def build(self):
         from fem_dem.coupling import Simulation
-        from fem_dem.fluid import FluidSolver
+        from fem_dem.fluid import FluidSolver, VANSSolver
 
         case = self.case
         tm, names, filter_tag = build_mesh(case, self.comm)
-        fluid = FluidSolver(
+        # the VANS coupling needs the volume-averaged fluid
+        solver = VANSSolver if case.coupling.unresolved_sink == "vans" else FluidSolver
+        fluid = solver(
             tm,
             boundary_conditions(case, names),
             cs.fluid_parameters(case),

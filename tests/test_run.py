@@ -424,3 +424,15 @@ def test_a_contact_solver_at_its_cap_is_reported(case_file, tmp_path, monkeypatc
     assert main(args + [a for x in sets for a in ("--set", x)]) == 0
     log = (out / "run.log").read_text()
     assert "contact solver ended at its cap of 1 iterations in each of the last 3 steps" in log
+
+
+def test_a_vans_case_runs(case_file, tmp_path):
+    """coupling.unresolved_sink = "vans": the run builds the volume-averaged fluid and
+    finishes; the particles fall (the drag and weight act) and none is resolved."""
+    out = tmp_path / "vans"
+    sets = ['coupling.unresolved_sink="vans"', "coupling.smoothing_length=1.2e-3"]
+    sets.append("time.t_end=0.02")
+    args = ["run", str(case_file), "--out", str(out)]
+    assert main(args + [a for x in sets for a in ("--set", x)]) == 0
+    last = rows(out)[-1]
+    assert int(last["particles"]) == 6 and float(last["max_particle_speed"]) > 0

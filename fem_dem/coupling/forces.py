@@ -236,6 +236,23 @@ class HydrodynamicForces:
             lumped.scatter_reverse(la.InsertMode.add)
             lumped.scatter_forward()
             self._lumped = lumped.array.copy()
+            self._filter = None
+            Ls = float(params.void_fraction_filter)
+            if Ls > 0:  # Helmholtz: (phi_s, v) + Ls^2 (grad phi_s, grad v) = (phi, v)
+                from dolfinx.fem import petsc as fpetsc
+                from petsc4py import PETSc
+
+                w1 = ufl.TrialFunction(P1)
+                A = fpetsc.assemble_matrix(
+                    fem.form((w1 * v1 + Ls**2 * ufl.inner(ufl.grad(w1), ufl.grad(v1))) * ufl.dx)
+                )
+                A.assemble()
+                ksp = PETSc.KSP().create(msh.comm)
+                ksp.setOperators(A)
+                ksp.setType("cg")
+                ksp.getPC().setType("jacobi")
+                ksp.setTolerances(rtol=1e-12, atol=0.0, max_it=1000)
+                self._filter = (ksp, A, fem.Function(P1), fpetsc.create_vector(self._phi_form))
         if self.sink == "drag" and self.smoothing_length > 0:
             ref, wq = particle_quadrature(g, params.kernel_order)
             self._kernel = (ref, wq / wq.sum())  # nodes and normalized weights of the ball
@@ -404,15 +421,31 @@ class HydrodynamicForces:
 
     def _set_fluid_void_fraction(self, phi) -> None:
         """VANS: the solver's void fraction, 1 minus the spread solid fraction ``phi``
-        (owned cells) projected onto P1 (lumped mass), bounded below by
-        ``min_void_fraction``. Collective."""
+        (owned cells) projected onto P1 (lumped mass), or filtered by the Helmholtz
+        filter of ``void_fraction_filter``, bounded below by ``min_void_fraction``.
+        Collective."""
         n_own = len(phi)
         self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0)
         self._phi_cells.x.scatter_forward()
-        vec = fem.assemble_vector(self._phi_form)
-        vec.scatter_reverse(la.InsertMode.add)
-        vec.scatter_forward()
-        a = 1.0 - vec.array / self._lumped
+        if self._filter is not None:  # the Helmholtz filter (void_fraction_filter)
+            from dolfinx.fem import petsc as fpetsc
+            from petsc4py import PETSc
+
+            ksp, _, phi_s, b = self._filter
+            with b.localForm() as loc:
+                loc.set(0.0)
+            fpetsc.assemble_vector(b, self._phi_form)
+            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            ksp.solve(b, phi_s.x.petsc_vec)
+            if ksp.getConvergedReason() < 0:
+                raise RuntimeError("the void fraction's Helmholtz filter did not converge")
+            phi_s.x.scatter_forward()
+            a = 1.0 - phi_s.x.array
+        else:
+            vec = fem.assemble_vector(self._phi_form)
+            vec.scatter_reverse(la.InsertMode.add)
+            vec.scatter_forward()
+            a = 1.0 - vec.array / self._lumped
         self.solver.set_void_fraction(np.clip(a, self.params.min_void_fraction, 1.0))
 
     # ------------------------------------------------------------------- steps

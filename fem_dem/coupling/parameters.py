@@ -47,6 +47,10 @@ class CouplingParameters:
             nodes; in 2D its overlaps with the cells are exact). The ball covers many
             cells: at d/h = 1.1 and L = d, order 4 (128 nodes) put the ball void
             fraction of a packed bed at 0.553 for 0.5, order 8 at 0.50.
+        void_fraction_filter: VANS only: 0, or the length L_s (m) of a Helmholtz filter
+            ``phi_s - L_s^2 lap phi_s = phi`` (P1, natural boundary condition: the solid
+            volume is kept) applied to the spread solid fraction before it becomes the
+            fluid's void fraction; about 2 d smooths a fluidized bed's void fraction.
         projection_order: quadrature order of the particle volume in the 3D solid
             fraction (2D overlaps are exact; at least 2 in 3D).
         min_void_fraction: lower bound of the local void fraction a dense closure sees
@@ -63,6 +67,7 @@ class CouplingParameters:
     smoothing_length: float = 0.0
     kernel_order: int = 2
     ball_order: int = 8
+    void_fraction_filter: float = 0.0
     projection_order: int = 4
     min_void_fraction: float = 0.3
     void_fraction_3d: bool = True
@@ -100,6 +105,16 @@ class CouplingParameters:
                 f"CouplingParameters.unresolved_sink={self.unresolved_sink!r} spreads each "
                 "particle over a ball: give its radius smoothing_length > 0 (m), e.g. twice "
                 "the particle diameter"
+            )
+        if not (np.isfinite(self.void_fraction_filter) and self.void_fraction_filter >= 0):
+            raise ValueError(
+                "CouplingParameters.void_fraction_filter must be >= 0 (m), "
+                f"got {self.void_fraction_filter!r}"
+            )
+        if self.void_fraction_filter > 0 and self.unresolved_sink != "vans":
+            raise ValueError(
+                "CouplingParameters.void_fraction_filter filters the VANS void fraction: it "
+                f"needs unresolved_sink='vans' (got {self.unresolved_sink!r})"
             )
         if not (np.isfinite(self.min_void_fraction) and 0 < self.min_void_fraction < 1):
             raise ValueError(

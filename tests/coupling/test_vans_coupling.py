@@ -89,3 +89,36 @@ def test_vans_warns_of_cells_smaller_than_the_particles_and_resolves_none():
         msgs = [str(m.message) for m in w if "smoothing_length" in str(m.message)]
         assert len(msgs) == (1 if warns else 0), msgs
         assert not sink.resolved.any() and np.nanmax(sink.d_over_h) > 2
+
+
+def test_helmholtz_filter_keeps_the_solid_volume_and_smooths():
+    """void_fraction_filter = L_s: the filtered solid fraction holds the particles'
+    volume (the natural boundary condition; 1e-10) and is smoother (a lower peak) than
+    the unfiltered one."""
+    import ufl
+    from dolfinx import fem
+
+    from fem_dem.coupling import HydrodynamicForces, ParticleProbe, SolidProjector
+
+    comm = MPI.COMM_WORLD
+    tm = rectangle(comm, (0, 0), (0.02, 0.02), (10, 10))
+    walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
+    rng = np.random.default_rng(2)
+    x = np.zeros((12, 3))
+    x[:, :2] = 0.008 + rng.uniform(0, 0.004, (12, 2))
+    z = np.zeros((12, 3))
+    st = ParticleState(x=x, v=z, w=z.copy(), r=np.full(12, 2e-4), rho=2500.0, type=0, dim=2)
+    peaks, volumes = [], []
+    for Ls in (0.0, 2e-3):
+        fluid = VANSSolver(tm, walls, FluidParameters())
+        cp = CouplingParameters(
+            unresolved_sink="vans", smoothing_length=8e-4, void_fraction_filter=Ls
+        )
+        HydrodynamicForces(fluid, SolidProjector(fluid.mesh), ParticleProbe(fluid), cp).prepare(st)
+        solid = 1.0 - fluid.alpha
+        volumes.append(comm.allreduce(fem.assemble_scalar(fem.form(solid * ufl.dx)), op=MPI.SUM))
+        peaks.append(comm.allreduce(float((1.0 - fluid.alpha.x.array).max()), op=MPI.MAX))
+    total = st.volume.sum()
+    assert volumes[1] == pytest.approx(total, rel=1e-10)
+    assert volumes[0] == pytest.approx(total, rel=1e-10)  # the lumped projection too
+    assert peaks[1] < 0.5 * peaks[0]
