@@ -1003,18 +1003,21 @@ def check(case: Case) -> list[Problem]:
     # particles
     p = case.particles
     diameters, densities, mats = [], [], []
+
+    def material(section, index):  # a material index past the [[contacts.material]] list
+        if index >= nmat:
+            problems.append(
+                Problem(
+                    f"{section}.material",
+                    f"is {index} but there are {nmat} [[contacts.material]] (indices from 0)",
+                )
+            )
+
     if p.kind != "none":
         diameters.append(p.diameter)
         densities.append(p.density)
         mats.append(p.material)
-        if p.material >= nmat:
-            problems.append(
-                Problem(
-                    "particles.material",
-                    f"is {p.material} but there are {nmat} "
-                    "[[contacts.material]] (indices from 0)",
-                )
-            )
+        material("particles", p.material)
     if "particles.gravity" in case.given or case.dim == 2:
         _vec(case, "particles.gravity", p.gravity, problems)
     if p.kind == "lattice":
@@ -1086,14 +1089,7 @@ def check(case: Case) -> list[Problem]:
         diameters.append(inj.diameter)
         densities.append(inj.density)
         mats.append(inj.material)
-        if inj.material >= nmat:
-            problems.append(
-                Problem(
-                    "injection.material",
-                    f"is {inj.material} but there are {nmat} "
-                    "[[contacts.material]] (indices from 0)",
-                )
-            )
+        material("injection", inj.material)
         box = _box(case, "injection", inj.lo, inj.hi, problems)
         if not isinstance(inj.velocity, str):
             _vec(case, "injection.velocity", inj.velocity, problems)
