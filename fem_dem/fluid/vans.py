@@ -28,14 +28,29 @@ class VANSSolver(FluidSolver):
     """FluidSolver of the volume-averaged equations (model A).
 
     Args (besides FluidSolver's):
+        superficial_inlet: the inlets' velocity is the superficial one (the flow rate of
+            the Navier-Stokes case): the interstitial velocity there is ``U / alpha``
+            (a bed resting on the distributor gets the flow rate asked for). False: the
+            given velocity is the interstitial one (manufactured solutions).
         alpha_rate: keep the ``d(alpha)/dt`` term of the continuity equation (BDF of
             the void fraction's history, the velocity's scheme); False drops it.
         mass_source: a mass source ``g`` (1/s) in ``d(alpha)/dt + div(alpha u) = g``:
             a UFL scalar or a callable ``g(x, t)`` (manufactured solutions), or None.
     """
 
-    def __init__(self, tmesh, conditions, params=None, *, alpha_rate=True, mass_source=None, **kw):
+    def __init__(
+        self,
+        tmesh,
+        conditions,
+        params=None,
+        *,
+        alpha_rate=True,
+        mass_source=None,
+        superficial_inlet=True,
+        **kw,
+    ):
         super().__init__(tmesh, conditions, params, **kw)
+        self.superficial_inlet = bool(superficial_inlet)
         P1 = fem.functionspace(self.mesh, ("Lagrange", 1))
         self.alpha = fem.Function(P1, name="void_fraction")
         self.alpha_n = fem.Function(P1, name="void_fraction_n")
@@ -43,6 +58,12 @@ class VANSSolver(FluidSolver):
         for f in (self.alpha, self.alpha_n, self.alpha_nm1):
             f.x.array[:] = 1.0
         self.alpha_rate = bool(alpha_rate)
+        # alpha in every component of the velocity space (the inlet's scaling)
+        self._alpha_V = fem.Function(self.V)
+        gdim = self.mesh.geometry.dim
+        self._alpha_expr = fem.Expression(
+            ufl.as_vector([self.alpha] * gdim), self.V.element.interpolation_points()
+        )
         self.mass_source = mass_source
 
     def set_void_fraction(self, alpha) -> None:
@@ -69,6 +90,19 @@ class VANSSolver(FluidSolver):
         if self.n_steps == 0:
             self.alpha_n.x.array[:] = self.alpha.x.array
             self.alpha_nm1.x.array[:] = self.alpha.x.array
+
+    def update_boundary_data(self, t: float, steady: bool = False) -> None:
+        """The inflow at time t; with ``superficial_inlet`` divided by the void fraction at
+        the inlet (the same flow rate whatever the particles there)."""
+        if not self.superficial_inlet:
+            return super().update_boundary_data(t, steady)
+        for inlet in self._inlets:
+            inlet._t = None  # recompute: alpha may have changed since
+        super().update_boundary_data(t, steady)
+        if self._inlets:
+            self._alpha_V.interpolate(self._alpha_expr)  # alpha in every velocity component
+            for inlet in self._inlets:
+                inlet.u.x.array[:] /= self._alpha_V.x.array
 
     def _g(self):
         g = self.mass_source

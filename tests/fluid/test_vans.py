@@ -26,7 +26,7 @@ def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD
     else:
         tm = box(comm, (0, 0, 0), (1, 1, 1), (N, N, N))
     params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, stabilization=stabilization)
-    s = VANSSolver(tm, case.dirichlet_conditions(), params)
+    s = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False)
     s.set_void_fraction(case.alpha)
     s.source = case.source(s, convection=convection)
     s.mass_source = case.mass_source(s)
@@ -116,3 +116,23 @@ def test_bad_void_fraction_is_refused():
         s.set_void_fraction(np.ones(3))
     with pytest.raises(ValueError, match="VANSSolver"):
         s.load_state_dict(channel(MPI.COMM_SELF, FluidSolver).state_dict())
+
+
+def test_the_inlet_gives_the_superficial_flow_rate():
+    """A void fraction of 0.5 at the inlet (a bed on the distributor): the interstitial
+    inflow is twice the given velocity, so the flux of alpha u is the flow rate of the
+    Navier-Stokes case (to round-off); with superficial_inlet=False it is half."""
+    dip = lambda x: 1.0 - 0.5 * (x[0] < 0.004)  # noqa: E731
+    flux = {}
+    for sup in (True, False):
+        s = channel(MPI.COMM_SELF, VANSSolver, superficial_inlet=sup)
+        s.set_void_fraction(dip)
+        s.step(2e-3)
+        flux[sup] = s.fluid_mass_balance(Tags.INLET, Tags.OUTLET)["inflow"]
+    ns = channel(MPI.COMM_SELF, FluidSolver)
+    ns.step(2e-3)
+    ds = ufl.Measure("ds", domain=ns.mesh, subdomain_data=ns.tmesh.facet_tags)
+    n = ufl.FacetNormal(ns.mesh)
+    q = -fem.assemble_scalar(fem.form(ufl.dot(ufl.split(ns.solution)[0], n) * ds(Tags.INLET)))
+    assert flux[True] == pytest.approx(q, rel=1e-10)
+    assert flux[False] == pytest.approx(0.5 * q, rel=1e-10)
