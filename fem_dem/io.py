@@ -41,13 +41,15 @@ class FieldWriter:
         Qo = fem.functionspace(msh, basix.ufl.element("Lagrange", cell, deg))
         self.u_out = fem.Function(Vo, name="u")
         self.p_out = fem.Function(Qo, name="p")
+        vans = getattr(solver, "alpha", None) is not None
+        self.alpha_out = fem.Function(Qo, name="void_fraction") if vans else None
         self.file = XDMFFile(solver.comm, str(self.path), "a" if append else "w")
         if not append:
             self.file.write_mesh(msh)
 
     def write(self, t: float) -> None:
         """Append u, p, chi_s (penalized solid fraction) and solid_fraction (all
-        particles) at time t."""
+        particles) at time t, and for a VANSSolver its void_fraction."""
         s = self.solver
         self.u_out.interpolate(s.solution.sub(0))
         self.p_out.interpolate(s.solution.sub(1))
@@ -55,6 +57,9 @@ class FieldWriter:
         self.file.write_function(self.p_out, t)
         self.file.write_function(s.chi, t)
         self.file.write_function(s.solid_fraction, t)
+        if self.alpha_out is not None:  # VANS: the fluid's void fraction
+            self.alpha_out.interpolate(s.alpha)
+            self.file.write_function(self.alpha_out, t)
 
     def close(self) -> None:
         self.file.close()

@@ -136,3 +136,14 @@ def test_the_inlet_gives_the_superficial_flow_rate():
     q = -fem.assemble_scalar(fem.form(ufl.dot(ufl.split(ns.solution)[0], n) * ds(Tags.INLET)))
     assert flux[True] == pytest.approx(q, rel=1e-10)
     assert flux[False] == pytest.approx(0.5 * q, rel=1e-10)
+
+
+def test_fields_file_holds_the_void_fraction(tmp_path):
+    """FieldWriter on a VANSSolver also writes the void fraction (ParaView)."""
+    from fem_dem.io import FieldWriter
+
+    s = channel(MPI.COMM_SELF, VANSSolver)
+    s.set_void_fraction(lambda x: 1.0 - 0.3 * (x[0] > 0.02))
+    with FieldWriter(s, tmp_path / "f.xdmf") as out:
+        out.write(0.0)
+    assert 'Name="void_fraction"' in (tmp_path / "f.xdmf").read_text()
