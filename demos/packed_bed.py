@@ -1,11 +1,12 @@
 """A fixed bed of unresolved spheres (3D): pressure drop against Ergun, Re 0.1 to 100.
 
 The Brinkman method's unresolved regime with the averaged sink (docs/method.md
-section 4): a simple cubic lattice of 2 mm spheres at porosity 0.5, ten layers deep,
-fills a channel whose four sides are free-slip planes halfway between lattice rows (so
-the bed stands for an unbounded one); the liquid enters uniformly at the superficial
-velocity U and the steady Navier-Stokes flow through the frozen bed is solved, the
-drag coefficients iterated to a fixed point with the flow (they are lagged in a time
+section 4), or VANS (``--method vans``, section 3): a simple cubic lattice of 2 mm
+spheres at porosity 0.5, ten layers deep, fills a channel whose four sides are
+free-slip planes halfway between lattice rows (so the bed stands for an unbounded
+one); the liquid enters uniformly at the superficial velocity U and the steady
+Navier-Stokes flow through the frozen bed is solved, the drag coefficients iterated to
+a fixed point with the flow (they are lagged in a time
 step). The pressure drop is compared with Ergun's
 
     dp / L = 150 mu (1 - eps)^2 U / (eps^3 d^2) + 1.75 rho (1 - eps) U^2 / (eps^3 d)
@@ -18,9 +19,11 @@ alpha = 0.8, so the comparison tests the coupling, not the closure) and the othe
 (their own fixed-bed resistances differ from Ergun's: docs/method.md section 4).
 
     tools/run python3 demos/packed_bed.py [--re 0.1,1,10,100] [--cells 1,2] [--laws ...]
+        [--method brinkman|vans] [--smoothing L/d] [--shift s]
 
 ``--cells`` is the number of mesh cubes per lattice spacing (six tetrahedra each; d/h
-about 0.57 per cube): every mesh is unresolved. Outputs: the table on screen,
+about 0.57 per cube): every mesh is unresolved. ``--shift`` moves the lattice along the
+flow by that fraction of a spacing (off the cubes). Outputs: the table on screen,
 output/packed_bed.csv; the last line says whether Gidaspow's bulk met 5 % of Ergun.
 """
 
