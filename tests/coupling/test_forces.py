@@ -261,3 +261,21 @@ def test_forces_parallel_equal_serial(smoothing):
     Fs, Ts, _ = ser[2].compute(ser[1], ser[3])
     np.testing.assert_allclose(Fp, Fs, rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(Tp, Ts, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+@pytest.mark.parametrize("dim", [2, 3])
+def test_averaged_forces_parallel_equal_serial(dim):
+    """The averaged sink on 2 ranks (balls across the partition): the same forces and
+    void fractions as serially."""
+    centres = [[0.3, 0.3, 0.3], [0.7, 0.5, 0.4], [0.5, 0.52, 0.6], [0.2, 0.7, 0.5]]
+    centres.append([0.5, 0.5, 0.5])
+    d = [0.3, 0.05, 0.05, 0.06, 0.05] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.06]
+    kw = dict(sink="averaged", smoothing=0.1, drag_law="beetstra")
+    par = setup(MPI.COMM_WORLD, dim, d, centres, **kw)
+    ser = setup(MPI.COMM_SELF, dim, d, centres, **kw)
+    Fp, _, rp = par[2].compute(par[1], par[3])
+    Fs, _, rs = ser[2].compute(ser[1], ser[3])
+    np.testing.assert_allclose(Fp, Fs, rtol=1e-9, atol=1e-12 * np.abs(Fs).max())
+    np.testing.assert_allclose(rp.void_fraction, rs.void_fraction, rtol=1e-12)

@@ -14,7 +14,7 @@ from fem_dem.fluid import FluidParameters, VANSSolver, Wall
 from fem_dem.mesh import Tags, box, rectangle
 
 
-def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0):
+def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0, comm=None):
     """One particle released at rest in a closed water box of n cells per side, coupled
     by VANS for n_tau response times: (times, speeds, ODE speeds, fluid alpha range)."""
     from fem_dem.coupling.drag import drag_coefficient
@@ -25,7 +25,7 @@ def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0):
     vol = np.pi * d**2 / 4 if dim == 2 else np.pi * d**3 / 6
     tau = rho_p * vol / drag_coefficient(vt, d / 2, rho_f, mu, dim, law)
     dt = tau / per_tau
-    comm = MPI.COMM_WORLD
+    comm = comm or MPI.COMM_WORLD
     tm = (
         rectangle(comm, (0, 0), (L, L), (n, n))
         if dim == 2
@@ -122,3 +122,12 @@ def test_helmholtz_filter_keeps_the_solid_volume_and_smooths():
     assert volumes[1] == pytest.approx(total, rel=1e-10)
     assert volumes[0] == pytest.approx(total, rel=1e-10)  # the lumped projection too
     assert peaks[1] < 0.5 * peaks[0]
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_vans_settling_two_ranks_equal_serial():
+    """The VANS coupled loop on 2 ranks follows the serial one (1e-8)."""
+    _, v_par, *_ = settle_vans(2, n_tau=2.0, comm=MPI.COMM_WORLD)
+    _, v_ser, *_ = settle_vans(2, n_tau=2.0, comm=MPI.COMM_SELF)
+    np.testing.assert_allclose(v_par, v_ser, rtol=1e-8)
