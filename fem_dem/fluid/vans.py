@@ -58,6 +58,7 @@ class VANSSolver(FluidSolver):
         for f in (self.alpha, self.alpha_n, self.alpha_nm1):
             f.x.array[:] = 1.0
         self.alpha_rate = bool(alpha_rate)
+        self._history_set = False
         # alpha in every component of the velocity space (the inlet's scaling)
         self._alpha_V = fem.Function(self.V)
         gdim = self.mesh.geometry.dim
@@ -69,8 +70,9 @@ class VANSSolver(FluidSolver):
     def set_void_fraction(self, alpha) -> None:
         """The void fraction of the next step: P1 dof values (local, with ghosts), a
         callable ``x -> values`` (as for ``interpolate``), or a Function to interpolate.
-        Before the first step it is also the history (a bed at rest). Values must lie
-        in (0, 1]. Collective."""
+        The first one given before the first step is also the history (the void fraction
+        at t = 0: a bed at rest, unless another one is set for the first step). Values
+        must lie in (0, 1]. Collective."""
         if callable(alpha) and not isinstance(alpha, fem.Function):
             self.alpha.interpolate(alpha)
         elif isinstance(alpha, fem.Function):
@@ -87,9 +89,10 @@ class VANSSolver(FluidSolver):
         bad = ~((self.alpha.x.array > 0) & (self.alpha.x.array <= 1))
         if self.comm.allreduce(int(bad.sum())):
             raise ValueError("the void fraction must lie in (0, 1] (NaN or a value outside)")
-        if self.n_steps == 0:
+        if self.n_steps == 0 and not self._history_set:
             self.alpha_n.x.array[:] = self.alpha.x.array
             self.alpha_nm1.x.array[:] = self.alpha.x.array
+            self._history_set = True
 
     def update_boundary_data(self, t: float, steady: bool = False) -> None:
         """The inflow at time t; with ``superficial_inlet`` divided by the void fraction at
@@ -165,6 +168,7 @@ class VANSSolver(FluidSolver):
             f = getattr(self, name)
             f.x.array[dofs] = np.asarray(d[f"fluid_calpha{suffix}"])[rows[local]]
             f.x.scatter_forward()
+        self._history_set = True
 
     def fluid_mass_balance(self, tag_in: int, tag_out: int) -> dict:
         """Flux of ``alpha u`` through two tagged boundaries and the volume integral of
