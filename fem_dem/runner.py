@@ -832,8 +832,7 @@ class Run:
                     f"particle {int(s.id[k])} has a non-finite position or velocity at "
                     f"t = {t:.6g} s (x = {s.x[k].tolist()}, v = {s.v[k].tolist()})"
                 )
-            self._check_left(s, t)
-            self._check_in_mesh(s, t)
+            self._check_left(s, t)  # a particle in a hole of the mesh: Simulation.step
             sp = np.linalg.norm(s.v, axis=1)
             k = int(np.argmax(sp))
             if sp[k] > self.speed_limit:
@@ -903,16 +902,6 @@ class Run:
             "particles out: check the walls, the time step (a particle may jump a wall in one "
             "step) and the forces"
         )
-
-    def _check_in_mesh(self, s, t) -> None:
-        """A particle in no cell of the mesh (e.g. in a hole: a cylinder of a gmsh mesh)
-        left the fluid too. Collective."""
-        from fem_dem.checks import ParticleOutsideFluid, check_particles_in_fluid
-
-        try:
-            check_particles_in_fluid(self.sim.fluid.mesh, s, t=t, outlet_x=self.outlet_x)
-        except ParticleOutsideFluid as e:
-            raise Stop(str(e)) from None
 
     # --------------------------------------------------------------- the loop
     def execute(self) -> int:

@@ -136,6 +136,11 @@ class InletFunction:
         vals[0] = inlet.U * shape
         return vals
 
+    def invalidate(self) -> None:
+        """The next ``update`` recomputes the inflow even at the same time (a caller that
+        rescales the values, e.g. by a void fraction that changed)."""
+        self._t = None
+
     def update(self, t: float, steady: bool = False) -> None:
         """Interpolate the inflow at time t (``steady``: at its full, ramped-up value)."""
         key = (t, steady)

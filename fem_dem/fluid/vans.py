@@ -73,9 +73,7 @@ class VANSSolver(FluidSolver):
         The first one given before the first step is also the history (the void fraction
         at t = 0: a bed at rest, unless another one is set for the first step). Values
         must lie in (0, 1]. Collective."""
-        if callable(alpha) and not isinstance(alpha, fem.Function):
-            self.alpha.interpolate(alpha)
-        elif isinstance(alpha, fem.Function):
+        if callable(alpha) or isinstance(alpha, fem.Function):
             self.alpha.interpolate(alpha)
         else:
             a = np.asarray(alpha, dtype=float)
@@ -100,7 +98,7 @@ class VANSSolver(FluidSolver):
         if not self.superficial_inlet:
             return super().update_boundary_data(t, steady)
         for inlet in self._inlets:
-            inlet._t = None  # recompute: alpha may have changed since
+            inlet.invalidate()  # the values are rescaled below: recompute them
         super().update_boundary_data(t, steady)
         if self._inlets:
             self._alpha_V.interpolate(self._alpha_expr)  # alpha in every velocity component
