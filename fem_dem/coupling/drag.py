@@ -115,6 +115,13 @@ class DragLaw(abc.ABC):
         speed = np.linalg.norm(w, axis=-1)
         return np.asarray(self.beta(speed, r, rho_f, mu, dim, alpha))[..., None] * w
 
+    def _dense_reynolds(self, alpha, slip_speed, r, rho_f, mu):
+        """The checked void fraction, the superficial-slip ``Re = alpha rho |w| d / mu``
+        and the radius, as arrays (the dense closures' common start)."""
+        a = self._alpha(alpha)
+        Re0, r = _reynolds(slip_speed, r, rho_f, mu)
+        return a, a * Re0, r
+
     def _alpha(self, alpha):
         """The void fraction as an array, checked to lie in (0, 1)."""
         if alpha is None:
@@ -202,9 +209,7 @@ class DiFelice(DragLaw):
         return 3.7 - 0.65 * np.exp(-((1.5 - lg) ** 2) / 2)
 
     def beta(self, slip_speed, r, rho_f: float, mu: float, dim: int, alpha=None):
-        a = self._alpha(alpha)
-        Re0, r = _reynolds(slip_speed, r, rho_f, mu)
-        Re = a * Re0
+        a, Re, r = self._dense_reynolds(alpha, slip_speed, r, rho_f, mu)
         # log10 of 0 is -inf; at 1e-300 the exponential is already 0
         lg = np.log10(np.maximum(Re, 1e-300))
         xi = self.exponent(a, lg)
@@ -294,9 +299,7 @@ class KochHill(DragLaw):
     dense: ClassVar[bool] = True
 
     def beta(self, slip_speed, r, rho_f: float, mu: float, dim: int, alpha=None):
-        a = self._alpha(alpha)
-        Re0, r = _reynolds(slip_speed, r, rho_f, mu)
-        Re = a * Re0
+        a, Re, r = self._dense_reynolds(alpha, slip_speed, r, rho_f, mu)
         phi = 1.0 - a
         num = 1.0 + 3.0 * np.sqrt(phi / 2) + 135.0 / 64.0 * phi * np.log(phi) + 16.14 * phi
         f0_dilute = num / (1.0 + 0.681 * phi - 8.48 * phi**2 + 8.16 * phi**3)
@@ -348,9 +351,7 @@ class Beetstra(DragLaw):
     dense: ClassVar[bool] = True
 
     def beta(self, slip_speed, r, rho_f: float, mu: float, dim: int, alpha=None):
-        a = self._alpha(alpha)
-        Re0, r = _reynolds(slip_speed, r, rho_f, mu)
-        Re = a * Re0
+        a, Re, r = self._dense_reynolds(alpha, slip_speed, r, rho_f, mu)
         phi = 1.0 - a
         f0 = 10.0 * phi / a**2 + a**2 * (1.0 + 1.5 * np.sqrt(phi))
         # F_1 times Re^(1/2 + 2 phi) over and under: every power of Re positive

@@ -298,6 +298,19 @@ def _node_offset(ca, sa, r, ref_pts, k):
     )
 
 
+@numba.njit(cache=True, inline="always")
+def _node_cell(x, i, ca, sa, r_i, ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps):
+    """Node k of particle i: its cell (-1 outside) and its offset from the centre; ``p``
+    (1, gdim) is scratch."""
+    ox, oy, oz = _node_offset(ca, sa, r_i, ref_pts, k)
+    p[0, 0] = x[i, 0] + ox
+    p[0, 1] = x[i, 1] + oy
+    if p.shape[1] == 3:
+        p[0, 2] = x[i, 2] + oz
+    c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
+    return c, ox, oy, oz
+
+
 @numba.njit(cache=True)
 def _deposit(
     x,
@@ -332,12 +345,9 @@ def _deposit(
         ca, sa = _azimuth(ids[i])
         scale = r[i] ** dim * wscale[i]
         for k in range(m):
-            ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
-            p[0, 0] = x[i, 0] + ox
-            p[0, 1] = x[i, 1] + oy
-            if gdim == 3:
-                p[0, 2] = x[i, 2] + oz
-            c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
+            c, ox, oy, oz = _node_cell(
+                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps
+            )
             if c < 0 or c >= num_owned:
                 continue
             wt = ref_w[k] * scale
@@ -359,10 +369,7 @@ def _node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, membe
     for i in range(n):
         ca, sa = _azimuth(ids[i])
         for k in range(m):
-            ox, oy, oz = _node_offset(ca, sa, r[i], ref_pts, k)
-            p[0, 0] = x[i, 0] + ox
-            p[0, 1] = x[i, 1] + oy
-            if gdim == 3:
-                p[0, 2] = x[i, 2] + oz
-            out[i, k] = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
+            out[i, k] = _node_cell(
+                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps
+            )[0]
     return out
