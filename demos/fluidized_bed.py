@@ -28,7 +28,6 @@ import argparse
 import time
 
 import numpy as np
-from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from fem_dem.io import write_table
@@ -76,16 +75,11 @@ def run(
     from fem_dem.dem import DEM, Material, ParticleState, rayleigh_time
     from fem_dem.fluid import FluidParameters, Inlet, Outlet, Symmetry, VANSSolver
     from fem_dem.fluid.probes import evaluate
-    from fem_dem.mesh import TaggedMesh, Tags, box
+    from fem_dem.mesh import Tags, box, retag_walls
 
     U = u_over_umf * wen_yu_umf()
-    tm = box(comm, (0, 0, 0), (H, W, W), CELLS)
-    msh, tags = tm.mesh, tm.facet_tags
-    values = tags.values.copy()
-    for tag, (axis, pos) in zip(SIDES[1:], ((1, W), (2, 0.0), (2, W)), strict=True):
-        f = dmesh.locate_entities_boundary(msh, 2, lambda x, a=axis, p=pos: np.isclose(x[a], p))
-        values[np.isin(tags.indices, f) & (values == Tags.WALL)] = tag
-    tm = TaggedMesh(msh, dmesh.meshtags(msh, 2, tags.indices, values))
+    planes = dict(zip(SIDES[1:], ((1, W), (2, 0.0), (2, W)), strict=True))  # one per side
+    tm = retag_walls(box(comm, (0, 0, 0), (H, W, W), CELLS), planes)
     bcs = {Tags.INLET: Inlet(U=U, profile="uniform", ramp_time=0.05), Tags.OUTLET: Outlet()}
     bcs.update({t: Symmetry() for t in SIDES})
     # slow flow through a bed (cell Reynolds number ~ 70, held by the drag): Galerkin

@@ -33,7 +33,6 @@ import argparse
 import time
 
 import numpy as np
-from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from fem_dem.io import write_table
@@ -83,21 +82,15 @@ def bed_pressure_drop(
     from fem_dem.dem import ParticleState
     from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Symmetry, VANSSolver
     from fem_dem.fluid.probes import evaluate
-    from fem_dem.mesh import TaggedMesh, Tags, box
+    from fem_dem.mesh import Tags, box, retag_walls
 
     U = re * MU / (RHO * D)
     L = (UP + LAYERS + DOWN) * S
     W = ROWS * S
     n = (cells * (UP + LAYERS + DOWN), cells * ROWS, cells * ROWS)
-    tm = box(comm, (0, 0, 0), (L, W, W), n)
-    msh, tags = tm.mesh, tm.facet_tags
-    values = tags.values.copy()
     # one tag per free-slip plane: y = 0 keeps WALL, y = W, z = 0, z = W get their own
-    for tag, (axis, pos) in zip(SIDES[1:], ((1, W), (2, 0.0), (2, W)), strict=True):
-        f = dmesh.locate_entities_boundary(msh, 2, lambda x, a=axis, p=pos: np.isclose(x[a], p))
-        sel = np.isin(tags.indices, f) & (values == Tags.WALL)
-        values[sel] = tag
-    tm = TaggedMesh(msh, dmesh.meshtags(msh, 2, tags.indices, values))
+    planes = dict(zip(SIDES[1:], ((1, W), (2, 0.0), (2, W)), strict=True))
+    tm = retag_walls(box(comm, (0, 0, 0), (L, W, W), n), planes)
     bcs = {Tags.INLET: Inlet(U=U, profile="uniform"), Tags.OUTLET: Outlet()}
     bcs.update({t: Symmetry() for t in SIDES})
     solver = VANSSolver if method == "vans" else FluidSolver

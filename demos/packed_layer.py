@@ -27,7 +27,6 @@ import argparse
 import time
 
 import numpy as np
-from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from fem_dem.io import write_table
@@ -79,18 +78,12 @@ def layer_pressure_drop(
     from fem_dem.dem import ParticleState
     from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Symmetry
     from fem_dem.fluid.probes import cross_section_mean
-    from fem_dem.mesh import TaggedMesh, Tags, rectangle
+    from fem_dem.mesh import Tags, rectangle, retag_walls
 
     leg = D / ratio / np.sqrt(2)  # right triangles: the cell diameter is the hypotenuse
     n = (max(1, round(L / leg)), max(1, round(H / leg)))
-    tm = rectangle(comm, (0, 0), (L, H), n)
     # the top side gets a tag of its own: each free-slip side is one plane
-    tags = tm.facet_tags
-    msh = tm.mesh
-    top = dmesh.locate_entities_boundary(msh, 1, lambda x: np.isclose(x[1], H))
-    values = tags.values.copy()
-    values[np.isin(tags.indices, top)] = TOP
-    tm = TaggedMesh(msh, dmesh.meshtags(msh, 1, tags.indices, values))
+    tm = retag_walls(rectangle(comm, (0, 0), (L, H), n), {TOP: (1, H)})
     bcs = {
         Tags.INLET: Inlet(U=U, profile="uniform"),
         Tags.WALL: Symmetry(),

@@ -15,7 +15,15 @@ from mpi4py import MPI
 
 from meshes import geometries
 
-__all__ = ["TaggedMesh", "Tags", "box", "dfg_channel", "filter_channel", "rectangle"]
+__all__ = [
+    "TaggedMesh",
+    "Tags",
+    "box",
+    "dfg_channel",
+    "filter_channel",
+    "rectangle",
+    "retag_walls",
+]
 
 
 class Tags:
@@ -59,6 +67,19 @@ def _tag_box_facets(msh: dmesh.Mesh, lo, hi) -> dmesh.MeshTags:
     v = np.concatenate(values)
     order = np.argsort(f)
     return dmesh.meshtags(msh, fdim, f[order].astype(np.int32), v[order].astype(np.int32))
+
+
+def retag_walls(tm: TaggedMesh, planes: dict) -> TaggedMesh:
+    """``tm`` with the WALL facets on each axis-aligned plane ``x[axis] = pos`` retagged,
+    ``planes = {tag: (axis, pos)}``: e.g. one tag per free-slip side (a Symmetry
+    condition holds on one plane). Collective."""
+    msh, tags = tm.mesh, tm.facet_tags
+    fdim = msh.topology.dim - 1
+    values = tags.values.copy()
+    for tag, (axis, pos) in planes.items():
+        f = dmesh.locate_entities_boundary(msh, fdim, lambda x, a=axis, p=pos: np.isclose(x[a], p))
+        values[np.isin(tags.indices, f) & (values == Tags.WALL)] = tag
+    return TaggedMesh(msh, dmesh.meshtags(msh, fdim, tags.indices, values), tm.cell_tags)
 
 
 def rectangle(comm: MPI.Comm, lo, hi, n, diagonal: str = "right") -> TaggedMesh:
