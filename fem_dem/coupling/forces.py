@@ -65,7 +65,9 @@ from dataclasses import dataclass
 import numpy as np
 import ufl
 from dolfinx import fem, la
+from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from fem_dem.coupling.drag import get_law, void_fraction_3d
 from fem_dem.coupling.geometry import particle_quadrature
@@ -239,9 +241,6 @@ class HydrodynamicForces:
             self._filter = None
             Ls = float(params.void_fraction_filter)
             if Ls > 0:  # Helmholtz: (phi_s, v) + Ls^2 (grad phi_s, grad v) = (phi, v)
-                from dolfinx.fem import petsc as fpetsc
-                from petsc4py import PETSc
-
                 w1 = ufl.TrialFunction(P1)
                 A = fpetsc.assemble_matrix(
                     fem.form((w1 * v1 + Ls**2 * ufl.inner(ufl.grad(w1), ufl.grad(v1))) * ufl.dx)
@@ -428,9 +427,6 @@ class HydrodynamicForces:
         self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0)
         self._phi_cells.x.scatter_forward()
         if self._filter is not None:  # the Helmholtz filter (void_fraction_filter)
-            from dolfinx.fem import petsc as fpetsc
-            from petsc4py import PETSc
-
             ksp, _, phi_s, b = self._filter
             with b.localForm() as loc:
                 loc.set(0.0)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import ufl
 from dolfinx import fem
+from mpi4py import MPI
 
 from fem_dem.fluid.solver import FluidSolver
 from forms.vans import vans_residual
@@ -172,8 +173,6 @@ class VANSSolver(FluidSolver):
         """Flux of ``alpha u`` through two tagged boundaries and the volume integral of
         ``d(alpha)/dt`` (the last step's BDF): their imbalance is the mass error of the
         discrete solution (a diagnostic). Collective."""
-        from mpi4py import MPI
-
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
         n = ufl.FacetNormal(self.mesh)
         u = ufl.split(self.solution)[0]
