@@ -32,7 +32,7 @@ class ParticleOutsideFluid(ValueError):
 def particles_outside_mesh(msh, x: np.ndarray) -> np.ndarray:
     """Indices of the points ``x`` (N, 3) or (N, gdim) that lie in no cell of ``msh``
     (on any rank). Collective."""
-    from fem_dem.coupling.locate import CellLocator
+    from fem_dem.locate import CellLocator
 
     x = np.asarray(x, dtype=float)
     n = len(x)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import pytest
 from mpi4py import MPI
 
+import fem_dem  # noqa: F401  (sets the one-thread, reproducible mesh partitioner first)
+
 
 @pytest.fixture
 def comm():

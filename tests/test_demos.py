@@ -25,14 +25,16 @@ def assert_targets_met(out: subprocess.CompletedProcess) -> None:
 @pytest.mark.parametrize("contact", ["nonsmooth", "soft"])
 def test_settling_box_comes_to_rest(tmp_path, contact):
     """60 disks settle onto the floor of a water-filled box and come to rest, with
-    either contact model (soft: Hertz-Mindlin with DEM sub-steps)."""
+    either contact model (soft: Hertz-Mindlin with DEM sub-steps). The bed lands near
+    0.3 s; with soft contacts its last rattlers fall below 1e-3 m/s near 0.5 s (measured
+    1.4e-3 m/s at 0.5 s, 7.5e-5 m/s at 0.64 s), so the check is at 0.7 s."""
     cmd = [
         sys.executable,
         str(ROOT / "demos" / "settling_box.py"),
         "--particles",
         "60",
         "--t-end",
-        "0.5",
+        "0.7",
         "--every",
         "250",
         "--out",

@@ -28,7 +28,7 @@ Quadrature-accurate:
   in 3D. ``_deposit`` and ``_node_cells`` place it on every particle (scaled by r,
   turned by a fixed pseudo-random azimuth per particle id, ``_azimuth`` and
   ``_node_offset``) and give each node's weight to the owned cell that contains it
-  (``fem_dem.coupling.locate.locate_points`` on the bin-grid arrays): whole
+  (``fem_dem.locate.locate_points`` on the bin-grid arrays): whole
   particles deposit exactly the rule's volume; the split between cells, and a cut
   particle's inside part, converge with ``q``.
 """
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fem_dem.coupling.locate import locate_points
+from fem_dem.locate import locate_points
 
 __all__ = ["cap_inside_volume", "disk_triangle_area", "particle_quadrature"]
 

@@ -1,12 +1,14 @@
 """Mesh -> particles: fluid velocity and pressure gradient at the particle positions.
 
 Batched dolfinx point evaluation: each particle's cell is kept between calls and
-tried first (a numba barycentric test); particles that left it are located with
-dolfinx's bounding-box tree and ``compute_colliding_cells`` (the fallback), and the
-values come from ``Function.eval`` on the cells found. ``grad p`` of the P1 pressure
-is cell-wise constant on affine simplices and is read from a DG0 interpolation.
-Collective: every rank passes all particles and gets all values; a particle is
-evaluated by the lowest rank owning a cell that contains it.
+tried first (a numba barycentric test); particles that left it are located in the
+mesh's ``CellLocator`` (a numba bin grid), and the values come from
+``Function.eval`` on the cells found. ``grad p`` of the P1 pressure is cell-wise
+constant on affine simplices and is read from a DG0 interpolation.
+Collective: every rank passes all particles and gets all values. A particle belongs to
+one cell, on one rank: the cell that holds it, or, on a shared face, edge or vertex,
+the one with the smallest original (input) index, so that the discontinuous fields
+read there (grad p, cell size, solid fraction) are the same on any number of ranks.
 """
 
 from __future__ import annotations
@@ -14,21 +16,22 @@ from __future__ import annotations
 import numba
 import numpy as np
 import ufl
-from dolfinx import fem, geometry
+from dolfinx import fem
 
-from fem_dem.coupling.locate import CellLocator, in_cell
 from fem_dem.fluid.probes import gather_from_owners
+from fem_dem.locate import CellLocator, in_cell
 
 __all__ = ["ParticleProbe"]
 
 
 @numba.njit(cache=True)
 def _still_inside(p, cells, x0, invJ, eps):
-    """True where p[i] is still in its cached cell (cells[i] >= 0)."""
+    """True where p[i] is still in its cached cell (cells[i] >= 0), at least ``eps``
+    (barycentric) inside it: no other cell can then hold it."""
     ok = np.zeros(p.shape[0], dtype=np.bool_)
     for i in range(p.shape[0]):
         if cells[i] >= 0:
-            ok[i] = in_cell(p, i, cells[i], x0, invJ, eps)
+            ok[i] = in_cell(p, i, cells[i], x0, invJ, -eps)
     return ok
 
 
@@ -43,34 +46,33 @@ class ParticleProbe:
         self.solver = solver
         msh = solver.mesh
         self.loc = CellLocator.of(msh)
-        self.tree = geometry.bb_tree(msh, msh.topology.dim)
         self.gdim = msh.geometry.dim
         V0v = fem.functionspace(msh, ("DG", 0, (self.gdim,)))
         self.grad_p = fem.Function(V0v, name="grad_p")
         p = ufl.split(solver.solution)[1]
         self._grad_expr = fem.Expression(ufl.grad(p), V0v.element.interpolation_points())
         self.cells = np.zeros(0, dtype=np.int64)
-        self.n_fallback = 0  # particles located by the tree in the last call
+        self.n_fallback = 0  # particles searched for (not in their cached cell) in the last call
 
     def locate(self, pts3: np.ndarray) -> np.ndarray:
-        """Owned cell of each point (N, 3), -1 where no owned cell holds it (cached)."""
+        """The cell (local index) of each point (N, 3) on the one rank that owns it, -1
+        on the other ranks and where no cell holds the point. A point on cell
+        boundaries goes to the cell with the smallest original index among those that
+        hold it (partition-independent). The cells are cached: a point still well
+        inside its cell keeps it without a search. Collective."""
         n = len(pts3)
         if len(self.cells) != n:
             self.cells = np.full(n, -1, dtype=np.int64)
+        loc = self.loc
         p = np.ascontiguousarray(pts3[:, : self.gdim])
-        ok = _still_inside(p, self.cells, self.loc.x0, self.loc.invJ, self.loc.eps)
-        ok &= self.cells < self.loc.num_owned  # a cached ghost cell: look for an owned one
+        ok = _still_inside(p, self.cells, loc.x0, loc.invJ, loc.eps)
+        ok &= self.cells < loc.num_owned  # a cached ghost cell: its owner has the point
         todo = np.flatnonzero(~ok)
         self.n_fallback = len(todo)
-        if len(todo):
-            msh = self.solver.mesh
-            cand = geometry.compute_collisions_points(self.tree, pts3[todo])
-            coll = geometry.compute_colliding_cells(msh, cand, pts3[todo])
-            nown = self.loc.num_owned
-            for k, i in enumerate(todo):
-                links = coll.links(k)
-                own = links[links < nown]
-                self.cells[i] = own[0] if len(own) else -1
+        found = np.full(n, -1, dtype=np.int64)
+        found[ok] = self.cells[ok]
+        found[todo] = loc.locate(p[todo])
+        self.cells = loc.owners(found, self.solver.comm)
         return self.cells
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

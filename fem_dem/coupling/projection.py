@@ -40,7 +40,7 @@ from fem_dem.coupling.geometry import (
     cap_inside_volume,
     particle_quadrature,
 )
-from fem_dem.coupling.locate import CellLocator
+from fem_dem.locate import CellLocator
 
 __all__ = ["SolidProjector"]
 

@@ -1,9 +1,9 @@
 """Point evaluation of dolfinx Functions at arbitrary points, in serial and parallel.
 
 ``evaluate`` is collective: every rank passes the same points and gets all values.
-Each rank evaluates the points inside its own cells (bounding-box tree, colliding
-cells, ``Function.eval``); a point on a partition boundary is taken from the
-lowest rank that holds it.
+Each point belongs to one cell on one rank (``owned_cells``: on a face, edge or vertex
+that cells share, the cell with the smallest original index, the same on any number of
+ranks), which evaluates it (``Function.eval``).
 """
 
 from __future__ import annotations
@@ -12,24 +12,32 @@ import numpy as np
 from dolfinx import geometry
 from mpi4py import MPI
 
+from fem_dem.locate import CellLocator, unique_owner
+
 __all__ = ["cross_section_mean", "evaluate", "gather_from_owners", "owned_cells"]
 
 
 def owned_cells(msh, pts: np.ndarray) -> np.ndarray:
-    """For points ``pts`` (n, 3): an owned local cell of this rank that holds each one
-    (bounding-box tree, colliding cells), -1 where none does. Local."""
-    tree = geometry.bb_tree(msh, msh.topology.dim)
+    """For points ``pts`` (n, 3): the cell (local index) that holds each one, on the one
+    rank that owns it, -1 on the others and outside the mesh. A point on cells' shared
+    faces, edges or vertices goes to the one with the smallest original index, on any
+    number of ranks: ``CellLocator`` on affine meshes, dolfinx's bounding-box tree and
+    colliding cells on curved (higher-degree) ones. Collective."""
+    if msh.geometry.cmap.degree == 1:
+        return CellLocator.of(msh).locate_owned(pts, msh.comm).astype(np.int32)
+    tdim = msh.topology.dim
+    key = np.asarray(msh.topology.original_cell_index, dtype=np.int64)
+    tree = geometry.bb_tree(msh, tdim)
     colliding = geometry.compute_colliding_cells(
         msh, geometry.compute_collisions_points(tree, pts), pts
     )
-    nloc = msh.topology.index_map(msh.topology.dim).size_local
-    cells = np.full(len(pts), -1, dtype=np.int32)
+    found = np.full(len(pts), -1, dtype=np.int64)
     for i in range(len(pts)):
         links = colliding.links(i)
-        owned = links[links < nloc]
-        if len(owned):
-            cells[i] = owned[0]
-    return cells
+        if len(links):
+            found[i] = links[np.argmin(key[links])]
+    num_owned = msh.topology.index_map(tdim).size_local
+    return unique_owner(found, key, num_owned, msh.comm).astype(np.int32)
 
 
 def evaluate(f, points: np.ndarray) -> np.ndarray:

@@ -65,3 +65,18 @@ def test_point_evaluation_exact_across_ranks():
     pts = rng.random((200, 2))
     v = evaluate(f, pts)[:, 0]
     np.testing.assert_allclose(v, 1 + pts[:, 0] ** 2 - 3 * pts[:, 0] * pts[:, 1], atol=1e-12)
+
+
+def test_mesh_partition_is_reproducible():
+    """The same mesh on 2 ranks gets the same partition every time it is built (PT-SCOTCH
+    on one thread, set by importing fem_dem; threaded, 6 builds of this box gave 6
+    different partitions), so a parallel run repeats bitwise."""
+    from fem_dem.mesh import box
+
+    owned = []
+    for _ in range(4):
+        msh = box(MPI.COMM_WORLD, (0, 0, 0), (1, 1, 1), (10, 10, 10)).mesh
+        n = msh.topology.index_map(3).size_local
+        owned.append(np.sort(np.asarray(msh.topology.original_cell_index)[:n]))
+    for o in owned[1:]:
+        np.testing.assert_array_equal(o, owned[0])

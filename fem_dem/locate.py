@@ -3,8 +3,9 @@
 The Python side unpacks the dolfinx mesh (geometry, cell-to-node map, global cell
 indices) into plain arrays once; the kernels take those arrays. Cells are the
 local ones, owned and ghost, so that a point on a partition boundary is found by
-every rank that holds a cell around it; ties (a point on a shared face) go to the
-cell with the smallest global index, the same on every rank.
+every rank that holds a cell around it; ties (a point on a shared face, edge or
+vertex) go to the cell with the smallest original (input) index, which does not
+depend on the partition: the same cell on every rank and on any number of ranks.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ import weakref
 
 import numba
 import numpy as np
+from mpi4py import MPI
 
-__all__ = ["CellLocator"]
+__all__ = ["CellLocator", "unique_owner"]
 
 
 @numba.njit(cache=True)
@@ -91,10 +93,11 @@ def in_cell(p, i, c, x0, invJ, eps):
 
 @numba.njit(cache=True)
 def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
-    """Cell (local index) of each point, -1 if none; ties -> smallest global index.
+    """Cell (local index) of each point, -1 if none; ties -> smallest ``gidx``.
 
     Args:
         p: points (n, gdim).
+        gidx: the cells' tie key (``CellLocator.key``, their original indices).
     """
     n, gdim = p.shape
     out = np.full(n, -1, dtype=np.int64)
@@ -116,6 +119,25 @@ def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
                 best = c
         out[i] = best
     return out
+
+
+def unique_owner(found: np.ndarray, key: np.ndarray, num_owned: int, comm) -> np.ndarray:
+    """From each point's best local cell on every rank (``found``, local indices, -1
+    none; best = the smallest ``key`` among the local cells that hold it), the one cell
+    that holds it over all ranks: kept on the rank that owns the cell with the smallest
+    key, -1 on the others and for points outside the mesh. Every cell that holds a point
+    is owned by some rank, which sees it, so the winner is always found. Collective.
+
+    Args:
+        key: the local cells' tie key (their original indices).
+        num_owned: the number of owned cells (local indices below it).
+    """
+    big = np.iinfo(np.int64).max
+    k = np.where(found >= 0, key[np.maximum(found, 0)], big)
+    best = np.empty_like(k)
+    comm.Allreduce(k, best, op=MPI.MIN)
+    mine = (found >= 0) & (found < num_owned) & (k == best)
+    return np.where(mine, found, -1)
 
 
 class CellLocator:
@@ -155,7 +177,14 @@ class CellLocator:
         X = np.ascontiguousarray(msh.geometry.x[:, :gdim])
         cells = np.ascontiguousarray(msh.geometry.dofmap[: self.num_cells]).astype(np.int64)
         self.X, self.cells = X, cells
-        self.gidx = imap.local_to_global(np.arange(self.num_cells, dtype=np.int32)).astype(np.int64)
+        # the tie key: the input ordering of the cells, independent of the partition
+        self.key = np.asarray(msh.topology.original_cell_index, dtype=np.int64)
+        if len(self.key) != self.num_cells:
+            raise ValueError(
+                f"the mesh has {self.num_cells} local cells but {len(self.key)} original "
+                "cell indices (a refined mesh or a submesh?): the particle coupling needs "
+                "a mesh made by dolfinx.mesh.create_* or dolfinx.io.gmshio"
+            )
         self.x0, self.invJ = _affine_inverses(X, cells, gdim)
         lo = X.min(axis=0) - 1e-12
         hi = X.max(axis=0) + 1e-12
@@ -170,7 +199,7 @@ class CellLocator:
         self.kernel_args = (
             self.x0,
             self.invJ,
-            self.gidx,
+            self.key,
             lo,
             h,
             nb,
@@ -183,6 +212,16 @@ class CellLocator:
         """Local cell index of each point (shape (n,)), -1 where no local cell has it."""
         p = np.ascontiguousarray(np.asarray(points, dtype=float)[:, : self.gdim])
         return locate_points(p, *self.kernel_args)
+
+    def owners(self, found: np.ndarray, comm) -> np.ndarray:
+        """``unique_owner`` of each point's best local cell (``found``, from ``locate``;
+        -1 none). Collective."""
+        return unique_owner(found, self.key, self.num_owned, comm)
+
+    def locate_owned(self, points: np.ndarray, comm) -> np.ndarray:
+        """``owners(locate(points))``: each point's cell on the one rank that owns it.
+        Collective."""
+        return self.owners(self.locate(points), comm)
 
     def cell_volumes(self) -> np.ndarray:
         """|cell| of the local cells (shape (num_cells,))."""
