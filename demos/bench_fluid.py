@@ -1,14 +1,19 @@
 """Fluid solver benchmark on the filter channel: time per step, Krylov iterations, memory.
 
 For three meshes of the filter channel (docs/method.md section 7, U = 0.885 m/s, dt = 1 ms)
-and each linear solver (MUMPS "direct", gathered onto one rank when parallel;
-"direct-distributed", MUMPS across the ranks; Schur-fieldsplit "iterative"), serial and
-with 2 MPI ranks, it runs a few BDF2 steps in a fresh process and prints per step: the
-assembly time, the linear-solve time, the Krylov iterations, and the peak resident
-memory (summed over ranks). The first step (symbolic set-up, form compilation) is
-excluded from the means.
+and each solver (the coupled scheme with MUMPS "direct", gathered onto one rank when
+parallel, today's baseline; "direct-distributed", MUMPS across the ranks; the
+Schur-fieldsplit "iterative"; and the "projection" scheme), serial and with 2 MPI
+ranks, it runs a few BDF2 steps in a fresh process and prints per step: the assembly
+time, the linear-solve time, the Krylov iterations (projection: velocity components +
+pressure), and the peak resident memory (summed over ranks). The first step (symbolic
+set-up, form compilation) is excluded from the means. For each mesh and rank count
+with both, one line ``fluid-bench mesh=<name> ranks=<n> dofs=<n> baseline=<s> new=<s>
+speedup=<x>`` compares "direct" (baseline) with "projection" (new), in seconds per step.
+``--3d`` adds a 3D channel with a penalized Darcy slab (projection scheme; the coupled
+MUMPS step on the smallest box only).
 
-    tools/run python3 demos/bench_fluid.py            # the whole table (~10 min)
+    tools/run python3 demos/bench_fluid.py --solvers direct,projection   # ~10 min
     tools/run python3 demos/bench_fluid.py --quick    # the two coarser meshes only
 
 The timings are figures, not targets; the benchmark fails (``check``) if a run failed
@@ -37,29 +42,60 @@ def check(runs: list[tuple[str, dict | None]]) -> list[str]:
     for label, r in runs:
         if r is None:
             misses.append(f"{label} failed")
-        elif not math.isfinite(r["dp_filter_Pa"]):
+        elif not label.startswith("3d-") and not math.isfinite(r["dp_filter_Pa"]):
             misses.append(f"{label}: pressure drop {r['dp_filter_Pa']}")
     return misses
 
 
 def worker(h_filter: float, linear_solver: str) -> None:
-    import numpy as np
     from mpi4py import MPI
 
     from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
+    from fem_dem.fluid import FluidParameters
 
     comm = MPI.COMM_WORLD
     t0 = time.perf_counter()
+    scheme = "projection" if linear_solver == "projection" else "coupled"
     case = FilterChannel(
         U=0.885,
         ramp_time=0.002,
         geometry=FilterGeometry(h_filter=h_filter, h_coarse=4 * h_filter),
-        linear_solver=linear_solver,
+        linear_solver="direct" if scheme == "projection" else linear_solver,
+        fluid=FluidParameters(rho=998.0, mu=1e-3, scheme=scheme),
     )
     setup = time.perf_counter() - t0
     infos = [case.solver.step(1e-3) for _ in range(STEPS)]
+    report(comm, case.solver, infos, setup, case.pressure_drop()["filter"])
+
+
+def worker_3d(n: int, scheme: str) -> None:
+    """A 3D channel 100 x 40 x 40 mm, (2.5n, n, n) boxes of 6 tetrahedra, 0.885 m/s in,
+    with a penalized slab (chi = 1, K = 1e-10 m^2, 2 mm thick: a Darcy filter)."""
+    import numpy as np
+    from mpi4py import MPI
+
+    from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
+    from fem_dem.mesh import Tags, box
+
+    scheme = "projection" if scheme == "projection" else "coupled"
+    comm = MPI.COMM_WORLD
+    t0 = time.perf_counter()
+    tm = box(comm, (0, 0, 0), (0.1, 0.04, 0.04), (int(2.5 * n), n, n))
+    s = FluidSolver(
+        tm,
+        {Tags.INLET: Inlet(U=0.885, ramp_time=0.002), Tags.WALL: Wall(), Tags.OUTLET: Outlet()},
+        FluidParameters(rho=998.0, mu=1e-3, K=1e-10, scheme=scheme),
+    )
+    s.chi.interpolate(lambda x: (np.abs(x[0] - 0.05) < 1e-3).astype(float))
+    setup = time.perf_counter() - t0
+    infos = [s.step(1e-3) for _ in range(STEPS)]
+    report(comm, s, infos, setup, float("nan"))
+
+
+def report(comm, s, infos, setup, dp) -> None:
+    import numpy as np
+
     rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
-    s = case.solver
     res = {
         "dofs": s.W.dofmap.index_map.size_global,
         "setup_s": setup,
@@ -68,14 +104,17 @@ def worker(h_filter: float, linear_solver: str) -> None:
         "iterations": float(np.mean([i.iterations for i in infos[1:]])),
         "max_iterations": int(max(i.iterations for i in infos[1:])),
         "memory_MB": rss,
-        "dp_filter_Pa": case.pressure_drop()["filter"],
+        "dp_filter_Pa": dp,
     }
     if comm.rank == 0:
         print("RESULT " + json.dumps(res), flush=True)
 
 
 def run_case(name: str, solver: str, ranks: int) -> dict:
-    cmd = [sys.executable, __file__, "--worker", str(MESHES[name]), solver]
+    if name.startswith("3d-"):
+        cmd = [sys.executable, __file__, "--worker-3d", name[3:], solver]
+    else:
+        cmd = [sys.executable, __file__, "--worker", str(MESHES[name]), solver]
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks)] + cmd
     out = subprocess.run(cmd, capture_output=True, text=True, check=False)
@@ -89,13 +128,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="skip the fine mesh")
     parser.add_argument(
-        "--solvers", default="direct,direct-distributed,iterative", help="comma-separated"
+        "--solvers",
+        default="direct,direct-distributed,iterative,projection",
+        help="comma-separated: direct, direct-distributed, iterative, projection",
     )
+    parser.add_argument(
+        "--3d", dest="three_d", action="store_true", help="add the 3D channel (projection)"
+    )
+    parser.add_argument("--worker-3d", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--meshes", default=",".join(MESHES), help="comma-separated subset")
     parser.add_argument("--worker", nargs=2, metavar=("H_FILTER", "SOLVER"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker(float(args.worker[0]), args.worker[1])
+        return
+    if args.worker_3d:
+        worker_3d(int(args.worker_3d[0]), args.worker_3d[1])
         return
     meshes = [m for m in args.meshes.split(",") if not (args.quick and m == "fine")]
     unknown = set(meshes) - set(MESHES)
@@ -108,24 +156,35 @@ def main() -> None:
     )
     print(head)
     print("-" * len(head))
-    runs = []
+    runs, per_step = [], {}
+    jobs = [(m, solver) for m in meshes for solver in args.solvers.split(",")]
+    if args.three_d:
+        jobs += [("3d-8", "direct"), ("3d-8", "projection"), ("3d-16", "projection")]
+    for m, solver in jobs:
+        for ranks in (1, 2):
+            label = f"{m} {solver} {ranks} rank(s)"
+            try:
+                r = run_case(m, solver, ranks)
+            except RuntimeError as err:
+                last = str(err).strip().splitlines()[-1]
+                print(f"{m:>7} {'':>8} {solver:>18} {ranks:5d} failed: {last}", flush=True)
+                runs.append((label, None))
+                continue
+            runs.append((label, r))
+            per_step[(m, solver, ranks)] = (r["dofs"], r["assemble_s"] + r["solve_s"])
+            print(
+                f"{m:>7} {r['dofs']:8d} {solver:>18} {ranks:5d} {r['assemble_s']:10.3f} "
+                f"{r['solve_s']:8.3f} {r['iterations']:6.1f} {r['max_iterations']:5d} "
+                f"{r['memory_MB']:9.0f} {r['dp_filter_Pa']:12.2f}",
+                flush=True,
+            )
     for m in meshes:
-        for solver in args.solvers.split(","):
-            for ranks in (1, 2):
-                label = f"{m} {solver} {ranks} rank(s)"
-                try:
-                    r = run_case(m, solver, ranks)
-                except RuntimeError as err:
-                    last = str(err).strip().splitlines()[-1]
-                    print(f"{m:>7} {'':>8} {solver:>18} {ranks:5d} failed: {last}", flush=True)
-                    runs.append((label, None))
-                    continue
-                runs.append((label, r))
+        for ranks in (1, 2):
+            base, new = per_step.get((m, "direct", ranks)), per_step.get((m, "projection", ranks))
+            if base and new:
                 print(
-                    f"{m:>7} {r['dofs']:8d} {solver:>18} {ranks:5d} {r['assemble_s']:10.3f} "
-                    f"{r['solve_s']:8.3f} {r['iterations']:6.1f} {r['max_iterations']:5d} "
-                    f"{r['memory_MB']:9.0f} {r['dp_filter_Pa']:12.2f}",
-                    flush=True,
+                    f"fluid-bench mesh={m} ranks={ranks} dofs={base[0]} baseline={base[1]:.3f} "
+                    f"new={new[1]:.3f} speedup={base[1] / new[1]:.1f}"
                 )
     misses = check(runs)
     if misses:

@@ -37,7 +37,7 @@ from fem_dem.coupling.parameters import SINKS, CouplingParameters
 from fem_dem.dem.engine import DEM
 from fem_dem.dem.state import Material, rayleigh_time
 from fem_dem.fluid.linear_solvers import KINDS as LINEAR_SOLVERS
-from fem_dem.fluid.solver import FluidParameters
+from fem_dem.fluid.solver import SCHEMES, FluidParameters
 
 __all__ = [
     "Case",
@@ -168,7 +168,15 @@ class FluidSection:
     penalty_exponent: float = K(FluidParameters.eta, "eta in chi_s^eta mu / K", gt=0)
     stabilization: bool = K(FluidParameters.stabilization, "SUPG + grad-div stabilization")
     linear_solver: str = K(
-        "direct", "direct, direct-distributed or iterative", choices=LINEAR_SOLVERS
+        "direct",
+        "the coupled scheme's linear solver: direct, direct-distributed or iterative",
+        choices=LINEAR_SOLVERS,
+    )
+    scheme: str = K(
+        FluidParameters.scheme,
+        "transient step: coupled (one velocity-pressure solve) or projection "
+        "(incremental pressure correction, faster)",
+        choices=SCHEMES,
     )
 
 
@@ -1168,6 +1176,14 @@ def check(case: Case) -> list[Problem]:
         fluid_parameters(case).validate()
     except ValueError as e:
         problems.append(Problem("fluid", str(e)))
+    if case.fluid.scheme == "projection" and case.coupling.unresolved_sink == "vans":
+        problems.append(
+            Problem(
+                "fluid.scheme",
+                "the projection scheme is not available for the VANS fluid "
+                "(coupling.unresolved_sink = 'vans'): set fluid.scheme = 'coupled'",
+            )
+        )
     # time step: Rayleigh and CFL
     dt = case.time.dt
     if case.time.t_end <= dt:
@@ -1264,6 +1280,7 @@ def fluid_parameters(case: Case) -> FluidParameters:
         eta=fl.penalty_exponent,
         K_f=case.filter.permeability,
         stabilization=fl.stabilization,
+        scheme=fl.scheme,
     )
 
 

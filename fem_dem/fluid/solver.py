@@ -24,6 +24,7 @@ from petsc4py import PETSc
 
 from fem_dem.fluid.boundary import build_dirichlet
 from fem_dem.fluid.linear_solvers import KINDS, configure_ksp
+from fem_dem.fluid.projection import ProjectionStep
 from forms.navier_stokes import (
     BDFCoefficients,
     Exchange,
@@ -35,6 +36,7 @@ from forms.navier_stokes import (
 
 __all__ = ["FluidParameters", "FluidSolver", "StepInfo"]
 
+SCHEMES = ("coupled", "projection")
 _KSP_IDS = itertools.count()  # a fresh options prefix for every KSP of the process
 
 
@@ -49,8 +51,13 @@ class FluidParameters:
             penalty parameter (small for impermeable particles).
         eta: exponent of the solid fraction in the penalty ``chi^eta mu/K``.
         K_f: permeability of the filter zone (m^2), used in cells tagged FILTER.
-        stabilization: SUPG + grad-div (consistent, vanishes under refinement).
+        stabilization: SUPG + grad-div (consistent, vanishes under refinement; the
+            projection scheme has SUPG only: its correction makes u solenoidal).
         body_force: constant body force per unit volume (N/m^3), length gdim, or None.
+        scheme: the transient step: "coupled" (the velocity-pressure system in one
+            linear solve, ``linear_solver``) or "projection" (incremental pressure
+            correction with the resistance in the correction: three smaller solves,
+            ``fem_dem.fluid.projection``).
     """
 
     rho: float = 998.0
@@ -60,6 +67,7 @@ class FluidParameters:
     K_f: float = 1.0e-10
     stabilization: bool = True
     body_force: tuple | None = None
+    scheme: str = "coupled"
 
     def validate(self) -> None:
         for name in ("rho", "mu", "K", "K_f"):
@@ -71,6 +79,10 @@ class FluidParameters:
         if not isinstance(self.stabilization, bool | np.bool_):
             raise TypeError(
                 f"FluidParameters.stabilization must be True or False, got {self.stabilization!r}"
+            )
+        if self.scheme not in SCHEMES:
+            raise ValueError(
+                f"FluidParameters.scheme must be one of {SCHEMES}, got {self.scheme!r}"
             )
         if self.body_force is not None:
             f = np.asarray(self.body_force, dtype=float)
@@ -200,6 +212,7 @@ class FluidSolver:
         self.dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 3 * degree})
         self.degree = degree
 
+        self._conditions = dict(conditions)
         self.bcs, self._inlets, self.natural_facets, self._tractions = build_dirichlet(
             self.W, self.V, tmesh.facet_tags, conditions, self.comm
         )
@@ -214,6 +227,7 @@ class FluidSolver:
         self._linear_solver = linear_solver
         self._petsc_options = petsc_options or {}
         self._transient = None
+        self._projection = None  # the projection scheme's step (params.scheme)
         self._ksp = None
         self._exchange_cells = np.zeros(0, dtype=np.int32)  # set_exchange_cells
         self._nullspace = None
@@ -534,6 +548,10 @@ class FluidSolver:
         u_n, u_nm1 = ufl.split(self.solution_n)[0], ufl.split(self.solution_nm1)[0]
         c = lambda v: fem.Constant(self.mesh, default_scalar_type(v))  # noqa: E731
         self.bdf = BDFCoefficients(dt=c(1.0), a0=c(1.0), a1=c(1.0), a2=c(0.0), e1=c(1.0), e2=c(0.0))
+        self._transient = True
+        if self.params.scheme == "projection":
+            self._projection = ProjectionStep(self, self._petsc_options, f"fluid_{next(_KSP_IDS)}_")
+            return
         b = self.bdf.extrapolation(u_n, u_nm1)
         dudt = self.bdf.time_derivative(u, u_n, u_nm1)
         F = self.residual(u, p, v, q, b=b, dudt=dudt, dt=self.bdf.dt) + self._traction_terms(v)
@@ -542,7 +560,6 @@ class FluidSolver:
         self._A = fpetsc.create_matrix(self._a_form)
         self._b = fpetsc.create_vector(self._L_form)
         self._x = self.solution.x.petsc_vec
-        self._transient = True
 
     def _set_bdf(self, dt: float) -> None:
         bdf = self.bdf
@@ -577,6 +594,11 @@ class FluidSolver:
         t_new = self.t + dt
         self.t_const.value = t_new
         self.update_boundary_data(t_new)
+        if self._projection is not None:
+            t_asm, t_sol, its = self._projection.step()
+            if self._pressure_free:
+                self._normalize_pressure()
+            return self._finish_step(dt, t_new, StepInfo(t_asm, t_sol, its))
         A, b = self._A, self._b
         A.zeroEntries()
         fpetsc.assemble_matrix(A, self._a_form, bcs=self.bcs)
@@ -612,7 +634,12 @@ class FluidSolver:
         if ns is not None:
             self._normalize_pressure()
         t2 = time.perf_counter()
-        # shift history
+        return self._finish_step(
+            dt, t_new, StepInfo(t1 - t0, t2 - t1, self._ksp.getIterationNumber())
+        )
+
+    def _finish_step(self, dt: float, t_new: float, info: StepInfo) -> StepInfo:
+        """Shift the history to t_new and check the new solution. Collective."""
         self.solution_nm1.x.array[:] = self.solution_n.x.array
         self.solution_n.x.array[:] = self.solution.x.array
         self._dt_prev = dt
@@ -623,7 +650,7 @@ class FluidSolver:
         finite = bool(np.all(np.isfinite(self.solution.x.array)))
         if not self.comm.allreduce(finite, op=MPI.LAND):
             raise FloatingPointError(f"fluid solution is not finite at t = {t_new:g}")
-        return StepInfo(t1 - t0, t2 - t1, self._ksp.getIterationNumber())
+        return info
 
     def cfl_time_step(self, cfl: float, dt_max: float, growth: float = 1.2) -> float:
         """Time step for a CFL target ``dt = cfl * min_cells(h / |u|)``, at most ``dt_max``

@@ -50,6 +50,11 @@ class VANSSolver(FluidSolver):
         superficial_inlet=True,
         **kw,
     ):
+        if params is not None and getattr(params, "scheme", "coupled") != "coupled":
+            raise ValueError(
+                f"VANSSolver steps with the coupled scheme only (FluidParameters.scheme = "
+                f"{params.scheme!r}): set scheme='coupled'"
+            )
         super().__init__(tmesh, conditions, params, **kw)
         self.superficial_inlet = bool(superficial_inlet)
         P1 = fem.functionspace(self.mesh, ("Lagrange", 1))

@@ -67,19 +67,22 @@ def test_stokes_brinkman_rates_2d():
     assert_rates(Ns, E, (2.8, 1.8, 1.8))
 
 
-def transient_error(dt, T=1.0, N=16, comm=MPI.COMM_WORLD):
-    """Velocity L2 error at T of the BDF2 (BDF1 first step) run of the transient MMS."""
+def transient_error(dt, T=1.0, N=16, comm=MPI.COMM_WORLD, scheme="coupled", all_errors=False):
+    """Velocity L2 error at T of the BDF2 (BDF1 first step) run of the transient MMS
+    (``all_errors``: u L2, u H1, p L2)."""
     case = mms_transient()
     tm = rectangle(comm, (0, 0), (1, 1), (N, N))
-    s = FluidSolver(tm, case.conditions(MU), FluidParameters(rho=1.0, mu=MU, K=MU / 10))
+    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme=scheme)
+    s = FluidSolver(tm, case.conditions(MU), params)
     s.source = case.source(s, convection=True)
     s.chi.interpolate(case.chi)
-    s.set_initial(case.u_numpy(0.0))
+    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np))
     n = round(T / dt)
     for _ in range(n):
         s.step(dt)
     x = ufl.SpatialCoordinate(s.mesh)
-    return errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t))[0]
+    e = errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t))
+    return e if all_errors else e[0]
 
 
 @pytest.mark.mms

@@ -1,0 +1,480 @@
+"""The incremental pressure-correction step of a FluidSolver (``scheme="projection"``).
+
+Three linear problems per step instead of the coupled saddle point (forms and their
+derivation in ``forms/projection.py``):
+
+1. the velocity components from the momentum equation with the last pressure: one
+   scalar P2 matrix (convection, SUPG and resistance: re-assembled every step) shared
+   by the components, GMRES + block-Jacobi ILU(0), started from u^n;
+2. the pressure increment from a P1 Poisson problem weighted by
+   ``k = 1/(rho a0/dt + sigma)``: CG + BoomerAMG (GAMG without hypre); its matrix and
+   preconditioner are rebuilt only when ``k`` changed (the time step, the solid
+   fraction, the exchange);
+3. the correction ``u* - k grad phi`` projected onto P2: CG + Jacobi on the (constant)
+   mass matrix.
+
+The solution, the history and the checkpoints are the FluidSolver's own (``solution``,
+``solution_n``, ``solution_nm1`` on the mixed space), so everything that reads the fluid
+works unchanged. The solver options are PETSc's, under the prefixes
+``<prefix>u_``, ``<prefix>p_`` and ``<prefix>m_`` (``petsc_options`` keys ``u_*``,
+``p_*``, ``m_*``).
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fpetsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fem_dem.fluid.linear_solvers import has_hypre
+from forms.projection import (
+    correction_coefficient,
+    correction_forms,
+    pressure_forms,
+    supg_parameter,
+    velocity_forms,
+)
+
+__all__ = ["ProjectionStep"]
+
+REUSE_SLACK = 4  # iterations: see ProjectionStep's velocity preconditioner rule
+
+DEFAULT_OPTIONS = {
+    "u_ksp_type": "bcgs",
+    "u_ksp_rtol": 1e-8,
+    "u_ksp_atol": 1e-14,
+    "u_ksp_max_it": 200,
+    "u_pc_type": "bjacobi",
+    "u_sub_pc_type": "ilu",
+    "p_ksp_type": "cg",
+    "p_ksp_rtol": 1e-10,
+    "p_ksp_atol": 1e-14,
+    "p_ksp_max_it": 500,
+    "m_ksp_type": "cg",
+    "m_ksp_rtol": 1e-9,
+    "m_ksp_atol": 1e-16,
+    "m_ksp_max_it": 500,
+    "m_pc_type": "jacobi",
+}
+
+
+def _ksp(comm, A, prefix: str, options: dict, sub: str):
+    """A KSP on A under ``prefix``, with the ``options`` whose key starts with ``sub``
+    (``"u_"``, ``"p_"``, ``"m_"``; stripped)."""
+    opts = PETSc.Options()
+    for k, v in options.items():
+        if k.startswith(sub):
+            opts[f"{prefix}{k[len(sub):]}"] = v
+    ksp = PETSc.KSP().create(comm)
+    ksp.setOptionsPrefix(prefix)
+    ksp.setOperators(A)
+    ksp.setFromOptions()
+    return ksp
+
+
+class ProjectionStep:
+    """The projection scheme's step for ``solver`` (a FluidSolver; built at its first
+    transient step). Collective.
+
+    Args:
+        solver: the FluidSolver.
+        options: PETSc options (``u_*``, ``p_*``, ``m_*`` keys) over ``DEFAULT_OPTIONS``.
+        prefix: a PETSc options prefix of its own.
+    """
+
+    def __init__(self, solver, options: dict, prefix: str):
+        self.s = s = solver
+        msh = s.mesh
+        self.gdim = gdim = msh.geometry.dim
+        V = s.V
+        self.S, map0 = V.sub(0).collapse()
+        self.maps = [np.asarray(map0)]
+        for k in range(1, gdim):
+            mk = np.asarray(V.sub(k).collapse()[1])
+            if not np.array_equal(mk, self.maps[0] + k):
+                raise RuntimeError("the velocity components' dof layouts differ")
+            self.maps.append(mk)
+        # W positions of each component's and of the pressure's dofs
+        self.w_u = [s.velocity_dofs[m] for m in self.maps]
+        self.w_p = s.pressure_dofs
+        unknown = sorted(k for k in options if not k.startswith(("u_", "p_", "m_")))
+        if unknown:
+            raise ValueError(
+                f"petsc_options {unknown} of the projection scheme must start with u_ "
+                "(velocity step), p_ (pressure increment) or m_ (velocity correction)"
+            )
+        opts = {**DEFAULT_OPTIONS, **options}
+        if "p_pc_type" not in opts:
+            opts["p_pc_type"] = "hypre" if has_hypre() else "gamg"
+        if solver.comm.size > 1 and has_hypre() and "u_pc_type" not in options:
+            # block-Jacobi ILU loses the coupling across the partition, which this
+            # convective operator needs (2 ranks, 294k dofs: > 500 iterations); hypre's
+            # parallel ILU (Euclid) keeps the serial count (26 for 2 components)
+            opts["u_pc_type"] = "hypre"
+            opts["u_pc_hypre_type"] = "euclid"
+            opts.pop("u_sub_pc_type", None)
+        self._opts, self._prefix = opts, prefix
+        self._scalar_bcs()
+        self._build_forms()
+        comm = s.comm
+        self.A = fpetsc.create_matrix(self.a_u)
+        self.bu = fpetsc.create_vector(self.L_u[0])
+        self.ksp_u = _ksp(comm, self.A, prefix + "u_", opts, "u_")
+        self.ksp_u.setInitialGuessNonzero(True)
+        # the velocity preconditioner is kept over steps (the operator changes slowly)
+        # and rebuilt when a solve needs more than twice the iterations it needed right
+        # after the last rebuild (plus REUSE_SLACK)
+        self._u_fresh_its = None
+        self._refactor = True
+        self.P = fpetsc.create_matrix(self.a_p)
+        self.bp = fpetsc.create_vector(self.L_p)
+        self.ksp_p = _ksp(comm, self.P, prefix + "p_", opts, "p_")
+        self.M = {}
+        for key, bcs in self.groups.items():
+            M = fpetsc.assemble_matrix(self.a_m, bcs=bcs)
+            M.assemble()
+            ksp = _ksp(comm, M, f"{prefix}m{len(self.M)}_", opts, "m_")
+            ksp.setInitialGuessNonzero(True)
+            self.M[key] = (M, ksp)
+        self.bm = fpetsc.create_vector(self.L_m[0])
+        self._k_state = None
+        self.iterations = {"u": 0, "p": 0, "m": 0}
+
+    # ----------------------------------------------------------------- set-up
+    def _scalar_bcs(self):
+        """Each component's Dirichlet dofs and values, from the solver's own BCs on the
+        mixed space (walls, inlets, symmetry planes): components constrained on the
+        same dofs share one matrix (``groups``)."""
+        s = self.s
+        nW = len(s.solution.x.array)
+        mask = np.zeros(nW, dtype=bool)
+        for bc in s.bcs:
+            mask[bc.dof_indices()[0]] = True
+        self.bc_values = [fem.Function(self.S) for _ in range(self.gdim)]
+        self.bc_dofs, self.comp_bcs, self.groups = [], [], {}
+        fdofs = {}
+        for k in range(self.gdim):
+            dofs = np.flatnonzero(mask[self.w_u[k]]).astype(np.int32)
+            self.bc_dofs.append(dofs)
+            bc = fem.dirichletbc(self.bc_values[k], dofs)
+            self.comp_bcs.append([bc])
+            key = dofs.tobytes()
+            if key not in fdofs:
+                fdofs[key] = len(fdofs)
+                self.groups[fdofs[key]] = [fem.dirichletbc(fem.Function(self.S), dofs)]
+        self.group_of = [fdofs[d.tobytes()] for d in self.bc_dofs]
+        self._wvals = np.zeros(nW)
+
+    def _build_forms(self):
+        s = self.s
+        S, Q = self.S, s.Q
+        w, z = ufl.TrialFunction(S), ufl.TestFunction(S)
+        u_n, p_n = ufl.split(s.solution_n)
+        u_nm1 = ufl.split(s.solution_nm1)[0]
+        bdf = s.bdf
+        b = bdf.extrapolation(u_n, u_nm1)
+        ds = ufl.Measure("ds", domain=s.mesh, subdomain_data=s.tmesh.facet_tags)
+        x = ufl.SpatialCoordinate(s.mesh)
+        tractions = [(g(x, s.t_const), ds(tag)) for tag, g in s._tractions]
+        coeffs = dict(
+            u_n=u_n,
+            u_nm1=u_nm1,
+            p_n=p_n,
+            b=b,
+            bdf=bdf,
+            rho=s.rho,
+            mu=s.mu,
+            sigma=s.sigma,
+            u_s=s.u_s,
+            f=s.f,
+            h=s.h,
+            dx=s.dx,
+            stabilization=s.params.stabilization,
+            tau_resistance=s.exchange_resistance,
+            tractions=tractions,
+        )
+        # tau_M cell-wise (at the cell midpoints, refreshed each step): the SUPG terms
+        # are then polynomials, integrated at 3k - 1 (exact for the Galerkin terms)
+        DG0 = fem.functionspace(s.mesh, ("DG", 0))
+        self.tau = fem.Function(DG0, name="tau_supg")
+        self._tau_expr = fem.Expression(
+            supg_parameter(b, s.h, s.rho, s.mu, s.sigma, bdf.dt, s.exchange_resistance),
+            DG0.element.interpolation_points(),
+        )
+        k = s.degree
+        coeffs["dx"] = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 3 * k - 1})
+        coeffs["tau_m"] = self.tau
+        a, Ls = velocity_forms(w, z, **coeffs)
+        self._coeffs = coeffs
+        self.a_u = fem.form(a)
+        self.L_u = [fem.form(L) for L in Ls]
+        # the star velocity as a vector Function of V
+        self.u_star = fem.Function(s.V)
+        self.phi = fem.Function(Q)
+        self.kcoef = correction_coefficient(bdf, s.rho, s.resistance)
+        phi, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
+        dxp = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 2 * s.degree})
+        ap, Lp = pressure_forms(phi, q, self.u_star, self.kcoef, dxp)
+        self.a_p, self.L_p = fem.form(ap), fem.form(Lp)
+        self._outlet_pressure_forms(ds)
+        # the rotational form's -mu div u*, L2-projected onto Q
+        self.div_u = fem.Function(Q)
+        self.a_d = fem.form(phi * q * dxp)
+        self.L_d = fem.form(-s.mu * ufl.div(self.u_star) * q * dxp)
+        self.M_d = fpetsc.assemble_matrix(self.a_d)
+        self.M_d.assemble()
+        self.b_d = fpetsc.create_vector(self.L_d)
+        self.ksp_d = _ksp(s.comm, self.M_d, self._prefix + "d_", self._opts, "m_")
+        am, Lm = correction_forms(w, z, self.u_star, self.phi, self.kcoef, dxp)
+        self.a_m = fem.form(am)
+        self.L_m = [fem.form(L) for L in Lm]
+        self.comp = [fem.Function(S) for _ in range(self.gdim)]
+
+    def _outlet_pressure_forms(self, ds):
+        """The pressure on traction (outlet) boundaries at t^{n+1}, from the normal part
+        of the traction condition ``mu grad(u) n - p n = g``::
+
+            p = mu n.grad(u*) n - g.n
+
+        L2-projected onto the outlets' pressure dofs (a boundary mass matrix, identity
+        elsewhere); the pressure increment takes ``p - p^n`` there. Without it the
+        outlet pressure would stay at its initial value."""
+        s = self.s
+        Q = s.Q
+        fdim = s.mesh.topology.dim - 1
+        self.bcs_p, self.p_out = [], None
+        if s.comm.allreduce(len(s.natural_facets)) == 0:
+            return
+        from fem_dem.fluid.boundary import Outlet
+
+        tags = [t for t, c in s._conditions.items() if isinstance(c, Outlet)]
+        traction = dict(s._tractions)
+        x = ufl.SpatialCoordinate(s.mesh)
+        n = ufl.FacetNormal(s.mesh)
+        p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
+        a = sum(p * q * ds(t) for t in tags)
+        normal = s.mu * ufl.dot(ufl.dot(ufl.grad(self.u_star), n), n)
+        L = 0
+        for t in tags:
+            target = normal
+            if t in traction:
+                target = target - ufl.dot(traction[t](x, s.t_const), n)
+            L += target * q * ds(t)
+        self.out_dofs = fem.locate_dofs_topological(Q, fdim, s.natural_facets)
+        nloc = Q.dofmap.index_map.size_local + Q.dofmap.index_map.num_ghosts
+        inner = np.setdiff1d(np.arange(nloc, dtype=np.int32), self.out_dofs)
+        self._inner_bc = [fem.dirichletbc(0.0, inner, Q)]
+        self.a_out, self.L_out = fem.form(a), fem.form(L)
+        self.M_out = fpetsc.assemble_matrix(self.a_out, bcs=self._inner_bc)
+        self.M_out.assemble()
+        self.b_out = fpetsc.create_vector(self.L_out)
+        self.ksp_out = _ksp(s.comm, self.M_out, self._prefix + "o_", self._opts, "m_")
+        self.p_out = fem.Function(Q)
+        self.phi_out = fem.Function(Q)
+        self.bcs_p = [fem.dirichletbc(self.phi_out, self.out_dofs)]
+
+    def _outlet_pressure(self):
+        """``phi_out = p_out - p^n`` on the outlet dofs (after the velocity step)."""
+        b = self.b_out
+        with b.localForm() as loc:
+            loc.set(0.0)
+        fpetsc.assemble_vector(b, self.L_out)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fpetsc.set_bc(b, self._inner_bc)
+        self.ksp_out.solve(b, self.p_out.x.petsc_vec)
+        self._check(self.ksp_out, "outlet pressure")
+        self.p_out.x.scatter_forward()
+        pn = self.s.solution_n.x.array[self.w_p]
+        self.phi_out.x.array[:] = self.p_out.x.array - pn
+
+    def _exchange_forms(self):
+        """The exchange's scalar forms on its cells (rebuilt each step, code cached)."""
+        s = self.s
+        ex = s.exchange
+        dxe = ufl.Measure(
+            "dx",
+            domain=s.mesh,
+            subdomain_data=[(1, s.exchange_cells)],
+            metadata={"quadrature_degree": ex.degree},
+        )(1)
+        w, z = ufl.TrialFunction(self.S), ufl.TestFunction(self.S)
+        p_n = ufl.split(s.solution_n)[1]
+        a = fem.form(ex.resistance * w * z * dxe)
+        Ls = []
+        for k in range(self.gdim):
+            L = ex.momentum[k] * z * dxe
+            if ex.pressure_fraction is not None:
+                L += ex.pressure_fraction * p_n.dx(k) * z * dxe
+            Ls.append(fem.form(L))
+        return a, Ls
+
+    # ------------------------------------------------------------------- step
+    def _assemble_rhs(self, b, L, a, bcs, extra=None, extra_a=None):
+        """b = L (+ extra), lifted by the Dirichlet values of ``bcs`` through ``a`` (and
+        ``extra_a``), with the values set in the constrained rows."""
+        with b.localForm() as loc:
+            loc.set(0.0)
+        fpetsc.assemble_vector(b, L)
+        fpetsc.apply_lifting(b, [a], bcs=[bcs])
+        if extra is not None:
+            fpetsc.assemble_vector(b, extra)
+            fpetsc.apply_lifting(b, [extra_a], bcs=[bcs])
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fpetsc.set_bc(b, bcs)
+
+    def _k_changed(self) -> bool:
+        """Whether ``k`` (time step, BDF weight, resistance fields) changed since the
+        pressure matrix was assembled. Collective."""
+        s = self.s
+        parts = (s.chi.x.array, s.exchange_resistance.x.array)
+        state = (
+            float(s.bdf.dt.value),
+            float(s.bdf.a0.value),
+            tuple(zlib.crc32(np.ascontiguousarray(p).tobytes()) for p in parts),
+        )
+        changed = state != self._k_state
+        self._k_state = state
+        return bool(s.comm.allreduce(changed, op=MPI.LOR))
+
+    def step(self):
+        """One step at the solver's current BDF coefficients and boundary data (set by
+        ``FluidSolver.step``). Returns (assembly s, solve s, Krylov iterations)."""
+        s = self.s
+        t_asm = t_sol = 0.0
+        its = {"u": 0, "p": 0, "m": 0}
+        # the components' Dirichlet values at t^{n+1}, from the mixed-space BCs
+        t0 = time.perf_counter()
+        wv = self._wvals
+        wv[:] = 0.0
+        for bc in s.bcs:
+            bc.set(wv)
+        for k in range(self.gdim):
+            self.bc_values[k].x.array[:] = wv[self.w_u[k]]
+        if s.params.stabilization:
+            self.tau.interpolate(self._tau_expr)
+        ex = self._exchange_forms() if s.exchange is not None else None
+        # 1. velocity (the preconditioner reused while it works, one matrix group only)
+        A = self.A
+        done = None
+        reuse = len(self.groups) == 1 and not self._refactor
+        self.ksp_u.getPC().setReusePreconditioner(reuse)
+        u_its = []
+        t_asm += time.perf_counter() - t0
+        for k in range(self.gdim):
+            t0 = time.perf_counter()
+            bcs = self.comp_bcs[k]
+            if done != self.group_of[k]:
+                A.zeroEntries()
+                fpetsc.assemble_matrix(A, self.a_u, bcs=bcs)
+                if ex is not None:
+                    A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)
+                    A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
+                    # adds; the bc rows' diagonal (inserted) is inserted again
+                    fpetsc.assemble_matrix(A, ex[0], bcs=bcs, diagonal=1.0)
+                A.assemble()
+                self.ksp_u.setOperators(A)
+                done = self.group_of[k]
+            self._assemble_rhs(
+                self.bu,
+                self.L_u[k],
+                self.a_u,
+                bcs,
+                None if ex is None else ex[1][k],
+                None if ex is None else ex[0],
+            )
+            c = self.comp[k]
+            c.x.array[:] = s.solution_n.x.array[self.w_u[k]]  # start from u^n
+            t1 = time.perf_counter()
+            self.ksp_u.solve(self.bu, c.x.petsc_vec)
+            if reuse and self.ksp_u.getConvergedReason() < 0:  # the old one failed: rebuild
+                reuse = False
+                self.ksp_u.getPC().setReusePreconditioner(False)
+                its["u"] += self.ksp_u.getIterationNumber()
+                c.x.array[:] = s.solution_n.x.array[self.w_u[k]]
+                self.ksp_u.solve(self.bu, c.x.petsc_vec)
+            self._check(self.ksp_u, "velocity")
+            its["u"] += self.ksp_u.getIterationNumber()
+            u_its.append(self.ksp_u.getIterationNumber())
+            c.x.scatter_forward()
+            t_asm += t1 - t0
+            t_sol += time.perf_counter() - t1
+        worst = max(u_its)
+        if not reuse:
+            self._u_fresh_its = worst
+        self._refactor = worst > 2 * self._u_fresh_its + REUSE_SLACK
+        self.rebuilt = not reuse
+        t0 = time.perf_counter()
+        us = self.u_star.x.array.reshape(-1, self.gdim)
+        for k in range(self.gdim):
+            us[:, k] = self.comp[k].x.array
+        # 2. pressure increment (its outlet values from the traction condition)
+        if self.p_out is not None:
+            self._outlet_pressure()
+        if self._k_changed():
+            self.P.zeroEntries()
+            fpetsc.assemble_matrix(self.P, self.a_p, bcs=self.bcs_p)
+            self.P.assemble()
+            self._nullspace()
+            self.ksp_p.setOperators(self.P)
+        self._assemble_rhs(self.bp, self.L_p, self.a_p, self.bcs_p)
+        if self._ns is not None:
+            self._ns.remove(self.bp)
+        t1 = time.perf_counter()
+        self.phi.x.array[:] = 0.0
+        self.ksp_p.solve(self.bp, self.phi.x.petsc_vec)
+        self._check(self.ksp_p, "pressure")
+        its["p"] = self.ksp_p.getIterationNumber()
+        self.phi.x.scatter_forward()
+        t_asm += t1 - t0
+        t_sol += time.perf_counter() - t1
+        # 3. correction, with the velocity's Dirichlet values
+        sol = s.solution.x.array
+        for k in range(self.gdim):
+            t0 = time.perf_counter()
+            M, ksp = self.M[self.group_of[k]]
+            self._assemble_rhs(self.bm, self.L_m[k], self.a_m, self.comp_bcs[k])
+            t1 = time.perf_counter()
+            c = self.comp[k]  # u*_k: the start
+            ksp.solve(self.bm, c.x.petsc_vec)
+            self._check(ksp, "velocity correction")
+            its["m"] += ksp.getIterationNumber()
+            c.x.scatter_forward()
+            sol[self.w_u[k]] = c.x.array
+            t_asm += t1 - t0
+            t_sol += time.perf_counter() - t1
+        # rotational form: p^{n+1} = p^n + phi - mu div u* (Guermond & Shen 2004), the
+        # outlets keeping their traction value
+        b = self.b_d
+        with b.localForm() as loc:
+            loc.set(0.0)
+        fpetsc.assemble_vector(b, self.L_d)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self.ksp_d.solve(b, self.div_u.x.petsc_vec)
+        self.div_u.x.scatter_forward()
+        if self.p_out is not None:
+            self.div_u.x.array[self.out_dofs] = 0.0
+        sol[self.w_p] = s.solution_n.x.array[self.w_p] + self.phi.x.array + self.div_u.x.array
+        self.iterations = its
+        return t_asm, t_sol, its["u"] + its["p"]
+
+    def _nullspace(self):
+        """Constant nullspace of the pressure matrix when no boundary fixes the level."""
+        self._ns = None
+        if not self.bcs_p:
+            self._ns = PETSc.NullSpace().create(constant=True, comm=self.s.comm)
+            self.P.setNullSpace(self._ns)
+
+    @staticmethod
+    def _check(ksp, what):
+        reason = ksp.getConvergedReason()
+        if reason < 0:
+            raise RuntimeError(
+                f"the projection scheme's {what} solve failed (KSP reason {reason}); "
+                "try a smaller time step or scheme='coupled'"
+            )

@@ -1,0 +1,155 @@
+"""UFL forms of the incremental pressure-correction (projection) step.
+
+One BDF step of the Navier-Stokes-Brinkman-Darcy equations (``forms.navier_stokes``) is
+split into three linear problems (Guermond, Minev & Shen 2006, "An overview of
+projection methods for incompressible flows", CMAME 195, section 3.3, the standard
+incremental form), with the resistance kept in the correction so that a penalized zone
+stays penalized:
+
+1. velocity: each component ``u*_k`` (P2, scalar) from the momentum equation with the
+   previous pressure ``p^n``, convection by the extrapolated ``b`` and the resistance
+   implicit, SUPG-stabilized::
+
+       rho (a0 u* - a1 u^n - a2 u^{n-1}) / dt + rho (b.grad) u* - mu lap u*
+           + sigma (u* - u_s) + (beta u* - m) = -grad p^n + f
+
+   The components decouple (no grad-div term: the correction makes the velocity
+   solenoidal), so all of them share one scalar matrix.
+2. pressure increment ``phi`` (P1), zero on traction boundaries::
+
+       -div(k grad phi) = -div u*,    k = 1 / (rho a0/dt + sigma + beta),
+
+   from ``(rho a0/dt + sigma + beta)(u - u*) + grad phi = 0`` and ``div u = 0``; in a
+   zone of large resistance ``k`` is small, and the correction moves little liquid
+   through it, as the full equations do. Then ``p^{n+1} = p^n + phi``.
+3. correction: ``u^{n+1} = u* - k grad phi``, L2-projected onto P2 (a mass-matrix
+   solve per component, with the velocity's Dirichlet values).
+
+At a steady state ``phi = 0``, ``u^{n+1} = u*`` and the scheme's fixed point is the
+Galerkin (SUPG-stabilized) discretization of the steady equations. The splitting error
+is O(dt) in the pressure and O(dt^2) in the velocity (L2), the BDF2 rate.
+
+Pure functions: they build UFL forms and never assemble.
+"""
+
+from __future__ import annotations
+
+import ufl
+
+from forms.navier_stokes import stabilization_parameters
+
+__all__ = [
+    "correction_coefficient",
+    "correction_forms",
+    "pressure_forms",
+    "supg_parameter",
+    "velocity_forms",
+]
+
+
+def velocity_forms(
+    w,
+    z,
+    *,
+    u_n,
+    u_nm1,
+    p_n,
+    b,
+    bdf,
+    rho,
+    mu,
+    sigma,
+    u_s,
+    f,
+    h,
+    dx,
+    stabilization=True,
+    tau_resistance=None,
+    exchange=None,
+    dx_exchange=None,
+    tractions=(),
+    tau_m=None,
+):
+    """The velocity step: the bilinear form shared by all components and the linear form
+    of each one.
+
+    Args:
+        w, z: scalar trial and test functions (a component's P2 space).
+        u_n, u_nm1, p_n: the velocity at t^n and t^{n-1} and the pressure at t^n.
+        b: convective velocity (the BDF extrapolation of u^n, u^{n-1}).
+        bdf: ``BDFCoefficients`` (a0, a1, a2, dt).
+        rho, mu, sigma, u_s, f, h: as in ``forms.navier_stokes.navier_stokes_residual``.
+        dx: the measure of the solver's terms.
+        stabilization: SUPG on the momentum residual (no grad-div term).
+        tau_resistance: a further resistance the SUPG scale sees (the exchange's mean).
+        exchange: an ``Exchange`` (``beta u - m - phi_u grad p``, with ``p^n``), or None.
+        dx_exchange: the measure of the exchange terms.
+        tractions: ``[(g, ds)]`` prescribed outlet tractions (vectors) and their measures.
+        tau_m: the SUPG parameter (e.g. its cell-wise values, a DG0 Function), or None
+            for ``stabilization_parameters``' expression at every quadrature point.
+
+    Returns:
+        (a, [L_0, ..., L_{gdim-1}]) as UFL forms.
+    """
+    gdim = len(u_n)
+    a0, a1, a2, dt = bdf.a0, bdf.a1, bdf.a2, bdf.dt
+    conv = ufl.dot(b, ufl.grad(w))
+    a = (
+        rho * a0 / dt * w * z * dx
+        + rho * conv * z * dx
+        + mu * ufl.inner(ufl.grad(w), ufl.grad(z)) * dx
+        + sigma * w * z * dx
+    )
+    if exchange is not None:
+        a += exchange.resistance * w * z * dx_exchange
+    if stabilization:
+        if tau_m is None:
+            tau_m = supg_parameter(b, h, rho, mu, sigma, dt, tau_resistance)
+        supg = tau_m * ufl.dot(b, ufl.grad(z))
+        a += supg * (rho * a0 / dt * w + rho * conv - mu * ufl.div(ufl.grad(w)) + sigma * w) * dx
+    Ls = []
+    for k in range(gdim):
+        hist = rho * (a1 * u_n[k] + a2 * u_nm1[k]) / dt
+        src = f[k] + sigma * u_s[k]
+        L = (hist + src) * z * dx + p_n * z.dx(k) * dx
+        for g, ds in tractions:
+            L += g[k] * z * ds
+        if exchange is not None:
+            L += exchange.momentum[k] * z * dx_exchange
+            if exchange.pressure_fraction is not None:
+                L += exchange.pressure_fraction * p_n.dx(k) * z * dx_exchange
+        if stabilization:
+            L += supg * (hist + src - p_n.dx(k)) * dx
+        Ls.append(L)
+    return a, Ls
+
+
+def supg_parameter(b, h, rho, mu, sigma, dt, tau_resistance=None):
+    """``tau_M`` of ``forms.navier_stokes.stabilization_parameters`` (the resistance
+    plus ``tau_resistance``, the exchange's mean, if given)."""
+    resistance = sigma if tau_resistance is None else sigma + tau_resistance
+    return stabilization_parameters(b, h, rho, mu, resistance, dt)[0]
+
+
+def correction_coefficient(bdf, rho, sigma, beta=None):
+    """``k = 1 / (rho a0/dt + sigma + beta)`` (m^3 s/kg): the velocity a unit pressure
+    gradient drives in one step, with the resistances kept."""
+    r = rho * bdf.a0 / bdf.dt + sigma
+    if beta is not None:
+        r = r + beta
+    return 1.0 / r
+
+
+def pressure_forms(phi, q, u_star, kcoef, dx):
+    """The pressure increment: ``(k grad phi, grad q) = -(div u*, q)``."""
+    a = kcoef * ufl.inner(ufl.grad(phi), ufl.grad(q)) * dx
+    L = -ufl.div(u_star) * q * dx
+    return a, L
+
+
+def correction_forms(w, z, u_star, phi, kcoef, dx):
+    """The L2 projection of ``u* - k grad phi``: the mass form and each component's
+    right-hand side."""
+    a = w * z * dx
+    Ls = [(u_star[k] - kcoef * phi.dx(k)) * z * dx for k in range(len(u_star))]
+    return a, Ls

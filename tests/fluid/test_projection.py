@@ -1,0 +1,138 @@
+"""The projection (incremental pressure-correction) scheme: BDF2 in time, the filter's
+Darcy law and a penalized block at the filter case's time steps, the same answer on 1
+and 2 ranks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
+from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
+from fem_dem.fluid.verification import convergence_rates, errors, mms_transient
+from fem_dem.mesh import Tags, rectangle
+
+MU = 0.1
+
+
+def dirichlet_mms_errors(dt, scheme, N=16, T=1.0):
+    """(u L2, p L2) at T of the transient MMS with the exact velocity on the whole
+    boundary (pressure up to a constant: zero mean on both sides)."""
+    case = mms_transient()
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (1, 1), (N, N))
+    exact = Inlet(profile=lambda x, t: case.u_numpy(t)(x))
+    s = FluidSolver(
+        tm,
+        {Tags.INLET: exact, Tags.WALL: exact, Tags.OUTLET: exact},
+        FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme=scheme),
+    )
+    s.source = case.source(s, convection=True)
+    s.chi.interpolate(case.chi)
+    # p = g(t) (x + y) has the mean g(t) on the unit square
+    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np) - 1.0)
+    for _ in range(round(T / dt)):
+        s.step(dt)
+    x = ufl.SpatialCoordinate(s.mesh)
+    e = errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t) - (1 + np.sin(2 * s.t)))
+    return e[0], e[2]
+
+
+@pytest.mark.mms
+def test_projection_bdf2_temporal_rate():
+    """Rotational incremental pressure correction with BDF2: second order in the velocity
+    (measured 1.36, 1.57, 1.80, 1.91 from dt = 0.2 to 0.0125: it reaches 2 from below)
+    and in the pressure (2.19, 2.18, 2.00, 1.93), errors within 2x of the coupled
+    scheme's at the smallest step."""
+    dts = np.array([0.05, 0.025, 0.0125])
+    E = np.array([dirichlet_mms_errors(dt, "projection") for dt in dts])
+    ru, rp = convergence_rates(E[:, 0], dts), convergence_rates(E[:, 1], dts)
+    print("projection u L2", E[:, 0], "rates", ru, "p L2", E[:, 1], "rates", rp)
+    assert np.all(ru >= 1.75) and ru[-1] > ru[0]
+    assert np.all(rp >= 1.8)
+    ref = dirichlet_mms_errors(dts[-1], "coupled")
+    assert E[-1, 0] < 2.5 * ref[0] and E[-1, 1] < 2.5 * ref[1]
+
+
+def test_projection_filter_darcy_at_large_steps():
+    """The clean filter at the rig's inlet speed (0.885 m/s) with the case's steps (1 ms,
+    CFL ~ 1 at the filter): the pressure drop across the filter is Darcy's within 1 %,
+    as with the coupled scheme, and the flux through the filter is the inflow's."""
+    geo = FilterGeometry(h_filter=1e-3, h_coarse=4e-3)
+    case = FilterChannel(U=0.885, ramp_time=0.002, geometry=geo)
+    case.solver.params.scheme = "projection"
+    for _ in range(30):
+        case.solver.step(1e-3)
+    dp = case.pressure_drop()["filter"]
+    ref = case.darcy_pressure_drop()
+    print(f"projection: filter dp {dp:.5g} Pa, Darcy {ref:.5g} Pa")
+    assert dp == pytest.approx(ref, rel=1e-2)
+    s = case.solver
+    x0, x1 = geo.x_filter
+    from fem_dem.fluid.probes import cross_section_mean
+
+    ux = s.solution.sub(0).collapse().sub(0).collapse()
+    flux = cross_section_mean(ux, 0.5 * (x0 + x1), 0.0, geo.height) * geo.height
+    assert flux == pytest.approx(case.U * geo.height, rel=2e-3)
+
+
+def block_leak(scheme, dt=1e-3, steps=10):
+    """Mean speed inside an impermeable penalized block (chi = 1, K = 1e-10 m^2) in a
+    channel at 0.1 m/s, over the block's volume, and the inflow speed."""
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (0.02, 0.01), (80, 40))
+    s = FluidSolver(
+        tm,
+        {Tags.INLET: Inlet(U=0.1), Tags.WALL: Wall(), Tags.OUTLET: Outlet()},
+        FluidParameters(rho=1000.0, mu=1e-3, K=1e-10, scheme=scheme),
+    )
+
+    def inside(x):
+        return (np.abs(x[0] - 0.01) < 0.002) & (np.abs(x[1] - 0.005) < 0.002)
+
+    s.chi.interpolate(lambda x: inside(x).astype(float))
+    for _ in range(steps):
+        s.step(dt)
+    u = ufl.split(s.solution)[0]
+    dx = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 4})
+
+    def integral(e):
+        return s.comm.allreduce(fem.assemble_scalar(fem.form(e * dx)), op=MPI.SUM)
+
+    core = fem.Function(s.chi.function_space)  # the block less two cells on each side
+    core.interpolate(
+        lambda x: ((np.abs(x[0] - 0.01) < 0.0015) & (np.abs(x[1] - 0.005) < 0.0015)).astype(float)
+    )
+    return np.sqrt(integral(core * ufl.dot(u, u)) / integral(core))
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1e-2])
+def test_penalized_block_stays_penalized(dt):
+    """An impermeable block (sigma = mu/K = 1e7 Pa s/m^2, against rho/dt = 1e6 or 1e5)
+    at the case's time step and ten times it, 0.1 m/s around it: inside it (two cells in
+    from its faces) the liquid moves at the coupled scheme's speed (the Darcy seepage of
+    the penalty, < 1 % of the inflow), not faster: the projection's correction carries the
+    resistance, so the splitting lets nothing leak through."""
+    leak_p, leak_c = block_leak("projection", dt), block_leak("coupled", dt)
+    print(f"dt {dt}: RMS speed in the block: projection {leak_p:.3g} m/s, coupled {leak_c:.3g}")
+    assert leak_c < 1e-2 * 0.1
+    assert leak_p == pytest.approx(leak_c, rel=0.05)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_projection_parallel_equals_serial():
+    out = []
+    for comm in (MPI.COMM_WORLD, MPI.COMM_SELF):
+        case = FilterChannel(
+            U=0.885,
+            ramp_time=0.002,
+            comm=comm,
+            geometry=FilterGeometry(h_filter=1e-3, h_coarse=8e-3),
+            fluid=FluidParameters(rho=998.0, mu=1e-3, scheme="projection"),
+        )
+        for _ in range(4):
+            case.solver.step(1e-3)
+        out.append([case.pressure_drop()["filter"], case.max_speed()])
+    np.testing.assert_allclose(out[0], out[1], rtol=1e-8)
