@@ -6,10 +6,11 @@ parallel, today's baseline; "direct-distributed", MUMPS across the ranks; the
 Schur-fieldsplit "iterative"; and the "projection" scheme), serial and with 2 MPI
 ranks, it runs a few BDF2 steps in a fresh process and prints per step: the assembly
 time, the linear-solve time, the Krylov iterations (projection: velocity components +
-pressure), and the peak resident memory (summed over ranks). The first step (symbolic
-set-up, form compilation) is excluded from the means. For each mesh and rank count
-with both, one line ``fluid-bench mesh=<name> ranks=<n> dofs=<n> baseline=<s> new=<s>
-speedup=<x>`` compares "direct" (baseline) with "projection" (new), in seconds per step.
+pressure), and the peak resident memory (summed over ranks). The means are over steps
+6-10: the start-up (symbolic set-up, form compilation, the 2 ms inflow ramp, the first
+factorizations) is left out. For each mesh and rank count with both, one line
+``fluid-bench mesh=<name> ranks=<n> dofs=<n> baseline=<s> new=<s> speedup=<x>``
+compares "direct" (baseline) with "projection" (new), in seconds per step.
 ``--3d`` adds a 3D channel with a penalized Darcy slab (projection scheme; the coupled
 MUMPS step on the smallest box only).
 
@@ -32,7 +33,8 @@ import sys
 import time
 
 MESHES = {"coarse": 1e-3, "medium": 0.5e-3, "fine": 0.25e-3}  # h at the filter (m)
-STEPS = 6
+WARMUP = 5  # steps of start-up (the 2 ms inflow ramp, the first factorizations)
+STEPS = 5  # measured steps after the start-up
 
 
 def check(runs: list[tuple[str, dict | None]]) -> list[str]:
@@ -64,13 +66,14 @@ def worker(h_filter: float, linear_solver: str) -> None:
         fluid=FluidParameters(rho=998.0, mu=1e-3, scheme=scheme),
     )
     setup = time.perf_counter() - t0
-    infos = [case.solver.step(1e-3) for _ in range(STEPS)]
-    report(comm, case.solver, infos, setup, case.pressure_drop()["filter"])
+    infos = [case.solver.step(1e-3) for _ in range(WARMUP + STEPS)]
+    report(comm, case.solver, infos[WARMUP:], setup, case.pressure_drop()["filter"])
 
 
 def worker_3d(n: int, scheme: str) -> None:
     """A 3D channel 100 x 40 x 40 mm, (2.5n, n, n) boxes of 6 tetrahedra, 0.885 m/s in,
-    with a penalized slab (chi = 1, K = 1e-10 m^2, 2 mm thick: a Darcy filter)."""
+    with a penalized slab (chi = 1, K = 1e-10 m^2, two cell layers thick: a Darcy
+    filter)."""
     import numpy as np
     from mpi4py import MPI
 
@@ -86,10 +89,11 @@ def worker_3d(n: int, scheme: str) -> None:
         {Tags.INLET: Inlet(U=0.885, ramp_time=0.002), Tags.WALL: Wall(), Tags.OUTLET: Outlet()},
         FluidParameters(rho=998.0, mu=1e-3, K=1e-10, scheme=scheme),
     )
-    s.chi.interpolate(lambda x: (np.abs(x[0] - 0.05) < 1e-3).astype(float))
+    h = 0.1 / int(2.5 * n)  # the slab: the two layers of cells either side of x = 50 mm
+    s.chi.interpolate(lambda x: (np.abs(x[0] - 0.05) < h).astype(float))
     setup = time.perf_counter() - t0
-    infos = [s.step(1e-3) for _ in range(STEPS)]
-    report(comm, s, infos, setup, float("nan"))
+    infos = [s.step(1e-3) for _ in range(WARMUP + STEPS)]
+    report(comm, s, infos[WARMUP:], setup, float("nan"))
 
 
 def report(comm, s, infos, setup, dp) -> None:
@@ -99,10 +103,10 @@ def report(comm, s, infos, setup, dp) -> None:
     res = {
         "dofs": s.W.dofmap.index_map.size_global,
         "setup_s": setup,
-        "assemble_s": float(np.mean([i.t_assemble for i in infos[1:]])),
-        "solve_s": float(np.mean([i.t_solve for i in infos[1:]])),
-        "iterations": float(np.mean([i.iterations for i in infos[1:]])),
-        "max_iterations": int(max(i.iterations for i in infos[1:])),
+        "assemble_s": float(np.mean([i.t_assemble for i in infos])),
+        "solve_s": float(np.mean([i.t_solve for i in infos])),
+        "iterations": float(np.mean([i.iterations for i in infos])),
+        "max_iterations": int(max(i.iterations for i in infos)),
         "memory_MB": rss,
         "dp_filter_Pa": dp,
     }
@@ -149,7 +153,10 @@ def main() -> None:
     unknown = set(meshes) - set(MESHES)
     if unknown:
         parser.error(f"unknown meshes {sorted(unknown)}; choose from {list(MESHES)}")
-    print(f"filter channel, U = 0.885 m/s, dt = 1 ms, means over steps 2-{STEPS}")
+    print(
+        f"filter channel, U = 0.885 m/s, dt = 1 ms, means over steps {WARMUP + 1}-"
+        f"{WARMUP + STEPS} (after {WARMUP} steps of start-up)"
+    )
     head = (
         f"{'mesh':>7} {'dofs':>8} {'solver':>18} {'ranks':>5} {'assemble s':>10} "
         f"{'solve s':>8} {'krylov':>6} {'max':>5} {'memory MB':>9} {'dp filter Pa':>12}"

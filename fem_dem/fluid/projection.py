@@ -132,6 +132,7 @@ class ProjectionStep:
         # after the last rebuild (plus REUSE_SLACK)
         self._u_fresh_its = None
         self._refactor = True
+        self._u_max_it = self.ksp_u.getTolerances()[3]
         self.P = fpetsc.create_matrix(self.a_p)
         self.bp = fpetsc.create_vector(self.L_p)
         self.ksp_p = _ksp(comm, self.P, prefix + "p_", opts, "p_")
@@ -362,8 +363,12 @@ class ProjectionStep:
         # 1. velocity (the preconditioner reused while it works, one matrix group only)
         A = self.A
         done = None
-        reuse = len(self.groups) == 1 and not self._refactor
+        reuse = len(self.groups) == 1 and not self._refactor and s.n_steps >= 2
         self.ksp_u.getPC().setReusePreconditioner(reuse)
+        # a reused preconditioner gets a short leash: past 2x its fresh count it is
+        # rebuilt and the solve restarted
+        leash = 2 * self._u_fresh_its + REUSE_SLACK if reuse else self._u_max_it
+        self.ksp_u.setTolerances(max_it=leash)
         u_its = []
         t_asm += time.perf_counter() - t0
         for k in range(self.gdim):
@@ -395,6 +400,7 @@ class ProjectionStep:
             if reuse and self.ksp_u.getConvergedReason() < 0:  # the old one failed: rebuild
                 reuse = False
                 self.ksp_u.getPC().setReusePreconditioner(False)
+                self.ksp_u.setTolerances(max_it=self._u_max_it)
                 its["u"] += self.ksp_u.getIterationNumber()
                 c.x.array[:] = s.solution_n.x.array[self.w_u[k]]
                 self.ksp_u.solve(self.bu, c.x.petsc_vec)
