@@ -436,3 +436,29 @@ def test_a_vans_case_runs(case_file, tmp_path):
     assert main(args + [a for x in sets for a in ("--set", x)]) == 0
     last = rows(out)[-1]
     assert int(last["particles"]) == 6 and float(last["max_particle_speed"]) > 0
+
+
+def test_a_projection_case_runs_like_the_coupled(case_file, tmp_path):
+    """fluid.scheme = "projection": the first 20 ms of the case (the disks fall through
+    the liquid, no contact yet) give the coupled scheme's particle paths to within 2 %
+    of their displacement."""
+    paths = {}
+    for scheme in ("coupled", "projection"):
+        out = tmp_path / scheme
+        sets = [f'fluid.scheme="{scheme}"', "time.t_end=0.02"]
+        args = ["run", str(case_file), "--out", str(out)]
+        assert main(args + [a for x in sets for a in ("--set", x)]) == 0
+        paths[scheme] = (particles_at(out, 0), particles_at(out, -1))
+    (x0, xc), (_, xp) = paths["coupled"], paths["projection"]
+    moved = np.linalg.norm(xc - x0, axis=1)
+    gap = np.linalg.norm(xp - xc, axis=1)
+    print("displacement", moved, "coupled - projection", gap)
+    assert moved.min() > 1e-4 and np.all(gap < 0.02 * moved)
+
+
+def particles_at(out: Path, k: int) -> np.ndarray:
+    """Positions (N, 3) in the k-th .vtp of the particle collection."""
+    entries = list(ET.parse(out / "particles.pvd").getroot().iter("DataSet"))
+    root = ET.parse(out / entries[k].get("file")).getroot()
+    arrays = {a.get("Name"): np.array(a.text.split(), float) for a in root.iter("DataArray")}
+    return arrays["Points"].reshape(-1, 3)
