@@ -183,21 +183,14 @@ class ProjectionStep:
         ds = ufl.Measure("ds", domain=s.mesh, subdomain_data=s.tmesh.facet_tags)
         x = ufl.SpatialCoordinate(s.mesh)
         tractions = [(g(x, s.t_const), ds(tag)) for tag, g in s._tractions]
+        # the coupled scheme's coefficients (rho, mu, sigma, u_s, f, h, the switch)
         coeffs = dict(
+            s._residual_coefficients(),
             u_n=u_n,
             u_nm1=u_nm1,
             p_n=p_n,
             b=b,
             bdf=bdf,
-            rho=s.rho,
-            mu=s.mu,
-            sigma=s.sigma,
-            u_s=s.u_s,
-            f=s.f,
-            h=s.h,
-            dx=s.dx,
-            stabilization=s.params.stabilization,
-            tau_resistance=s.exchange_resistance,
             tractions=tractions,
         )
         # tau_M cell-wise (at the cell midpoints, refreshed each step): the SUPG terms
@@ -212,7 +205,6 @@ class ProjectionStep:
         coeffs["dx"] = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 3 * k - 1})
         coeffs["tau_m"] = self.tau
         a, Ls = velocity_forms(w, z, **coeffs)
-        self._coeffs = coeffs
         self.a_u = fem.form(a)
         self.L_u = [fem.form(L) for L in Ls]
         # the star velocity as a vector Function of V
