@@ -44,8 +44,9 @@ def _bin_range(X, cells, c, gdim, lo, h, nb):
         for v in range(cells.shape[1]):
             mn = min(mn, X[cells[c, v], d])
             mx = max(mx, X[cells[c, v], d])
-        blo[d] = max(0, min(nb[d] - 1, int((mn - lo[d]) / h)))
-        bhi[d] = max(0, min(nb[d] - 1, int((mx - lo[d]) / h)))
+        # padded: in_cell accepts points a tolerance outside the cell
+        blo[d] = max(0, min(nb[d] - 1, int((mn - 1e-9 * h - lo[d]) / h)))
+        bhi[d] = max(0, min(nb[d] - 1, int((mx + 1e-9 * h - lo[d]) / h)))
     return blo, bhi
 
 
@@ -99,6 +100,12 @@ def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
         p: points (n, gdim).
         gidx: the cells' tie key (``CellLocator.key``, their original indices).
     """
+    return _locate(p, x0, invJ, gidx, lo, h, nb, start, members, eps, x0.shape[0])
+
+
+@numba.njit(cache=True)
+def _locate(p, x0, invJ, gidx, lo, h, nb, start, members, eps, limit):
+    """``locate_points`` among the cells below ``limit`` (the owned ones: num_owned)."""
     n, gdim = p.shape
     out = np.full(n, -1, dtype=np.int64)
     for i in range(n):
@@ -115,6 +122,8 @@ def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
         best = -1
         for s in range(start[bb], start[bb + 1]):
             c = members[s]
+            if c >= limit:
+                continue
             if in_cell(p, i, c, x0, invJ, eps) and (best < 0 or gidx[c] < gidx[best]):
                 best = c
         out[i] = best
@@ -122,11 +131,11 @@ def locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps):
 
 
 def unique_owner(found: np.ndarray, key: np.ndarray, num_owned: int, comm) -> np.ndarray:
-    """From each point's best local cell on every rank (``found``, local indices, -1
-    none; best = the smallest ``key`` among the local cells that hold it), the one cell
-    that holds it over all ranks: kept on the rank that owns the cell with the smallest
-    key, -1 on the others and for points outside the mesh. Every cell that holds a point
-    is owned by some rank, which sees it, so the winner is always found. Collective.
+    """From each point's best owned cell on every rank (``found``, local indices, -1
+    none; best = the smallest ``key`` among the owned cells that hold it), the one cell
+    that holds it over all ranks: kept on the rank whose cell has the smallest key, -1
+    on the others and for points outside the mesh. Each rank proposes only cells it
+    owns, so the smallest proposal is always claimed: one owner per point. Collective.
 
     Args:
         key: the local cells' tie key (their original indices).
@@ -213,15 +222,20 @@ class CellLocator:
         p = np.ascontiguousarray(np.asarray(points, dtype=float)[:, : self.gdim])
         return locate_points(p, *self.kernel_args)
 
+    def locate_in_owned(self, points: np.ndarray) -> np.ndarray:
+        """``locate`` among the owned cells only (-1 where none holds the point)."""
+        p = np.ascontiguousarray(np.asarray(points, dtype=float)[:, : self.gdim])
+        return _locate(p, *self.kernel_args, self.num_owned)
+
     def owners(self, found: np.ndarray, comm) -> np.ndarray:
-        """``unique_owner`` of each point's best local cell (``found``, from ``locate``;
-        -1 none). Collective."""
+        """``unique_owner`` of each point's best owned cell on this rank (``found``,
+        from ``locate_in_owned``; -1 none). Collective."""
         return unique_owner(found, self.key, self.num_owned, comm)
 
     def locate_owned(self, points: np.ndarray, comm) -> np.ndarray:
-        """``owners(locate(points))``: each point's cell on the one rank that owns it.
-        Collective."""
-        return self.owners(self.locate(points), comm)
+        """``owners(locate_in_owned(points))``: each point's cell on the one rank that
+        owns it. Collective."""
+        return self.owners(self.locate_in_owned(points), comm)
 
     def cell_volumes(self) -> np.ndarray:
         """|cell| of the local cells (shape (num_cells,))."""

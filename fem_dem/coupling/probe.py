@@ -65,13 +65,13 @@ class ParticleProbe:
             self.cells = np.full(n, -1, dtype=np.int64)
         loc = self.loc
         p = np.ascontiguousarray(pts3[:, : self.gdim])
-        ok = _still_inside(p, self.cells, loc.x0, loc.invJ, loc.eps)
+        ok = _still_inside(p, self.cells, loc.x0, loc.invJ, 1e3 * loc.eps)
         ok &= self.cells < loc.num_owned  # a cached ghost cell: its owner has the point
         todo = np.flatnonzero(~ok)
         self.n_fallback = len(todo)
         found = np.full(n, -1, dtype=np.int64)
         found[ok] = self.cells[ok]
-        found[todo] = loc.locate(p[todo])
+        found[todo] = loc.locate_in_owned(p[todo])
         self.cells = loc.owners(found, self.solver.comm)
         return self.cells
 

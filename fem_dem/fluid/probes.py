@@ -32,11 +32,12 @@ def owned_cells(msh, pts: np.ndarray) -> np.ndarray:
         msh, geometry.compute_collisions_points(tree, pts), pts
     )
     found = np.full(len(pts), -1, dtype=np.int64)
+    num_owned = msh.topology.index_map(tdim).size_local
     for i in range(len(pts)):
         links = colliding.links(i)
+        links = links[links < num_owned]  # proposals: owned cells only
         if len(links):
             found[i] = links[np.argmin(key[links])]
-    num_owned = msh.topology.index_map(tdim).size_local
     return unique_owner(found, key, num_owned, msh.comm).astype(np.int32)
 
 

@@ -43,7 +43,7 @@ from forms.projection import (
 
 __all__ = ["ProjectionStep"]
 
-REUSE_SLACK = 4  # iterations: see ProjectionStep's velocity preconditioner rule
+REUSE_SLACK = 4  # iterations: the velocity preconditioner's reuse rule (ProjectionStep)
 
 DEFAULT_OPTIONS = {
     "u_ksp_type": "bcgs",
@@ -127,11 +127,10 @@ class ProjectionStep:
         self.bu = fpetsc.create_vector(self.L_u[0])
         self.ksp_u = _ksp(comm, self.A, prefix + "u_", opts, "u_")
         self.ksp_u.setInitialGuessNonzero(True)
-        # the velocity preconditioner is kept over steps (the operator changes slowly)
-        # and rebuilt when a solve needs more than twice the iterations it needed right
-        # after the last rebuild (plus REUSE_SLACK)
+        # the velocity preconditioner is kept over steps (the operator changes slowly):
+        # a solve with the kept one is cut at twice the iterations a fresh one needed
+        # (plus REUSE_SLACK), and then the preconditioner is rebuilt and the solve redone
         self._u_fresh_its = None
-        self._refactor = True
         self._u_max_it = self.ksp_u.getTolerances()[3]
         self.P = fpetsc.create_matrix(self.a_p)
         self.bp = fpetsc.create_vector(self.L_p)
@@ -158,18 +157,21 @@ class ProjectionStep:
         for bc in s.bcs:
             mask[bc.dof_indices()[0]] = True
         self.bc_values = [fem.Function(self.S) for _ in range(self.gdim)]
-        self.bc_dofs, self.comp_bcs, self.groups = [], [], {}
-        fdofs = {}
+        self.bc_dofs, self.comp_bcs, self.groups, self.group_of = [], [], {}, []
         for k in range(self.gdim):
             dofs = np.flatnonzero(mask[self.w_u[k]]).astype(np.int32)
             self.bc_dofs.append(dofs)
-            bc = fem.dirichletbc(self.bc_values[k], dofs)
-            self.comp_bcs.append([bc])
-            key = dofs.tobytes()
-            if key not in fdofs:
-                fdofs[key] = len(fdofs)
-                self.groups[fdofs[key]] = [fem.dirichletbc(fem.Function(self.S), dofs)]
-        self.group_of = [fdofs[d.tobytes()] for d in self.bc_dofs]
+            self.comp_bcs.append([fem.dirichletbc(self.bc_values[k], dofs)])
+            # the same group as an earlier component when their dofs agree on every
+            # rank (decided together: each group's matrix and solver are collective)
+            for j in range(k):
+                same = bool(np.array_equal(dofs, self.bc_dofs[j]))
+                if s.comm.allreduce(same, op=MPI.LAND):
+                    self.group_of.append(self.group_of[j])
+                    break
+            else:
+                self.group_of.append(len(self.groups))
+                self.groups[len(self.groups)] = [fem.dirichletbc(fem.Function(self.S), dofs)]
         self._wvals = np.zeros(nW)
 
     def _build_forms(self):
@@ -355,13 +357,13 @@ class ProjectionStep:
         # 1. velocity (the preconditioner reused while it works, one matrix group only)
         A = self.A
         done = None
-        reuse = len(self.groups) == 1 and not self._refactor and s.n_steps >= 2
+        reuse = len(self.groups) == 1 and self._u_fresh_its is not None and s.n_steps >= 2
         self.ksp_u.getPC().setReusePreconditioner(reuse)
         # a reused preconditioner gets a short leash: past 2x its fresh count it is
         # rebuilt and the solve restarted
         leash = 2 * self._u_fresh_its + REUSE_SLACK if reuse else self._u_max_it
         self.ksp_u.setTolerances(max_it=leash)
-        u_its = []
+        fresh = []  # iteration counts of the solves with a freshly built preconditioner
         t_asm += time.perf_counter() - t0
         for k in range(self.gdim):
             t0 = time.perf_counter()
@@ -398,15 +400,14 @@ class ProjectionStep:
                 self.ksp_u.solve(self.bu, c.x.petsc_vec)
             self._check(self.ksp_u, "velocity")
             its["u"] += self.ksp_u.getIterationNumber()
-            u_its.append(self.ksp_u.getIterationNumber())
+            if not reuse:
+                fresh.append(self.ksp_u.getIterationNumber())
             c.x.scatter_forward()
             t_asm += t1 - t0
             t_sol += time.perf_counter() - t1
-        worst = max(u_its)
-        if not reuse:
-            self._u_fresh_its = worst
-        self._refactor = worst > 2 * self._u_fresh_its + REUSE_SLACK
-        self.rebuilt = not reuse
+        if fresh:
+            self._u_fresh_its = max(fresh)
+        self.rebuilt = bool(fresh)
         t0 = time.perf_counter()
         us = self.u_star.x.array.reshape(-1, self.gdim)
         for k in range(self.gdim):

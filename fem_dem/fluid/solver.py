@@ -371,7 +371,9 @@ class FluidSolver:
 
     # ------------------------------------------------------------------ restarts
     def state_dict(self) -> dict:
-        """This rank's part of the time-stepping state (to continue exactly).
+        """This rank's part of the time-stepping state (to continue exactly; with the
+        projection scheme to its solvers' tolerance, as a restored run builds its
+        velocity preconditioner afresh).
 
         The fields (newest, t^n, t^{n-1}) are there twice:
 

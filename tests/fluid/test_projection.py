@@ -136,3 +136,51 @@ def test_projection_parallel_equals_serial():
             case.solver.step(1e-3)
         out.append([case.pressure_drop()["filter"], case.max_speed()])
     np.testing.assert_allclose(out[0], out[1], rtol=1e-8)
+
+
+def half_channel_projection(comm, steps=20):
+    """Half a channel (symmetry plane on top), parabolic inflow, projection scheme: the
+    components have different Dirichlet dofs (two matrix groups)."""
+    from dolfinx import mesh as dmesh
+
+    from fem_dem.fluid import Symmetry
+
+    H, L = 1.0, 4.0
+    tm = rectangle(comm, (0, 0), (L, H / 2), (24, 6))
+    msh, ft = tm.mesh, tm.facet_tags
+    top = dmesh.locate_entities_boundary(msh, 1, lambda x: np.isclose(x[1], H / 2))
+    values = ft.values.copy()
+    values[np.isin(ft.indices, top)] = 7
+    tm.facet_tags = dmesh.meshtags(msh, 1, ft.indices, values)
+
+    def half(x, t):
+        return np.vstack([6.0 * x[1] * (H - x[1]) / H**2, 0 * x[0]])
+
+    bcs = {Tags.INLET: Inlet(profile=half), Tags.WALL: Wall(), Tags.OUTLET: Outlet(), 7: Symmetry()}
+    s = FluidSolver(tm, bcs, FluidParameters(rho=1.0, mu=0.1, scheme="projection"))
+    for _ in range(steps):
+        s.step(0.1)
+    return s
+
+
+def test_projection_symmetry_half_channel_is_poiseuille():
+    """With a symmetry plane the components have their own matrices; the flow settles
+    to the half Poiseuille profile (its Dirichlet inflow carried downstream)."""
+    s = half_channel_projection(MPI.COMM_WORLD, steps=60)
+    assert len(s._projection.groups) == 2
+    X = s.V.tabulate_dof_coordinates()
+    u = s.velocity_values()
+    exact = 6.0 * X[:, 1] * (1.0 - X[:, 1])
+    np.testing.assert_allclose(u[:, 0], exact, atol=2e-3)
+    assert np.abs(u[:, 1]).max() < 2e-3
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_projection_symmetry_on_two_ranks():
+    """The matrix groups are decided on all ranks together (a rank away from the
+    symmetry plane sees one group): 2 ranks run and give the serial answer."""
+    par = half_channel_projection(MPI.COMM_WORLD)
+    ser = half_channel_projection(MPI.COMM_SELF)
+    vp = par.comm.allreduce(float(np.abs(par.velocity_values()).max()), op=MPI.MAX)
+    np.testing.assert_allclose(vp, np.abs(ser.velocity_values()).max(), rtol=1e-8)
