@@ -10,7 +10,7 @@ from mpi4py import MPI
 
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
 from fem_dem.fluid.verification import convergence_rates, errors
-from fem_dem.mesh import Tags, rectangle
+from fem_dem.mesh import Tags, rectangle, retag_walls
 
 L, H = 2.0, 1.0
 
@@ -119,14 +119,7 @@ def test_bad_parameters_are_named():
 @pytest.mark.validation
 def test_symmetry_half_channel_is_poiseuille():
     """Half a channel with a symmetry plane on its axis gives the exact half profile."""
-    from dolfinx import mesh as dmesh
-
-    tm = rectangle(MPI.COMM_WORLD, (0, 0), (L, H / 2), (12, 4))
-    msh, ft = tm.mesh, tm.facet_tags
-    top = dmesh.locate_entities_boundary(msh, 1, lambda x: np.isclose(x[1], H / 2))
-    values = ft.values.copy()
-    values[np.isin(ft.indices, top)] = 7
-    tm.facet_tags = dmesh.meshtags(msh, 1, ft.indices, values)
+    tm = retag_walls(rectangle(MPI.COMM_WORLD, (0, 0), (L, H / 2), (12, 4)), {7: (1, H / 2)})
 
     def half(x, t):
         return np.vstack([6.0 * x[1] * (H - x[1]) / H**2, 0 * x[0]])

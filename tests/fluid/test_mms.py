@@ -14,7 +14,7 @@ from fem_dem.fluid.verification import (
     mms_steady,
     mms_transient,
 )
-from fem_dem.mesh import box, rectangle
+from fem_dem.mesh import Tags, box, rectangle
 
 MU = 0.1  # Re = U L / nu ~ 30: Newton from the Stokes guess converges on every level
 
@@ -67,22 +67,37 @@ def test_stokes_brinkman_rates_2d():
     assert_rates(Ns, E, (2.8, 1.8, 1.8))
 
 
-def transient_error(dt, T=1.0, N=16, comm=MPI.COMM_WORLD, scheme="coupled", all_errors=False):
-    """Velocity L2 error at T of the BDF2 (BDF1 first step) run of the transient MMS
-    (``all_errors``: u L2, u H1, p L2)."""
+def transient_errors(dt, T=1.0, N=16, comm=MPI.COMM_WORLD, scheme="coupled", dirichlet=False):
+    """(u L2, u H1, p L2) errors at T of the BDF2 (BDF1 first step) run of the transient
+    MMS: the exact velocity on inlet and walls and the exact traction on the outlet, or
+    with ``dirichlet`` the exact velocity on the whole boundary (the pressure is then
+    determined up to a constant: zero mean on both sides; p = g(t) (x + y) has the mean
+    g(t) on the unit square)."""
     case = mms_transient()
     tm = rectangle(comm, (0, 0), (1, 1), (N, N))
+    conditions = case.conditions(MU)
+    if dirichlet:
+        exact = conditions[Tags.INLET]
+        conditions = {Tags.INLET: exact, Tags.WALL: exact, Tags.OUTLET: exact}
     params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme=scheme)
-    s = FluidSolver(tm, case.conditions(MU), params)
+    s = FluidSolver(tm, conditions, params)
     s.source = case.source(s, convection=True)
     s.chi.interpolate(case.chi)
-    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np))
+
+    def mean(t):
+        return 1.0 + np.sin(2.0 * t) if dirichlet else 0.0
+
+    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np) - mean(0.0))
     n = round(T / dt)
     for _ in range(n):
         s.step(dt)
     x = ufl.SpatialCoordinate(s.mesh)
-    e = errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t))
-    return e if all_errors else e[0]
+    return errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t) - mean(s.t))
+
+
+def transient_error(dt, T=1.0, N=16, comm=MPI.COMM_WORLD):
+    """Velocity L2 error at T of ``transient_errors`` (exact outlet traction)."""
+    return transient_errors(dt, T, N, comm)[0]
 
 
 @pytest.mark.mms

@@ -12,31 +12,16 @@ from mpi4py import MPI
 
 from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
-from fem_dem.fluid.verification import convergence_rates, errors, mms_transient
-from fem_dem.mesh import Tags, rectangle
+from fem_dem.fluid.verification import convergence_rates
+from fem_dem.mesh import Tags, rectangle, retag_walls
 
-MU = 0.1
+from .test_mms import transient_errors
 
 
-def dirichlet_mms_errors(dt, scheme, N=16, T=1.0):
-    """(u L2, p L2) at T of the transient MMS with the exact velocity on the whole
-    boundary (pressure up to a constant: zero mean on both sides)."""
-    case = mms_transient()
-    tm = rectangle(MPI.COMM_WORLD, (0, 0), (1, 1), (N, N))
-    exact = Inlet(profile=lambda x, t: case.u_numpy(t)(x))
-    s = FluidSolver(
-        tm,
-        {Tags.INLET: exact, Tags.WALL: exact, Tags.OUTLET: exact},
-        FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme=scheme),
-    )
-    s.source = case.source(s, convection=True)
-    s.chi.interpolate(case.chi)
-    # p = g(t) (x + y) has the mean g(t) on the unit square
-    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np) - 1.0)
-    for _ in range(round(T / dt)):
-        s.step(dt)
-    x = ufl.SpatialCoordinate(s.mesh)
-    e = errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t) - (1 + np.sin(2 * s.t)))
+def dirichlet_mms_errors(dt, scheme):
+    """(u L2, p L2) at T = 1 of the transient MMS with the exact velocity on the whole
+    boundary (``test_mms.transient_errors``)."""
+    e = transient_errors(dt, scheme=scheme, dirichlet=True)
     return e[0], e[2]
 
 
@@ -141,17 +126,10 @@ def test_projection_parallel_equals_serial():
 def half_channel_projection(comm, steps=20):
     """Half a channel (symmetry plane on top), parabolic inflow, projection scheme: the
     components have different Dirichlet dofs (two matrix groups)."""
-    from dolfinx import mesh as dmesh
-
     from fem_dem.fluid import Symmetry
 
     H, L = 1.0, 4.0
-    tm = rectangle(comm, (0, 0), (L, H / 2), (24, 6))
-    msh, ft = tm.mesh, tm.facet_tags
-    top = dmesh.locate_entities_boundary(msh, 1, lambda x: np.isclose(x[1], H / 2))
-    values = ft.values.copy()
-    values[np.isin(ft.indices, top)] = 7
-    tm.facet_tags = dmesh.meshtags(msh, 1, ft.indices, values)
+    tm = retag_walls(rectangle(comm, (0, 0), (L, H / 2), (24, 6)), {7: (1, H / 2)})
 
     def half(x, t):
         return np.vstack([6.0 * x[1] * (H - x[1]) / H**2, 0 * x[0]])
