@@ -83,12 +83,16 @@ def physics(rs: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in TIMING} for r in rs]
 
 
+def particle_arrays(out: Path, k: int) -> dict:
+    """The data arrays (flat) of the k-th .vtp of the particle collection."""
+    entries = list(ET.parse(out / "particles.pvd").getroot().iter("DataSet"))
+    root = ET.parse(out / entries[k].get("file")).getroot()
+    return {a.get("Name"): np.array(a.text.split(), float) for a in root.iter("DataArray")}
+
+
 def final_particles(out: Path) -> np.ndarray:
     """Positions, velocities and ids from the last .vtp of the collection."""
-    entries = ET.parse(out / "particles.pvd").getroot().iter("DataSet")
-    last = list(entries)[-1].get("file")
-    root = ET.parse(out / last).getroot()
-    arrays = {a.get("Name"): np.array(a.text.split(), float) for a in root.iter("DataArray")}
+    arrays = particle_arrays(out, -1)
     return np.concatenate([arrays["Points"], arrays["velocity"], arrays["id"]])
 
 
@@ -458,7 +462,4 @@ def test_a_projection_case_runs_like_the_coupled(case_file, tmp_path):
 
 def particles_at(out: Path, k: int) -> np.ndarray:
     """Positions (N, 3) in the k-th .vtp of the particle collection."""
-    entries = list(ET.parse(out / "particles.pvd").getroot().iter("DataSet"))
-    root = ET.parse(out / entries[k].get("file")).getroot()
-    arrays = {a.get("Name"): np.array(a.text.split(), float) for a in root.iter("DataArray")}
-    return arrays["Points"].reshape(-1, 3)
+    return particle_arrays(out, k)["Points"].reshape(-1, 3)

@@ -157,15 +157,15 @@ class ProjectionStep:
         for bc in s.bcs:
             mask[bc.dof_indices()[0]] = True
         self.bc_values = [fem.Function(self.S) for _ in range(self.gdim)]
-        self.bc_dofs, self.comp_bcs, self.groups, self.group_of = [], [], {}, []
+        bc_dofs, self.comp_bcs, self.groups, self.group_of = [], [], {}, []
         for k in range(self.gdim):
             dofs = np.flatnonzero(mask[self.w_u[k]]).astype(np.int32)
-            self.bc_dofs.append(dofs)
+            bc_dofs.append(dofs)
             self.comp_bcs.append([fem.dirichletbc(self.bc_values[k], dofs)])
             # the same group as an earlier component when their dofs agree on every
             # rank (decided together: each group's matrix and solver are collective)
             for j in range(k):
-                same = bool(np.array_equal(dofs, self.bc_dofs[j]))
+                same = bool(np.array_equal(dofs, bc_dofs[j]))
                 if s.comm.allreduce(same, op=MPI.LAND):
                     self.group_of.append(self.group_of[j])
                     break
@@ -292,12 +292,7 @@ class ProjectionStep:
         """The exchange's scalar forms on its cells (rebuilt each step, code cached)."""
         s = self.s
         ex = s.exchange
-        dxe = ufl.Measure(
-            "dx",
-            domain=s.mesh,
-            subdomain_data=[(1, s.exchange_cells)],
-            metadata={"quadrature_degree": ex.degree},
-        )(1)
+        dxe = s.exchange_measure()
         w, z = ufl.TrialFunction(self.S), ufl.TestFunction(self.S)
         p_n = ufl.split(s.solution_n)[1]
         a = fem.form(ex.resistance * w * z * dxe)
@@ -407,7 +402,6 @@ class ProjectionStep:
             t_sol += time.perf_counter() - t1
         if fresh:
             self._u_fresh_its = max(fresh)
-        self.rebuilt = bool(fresh)
         t0 = time.perf_counter()
         us = self.u_star.x.array.reshape(-1, self.gdim)
         for k in range(self.gdim):

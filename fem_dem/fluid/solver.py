@@ -309,18 +309,22 @@ class FluidSolver:
             raise ValueError(f"exchange cells must be owned cells (0 <= c < {n})")
         self._exchange_cells = cells
 
-    def _exchange_forms(self):
-        """Bilinear and linear forms of the exchange on the cells that hold point forces
-        (``exchange_cells``, owned), rebuilt each step (the compiled code is cached)."""
-        ex = self.exchange
-        dxe = ufl.Measure(
+    def exchange_measure(self):
+        """The measure of the exchange terms: the cells that hold point forces
+        (``exchange_cells``, owned) at the exchange's quadrature degree (rebuilt with
+        them, each step; the compiled code is cached)."""
+        return ufl.Measure(
             "dx",
             domain=self.mesh,
             subdomain_data=[(1, self._exchange_cells)],
-            metadata={"quadrature_degree": ex.degree},
-        )
+            metadata={"quadrature_degree": self.exchange.degree},
+        )(1)
+
+    def _exchange_forms(self):
+        """Bilinear and linear forms of the exchange on ``exchange_measure``."""
+        ex = self.exchange
         (u, p), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
-        F = exchange_residual(u, v, ex, dxe(1), p)
+        F = exchange_residual(u, v, ex, self.exchange_measure(), p)
         return fem.form(ufl.lhs(F)), fem.form(ufl.rhs(F))
 
     def set_solid(self, chi: np.ndarray | None = None, u_s: np.ndarray | None = None) -> None:
