@@ -276,6 +276,7 @@ class ProjectionStep:
 
     def _outlet_pressure(self):
         """``phi_out = p_out - p^n`` on the outlet dofs (after the velocity step)."""
+        # the interior rows are identity with zero values: no lifting needed
         b = self.b_out
         with b.localForm() as loc:
             loc.set(0.0)
@@ -305,18 +306,20 @@ class ProjectionStep:
         return a, Ls
 
     # ------------------------------------------------------------------- step
-    def _assemble_rhs(self, b, L, a, bcs, extra=None, extra_a=None):
+    def _assemble_rhs(self, b, L, a=None, bcs=(), extra=None, extra_a=None):
         """b = L (+ extra), lifted by the Dirichlet values of ``bcs`` through ``a`` (and
-        ``extra_a``), with the values set in the constrained rows."""
+        ``extra_a``), with the values set in the constrained rows (no bcs: plain)."""
         with b.localForm() as loc:
             loc.set(0.0)
         fpetsc.assemble_vector(b, L)
-        fpetsc.apply_lifting(b, [a], bcs=[bcs])
+        if bcs:
+            fpetsc.apply_lifting(b, [a], bcs=[bcs])
         if extra is not None:
             fpetsc.assemble_vector(b, extra)
             fpetsc.apply_lifting(b, [extra_a], bcs=[bcs])
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        fpetsc.set_bc(b, bcs)
+        if bcs:
+            fpetsc.set_bc(b, bcs)
 
     def _k_changed(self) -> bool:
         """Whether ``k`` (time step, BDF weight, resistance fields) changed since the
@@ -443,12 +446,8 @@ class ProjectionStep:
             t_sol += time.perf_counter() - t1
         # rotational form: p^{n+1} = p^n + phi - mu div u* (Guermond & Shen 2004), the
         # outlets keeping their traction value
-        b = self.b_d
-        with b.localForm() as loc:
-            loc.set(0.0)
-        fpetsc.assemble_vector(b, self.L_d)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        self.ksp_d.solve(b, self.div_u.x.petsc_vec)
+        self._assemble_rhs(self.b_d, self.L_d)
+        self.ksp_d.solve(self.b_d, self.div_u.x.petsc_vec)
         self.div_u.x.scatter_forward()
         if self.p_out is not None:
             self.div_u.x.array[self.out_dofs] = 0.0
