@@ -34,7 +34,7 @@ import numpy as np
 from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
 from fem_dem.coupling.injection import InjectionParameters
 from fem_dem.coupling.parameters import SINKS, CouplingParameters
-from fem_dem.dem.engine import DEM
+from fem_dem.dem.engine import DEM, LAWS_2D
 from fem_dem.dem.state import Material, rayleigh_time
 from fem_dem.fluid.linear_solvers import KINDS as LINEAR_SOLVERS
 from fem_dem.fluid.solver import SCHEMES, FluidParameters
@@ -108,9 +108,25 @@ class MeshSection:
     )
     fine_width: float = K(
         _FG.fine_width,
-        "width of the fine zone on each side of the band",
+        "width of the fine zone upstream of the band (and downstream, unless "
+        "fine_width_down is given)",
         "m",
         gt=0,
+        applies=("filter_channel",),
+    )
+    h_band: float = K(
+        0.0,
+        "cell size inside the filter band, if below h_filter (0: h_filter); e.g. a VANS "
+        "mesh, whose cells at the deposit are 1.5 d",
+        "m",
+        ge=0,
+        applies=("filter_channel",),
+    )
+    fine_width_down: float = K(
+        0.0,
+        "width of the fine zone downstream of the band (0: fine_width)",
+        "m",
+        ge=0,
         applies=("filter_channel",),
     )
     file: str = K(
@@ -288,16 +304,30 @@ class ContactsSection:
     tol: float = K(_DEM_DEFAULTS["tol"], "non-smooth gap tolerance, in smallest diameters", gt=0)
     max_iterations: int = K(_DEM_DEFAULTS["max_iterations"], "non-smooth iteration cap", ge=1)
     rotation: bool = K(_DEM_DEFAULTS["rotation"], "particles rotate")
+    law_2d: str = K(
+        _DEM_DEFAULTS["law_2d"],
+        "2D Hertz: bead_row (each disk a row of beads along the depth: the force per unit "
+        "depth) or per_disk (the sphere's force on a metre of disk: far too soft)",
+        choices=LAWS_2D,
+    )
     material: list = field(default_factory=lambda: [MaterialSection()])
 
 
 _CP = CouplingParameters()
+METHODS = ("brinkman", "vans")
 
 
 @dataclass
 class CouplingSection:
     """How particles and liquid act on each other (``CouplingParameters``)."""
 
+    method: str = K(
+        "brinkman",
+        "brinkman (Navier-Stokes with the penalized, resolved particles; unresolved ones "
+        "by unresolved_sink) or vans (volume-averaged Navier-Stokes, every particle "
+        "unresolved: unresolved_sink = vans)",
+        choices=METHODS,
+    )
     drag_law: str = K(_CP.drag_law, "drag law of unresolved particles (fem_dem.coupling.drag)")
     resolved_ratio: float = K(
         _CP.resolved_ratio, "d/h above which a particle is resolved (penalized)", gt=0
@@ -338,9 +368,18 @@ class FilterSection:
     face_wall: bool = K(True, "the upstream face stops the particles (a DEM wall)")
     probe_distance: float = K(
         FilterChannel.probe_distance,
-        "pressure drop: cross-section means this far up- and downstream of the band",
+        "pressure drop: the upstream cross-section this far before the band's face (place "
+        "it upstream of the deposit's furthest extent), and the downstream one as far "
+        "behind the band (unless probe_behind is given)",
         "m",
         gt=0,
+    )
+    probe_behind: float = K(
+        0.0,
+        "pressure drop: the downstream cross-section this far behind the band (0: "
+        "probe_distance)",
+        "m",
+        ge=0,
     )
     deposit_speed: float = K(
         0.01, "deposited: slower than this and touching the face or the deposit", "m/s", gt=0
@@ -373,9 +412,15 @@ class OutputSection:
     checkpoint_every: int = K(500, "a checkpoint every N steps (0: only at the end)", ge=0)
     fields: bool = K(True, "XDMF of u, p, chi_s, solid_fraction")
     particles: bool = K(True, "particles as .vtp files + a .pvd collection")
-    snapshots: bool = K(False, "PNG snapshots (pyvista, off-screen), serial runs only")
+    snapshots: bool = K(
+        False, "PNG snapshots (pyvista, off-screen): liquid speed, pressure, particles"
+    )
+    snapshot_every: int = K(1, "a snapshot every N output steps (and at the end)", ge=1)
     plots: bool = K(True, "PNG plots of the time series at the end (matplotlib)")
     progress_every: float = K(10.0, "a progress line every this many seconds", "s", gt=0)
+    mean_window: float = K(
+        0.5, "summary.json: the means over the last this many seconds of the run", "s", gt=0
+    )
 
 
 SECTIONS = {
@@ -716,6 +761,7 @@ def from_dict(raw: dict, path=None, overrides=()) -> tuple[Case, list[Problem]]:
             case.contacts = sec
         else:
             setattr(case, name, _fill(SECTIONS[name], value, name, problems, given))
+    _resolve_method(case, given, problems)
     # a filter or an injection only where the case has its section
     for name in ("filter", "injection"):
         if name not in raw:
@@ -733,6 +779,33 @@ def from_dict(raw: dict, path=None, overrides=()) -> tuple[Case, list[Problem]]:
                     )
                 )
     return case, problems
+
+
+def _resolve_method(case: Case, given: set, problems: list) -> None:
+    """``coupling.method`` and ``coupling.unresolved_sink`` agree: "vans" sets the sink
+    (a sink "vans" alone sets the method); a contradiction is a problem."""
+    c = case.coupling
+    if c.method == "vans":
+        if "coupling.unresolved_sink" in given and c.unresolved_sink != "vans":
+            problems.append(
+                Problem(
+                    "coupling.unresolved_sink",
+                    f"is {c.unresolved_sink!r} but coupling.method = 'vans' treats every "
+                    "particle as unresolved in the volume-averaged fluid: remove the key "
+                    "(or set it to 'vans')",
+                )
+            )
+        c.unresolved_sink = "vans"
+    elif c.unresolved_sink == "vans":
+        if "coupling.method" in given:
+            problems.append(
+                Problem(
+                    "coupling.method",
+                    "is 'brinkman' but coupling.unresolved_sink = 'vans' needs the "
+                    "volume-averaged fluid: set coupling.method = 'vans'",
+                )
+            )
+        c.method = "vans"
 
 
 def _load_boundary(value, problems, given) -> dict:
@@ -785,10 +858,20 @@ class MeshInfo:
         """Cell size in the box [lo, hi] (the fine size where it is near the filter)."""
         if case.mesh.kind == "filter_channel":
             f = case.filter
-            w = case.mesh.fine_width
-            if hi[0] > f.x - w and lo[0] < f.x + f.thickness + w:
+            w, wd = case.mesh.fine_width, fine_down(case.mesh)
+            if hi[0] > f.x - w and lo[0] < f.x + f.thickness + wd:
                 return self.h_fine
         return self.h_coarse
+
+
+def behind(f: FilterSection) -> float:
+    """The downstream pressure section's distance behind the band."""
+    return f.probe_behind or f.probe_distance
+
+
+def fine_down(m: MeshSection) -> float:
+    """The fine zone's width downstream of the band."""
+    return m.fine_width_down or m.fine_width
 
 
 _MESH_INFO_CACHE: dict = {}
@@ -808,11 +891,15 @@ def mesh_info(case: Case) -> MeshInfo:
         return MeshInfo(dim, lo, hi, tags, float(dx.min()), h, h, cells)
     if m.kind == "filter_channel":
         lo, hi = np.zeros(2), np.array([m.length, m.height])
-        fine = min(2 * m.fine_width + case.filter.thickness, m.length)
+        fine = min(m.fine_width + fine_down(m) + case.filter.thickness, m.length)
         area_fine, area = fine * m.height, m.length * m.height
         cells = area_fine / (0.3 * m.h_filter**2) + (area - area_fine) / (0.3 * m.h_coarse**2)
+        h_min = min(m.h_filter, m.h_band) if m.h_band > 0 else m.h_filter
+        if h_min < m.h_filter:  # the band's own cells, and the layers around it
+            ring = 4 * m.h_filter * m.height / (0.3 * (0.5 * (h_min + m.h_filter)) ** 2)
+            cells += case.filter.thickness * m.height / (0.3 * h_min**2) + ring
         return MeshInfo(
-            2, lo, hi, ["inlet", "outlet", "wall"], m.h_filter, m.h_coarse, m.h_filter, int(cells)
+            2, lo, hi, ["inlet", "outlet", "wall"], h_min, m.h_coarse, m.h_filter, int(cells)
         )
     # gmsh file
     path = case.resolve(m.file) if m.file else None
@@ -986,16 +1073,28 @@ def check(case: Case) -> list[Problem]:
                     "or set filter.enabled = false",
                 )
             )
-        elif m.kind == "filter_channel":
-            if f.probe_distance >= min(f.x, m.length - f.x - f.thickness):
+        else:
+            x0, x1 = (info.lo[0], info.hi[0]) if m.kind != "filter_channel" else (0, m.length)
+            if f.probe_distance >= f.x - x0:
                 problems.append(
                     Problem(
                         "filter.probe_distance",
-                        f"({f.probe_distance:g} m) must lie inside "
-                        "the channel on both sides of the band",
+                        f"({f.probe_distance:g} m) puts the upstream pressure section "
+                        f"before the inlet (the band's face is {f.x - x0:g} m from it): "
+                        "make it smaller",
                     )
                 )
-        elif m.kind in BOX and f.thickness < (info.hi[0] - info.lo[0]) / m.cells[0]:
+            if behind(f) >= x1 - f.x - f.thickness:
+                key = "filter.probe_behind" if f.probe_behind else "filter.probe_distance"
+                problems.append(
+                    Problem(
+                        key,
+                        f"({behind(f):g} m) puts the downstream pressure section behind "
+                        f"the outlet (the band ends {x1 - f.x - f.thickness:g} m before "
+                        "it): make it smaller, or give filter.probe_behind",
+                    )
+                )
+        if m.kind in BOX and f.thickness < (info.hi[0] - info.lo[0]) / m.cells[0]:
             problems.append(
                 Problem(
                     "filter.thickness",
@@ -1230,7 +1329,7 @@ def check(case: Case) -> list[Problem]:
 def _check_coupling(cs: CouplingSection) -> list[Problem]:
     """The section as a whole first (keys that only go together, e.g. the vans sink and a
     smoothing length); if it fails, each key alone, to name the bad ones."""
-    values = dataclasses.asdict(cs)
+    values = _coupling_values(cs)
     try:
         CouplingParameters(**values)
         return []
@@ -1294,8 +1393,15 @@ def injection_parameters(inj: InjectionSection) -> InjectionParameters:
     return InjectionParameters(**kw)
 
 
+def _coupling_values(cs: CouplingSection) -> dict:
+    """The CouplingParameters keys of the section (``method`` is the case's own)."""
+    values = dataclasses.asdict(cs)
+    values.pop("method")
+    return values
+
+
 def coupling_parameters(case: Case) -> CouplingParameters:
-    return CouplingParameters(**dataclasses.asdict(case.coupling))
+    return CouplingParameters(**_coupling_values(case.coupling))
 
 
 def materials(case: Case) -> list[Material]:

@@ -147,6 +147,8 @@ def filter_channel(
     h_filter: float = 0.5e-3,
     h_coarse: float = 4e-3,
     fine_width: float = 0.010,
+    fine_width_down: float | None = None,
+    h_band: float | None = None,
 ) -> TaggedMesh:
     """The filter channel of docs/method.md section 7 (graded gmsh mesh, FILTER cell tag).
 
@@ -176,4 +178,6 @@ def filter_channel(
         h_filter=h_filter,
         h_coarse=h_coarse,
         fine_width=fine_width,
+        fine_width_down=fine_width_down,
+        h_band=h_band,
     )

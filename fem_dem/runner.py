@@ -12,7 +12,8 @@ Outputs, in the output folder (``--out``, default ``output/<case name>``):
 - ``particles.pvd``: the particles over time (ParaView: open this file), one
   ``particles/particles_NNNNNNNN.vtp`` per output step (positions, radius, diameter,
   velocity, angular velocity, id, type), each written atomically;
-- ``snapshot_NNNNNNNN.png`` (``[output] snapshots``, serial runs) and
+- ``snapshot_NNNNNNNN.png`` (``[output] snapshots``: liquid speed, pressure, solid
+  fraction and particles; ``snapshot_every`` output steps) and
   ``timeseries.png`` (``[output] plots``, at the end);
 - ``run.log`` (every line printed, warnings, and the traceback of an unexpected error),
   ``case.toml`` (the case as run, overrides applied, every key), ``summary.json``
@@ -98,6 +99,8 @@ def build_mesh(case: cs.Case, comm):
             h_filter=m.h_filter,
             h_coarse=m.h_coarse,
             fine_width=m.fine_width,
+            fine_width_down=cs.fine_down(m),
+            h_band=m.h_band or None,
         )
         return tm, names, (fm.Tags.FILTER if f.enabled else None)
     else:
@@ -219,6 +222,7 @@ def build_dem(case: cs.Case, state, n_sub: int):
         tol=c.tol,
         max_iterations=c.max_iterations,
         rotation=c.rotation,
+        law_2d=c.law_2d,
     )
     if c.model == "linear":
         kw["k_linear"] = c.k_linear
@@ -286,13 +290,13 @@ class SectionProbe:
         return float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
 
 
-def deposited(case: cs.Case, dem) -> int:
-    """Particles at rest (below ``filter.deposit_speed``) touching the filter face or
-    another deposited particle (docs/method.md 7)."""
+def deposited(case: cs.Case, dem) -> np.ndarray:
+    """The deposited particles (a mask): at rest (below ``filter.deposit_speed``) and
+    touching the filter face or another deposited particle (docs/method.md 7)."""
     s = dem.state
     f = case.filter
     if s.n == 0:
-        return 0
+        return np.zeros(0, bool)
     slow = np.linalg.norm(s.v, axis=1) < f.deposit_speed
     dep = slow & (f.x - (s.x[:, 0] + s.r) < TOUCH * s.r)
     pi, pj = dem.pi, dem.pj
@@ -308,7 +312,80 @@ def deposited(case: cs.Case, dem) -> int:
             if (new == dep).all():
                 break
             dep = new
-    return int(dep.sum())
+    return dep
+
+
+DEPOSIT_COLUMNS = (
+    "deposited",
+    "deposit_x",
+    "deposit_y",
+    "deposit_porosity",
+    "deposit_porosity_3d",
+)
+
+
+def deposit_region(x, r, x_face: float, y_lo: float, y_hi: float, cells_per_radius: int = 16):
+    """The area (m^2) of the region a 2D deposit occupies, and its porosity.
+
+    The region is the disks closed (morphologically) by a disk of their mean radius,
+    with the channel walls (``y = y_lo``, ``y = y_hi``) and the filter face
+    (``x = x_face``) counted as solid: it fills the pores between touching disks and
+    between the disks and the walls or the face, not the open liquid around the deposit
+    (a probe disk of that radius can reach no point of it from the liquid). Computed on
+    a raster of ``cells_per_radius`` pixels per smallest radius with two Euclidean
+    distance transforms. The porosity is one minus the disks' exact area over the
+    region's."""
+    from scipy.ndimage import distance_transform_edt
+
+    rho = float(r.mean())
+    h = float(r.min()) / cells_per_radius
+    m = 3.0 * rho
+    x0 = float((x[:, 0] - r).min()) - m
+    x1 = x_face + m
+    y0 = max(float((x[:, 1] - r).min()) - m, y_lo - m)
+    y1 = min(float((x[:, 1] + r).max()) + m, y_hi + m)
+    gx = x0 + h * (np.arange(int(np.ceil((x1 - x0) / h))) + 0.5)
+    gy = y0 + h * (np.arange(int(np.ceil((y1 - y0) / h))) + 0.5)
+    X, Y = np.meshgrid(gx, gy, indexing="ij")
+    channel = (Y >= y_lo) & (Y <= y_hi) & (X <= x_face)
+    solid = ~channel
+    for (cx, cy), rr in zip(x[:, :2], r, strict=True):
+        i0, i1 = np.searchsorted(gx, [cx - rr, cx + rr])
+        j0, j1 = np.searchsorted(gy, [cy - rr, cy + rr])
+        sub = (X[i0:i1, j0:j1] - cx) ** 2 + (Y[i0:i1, j0:j1] - cy) ** 2 <= rr * rr
+        solid[i0:i1, j0:j1] |= sub
+    dilated = distance_transform_edt(~solid) * h <= rho
+    closed = distance_transform_edt(dilated) * h > rho
+    area = float((closed & channel).sum()) * h * h
+    return area, 1.0 - np.pi * float((r**2).sum()) / area
+
+
+def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
+    """The deposit's count and shape (docs/method.md 7).
+
+    ``deposit_x``: from the filter face to the farthest deposited particle surface
+    upstream (m); ``deposit_y``: the deposit's extent across the channel (the highest
+    surface minus the lowest, along y); in 2D, when ``porosity``, the
+    ``deposit_porosity`` in the region the deposit occupies (``deposit_region``) and
+    ``deposit_porosity_3d``, its 3D equivalent (Hoomans et al., drag.void_fraction_3d).
+    Blank ("") where there is no deposit (or no porosity asked for)."""
+    s = dem.state
+    dep = deposited(case, dem)
+    out = dict.fromkeys(DEPOSIT_COLUMNS, "")
+    out["deposited"] = int(dep.sum())
+    if not dep.any():
+        return out
+    x, r = s.x[dep], s.r[dep]
+    out["deposit_x"] = float(case.filter.x - (x[:, 0] - r).min())
+    out["deposit_y"] = float((x[:, 1] + r).max() - (x[:, 1] - r).min())
+    if porosity and s.dim == 2:
+        from fem_dem.coupling.drag import void_fraction_3d
+
+        info = cs.mesh_info(case)
+        _, eps = deposit_region(x, r, case.filter.x, float(info.lo[1]), float(info.hi[1]))
+        out["deposit_porosity"] = eps
+        out["deposit_porosity_3d"] = float(void_fraction_3d(min(max(eps, 0.0), 1.0)))
+    return out
 
 
 # ----------------------------------------------------------------------- writers
@@ -415,28 +492,72 @@ def write_fields_collection(out: Path, files: list) -> None:
     _atomic_write(out / "fields.xdmf", '<?xml version="1.0"?>\n' + ET.tostring(root, "unicode"))
 
 
-def snapshot(sim, path: Path) -> None:
-    """Solid fraction on the mesh and the particles as disks, off-screen (pyvista)."""
-    import pyvista
-    from dolfinx import plot
+def snapshot(sim, path: Path, comm) -> None:
+    """Liquid speed, pressure, and the solid fraction with the particles (disks in 2D),
+    in three panels, off-screen (pyvista). Collective: every rank sends its owned
+    cells' values (cell means) to rank 0, which draws them."""
+    import ufl
+    from dolfinx import fem, plot
 
-    grid = pyvista.UnstructuredGrid(*plot.vtk_mesh(sim.fluid.mesh))
-    grid.cell_data["solid_fraction"] = sim.fluid.solid_fraction.x.array[: grid.n_cells]
+    fl = sim.fluid
+    msh = fl.mesh
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local
+    DG0 = fem.functionspace(msh, ("DG", 0))
+    vals = []
+    for expr in (ufl.sqrt(ufl.dot(fl.u, fl.u)), fl.solution.sub(1)):
+        f = fem.Function(DG0)
+        f.interpolate(fem.Expression(expr, DG0.element.interpolation_points()))
+        vals.append(f.x.array[:n].copy())
+    vals.append(fl.solid_fraction.x.array[:n].copy())
+    topo, types, geo = plot.vtk_mesh(msh, tdim, np.arange(n, dtype=np.int32))
+    parts = comm.gather((topo, types, geo, vals), root=0)
+    if comm.rank != 0:
+        return
+    import pyvista
+
+    grids = []
+    for topo, types, geo, v in parts:
+        g = pyvista.UnstructuredGrid(topo, types, geo)
+        for name, a in zip(("speed", "pressure", "solid_fraction"), v, strict=True):
+            g.cell_data[name] = a
+        grids.append(g)
+    grid = grids[0].merge(grids[1:]) if len(grids) > 1 else grids[0]
     s = sim.dem.state
     lo, hi = grid.bounds[0::2], grid.bounds[1::2]
     aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-300)
-    w = 900 if aspect < 1 else 500
-    pl = pyvista.Plotter(off_screen=True, window_size=(w, int(min(max(w * aspect, 300), 900))))
-    pl.add_mesh(grid, scalars="solid_fraction", cmap="Blues", clim=(0, 1), show_edges=False)
-    if s.dim == 2:
-        for k in range(s.n):
-            disc = pyvista.Disc(
-                center=(s.x[k, 0], s.x[k, 1], 1e-5), inner=0, outer=s.r[k], c_res=24
+    w = 1000
+    hpanel = int(min(max(w * aspect * 1.25, 200), 600))
+    pl = pyvista.Plotter(off_screen=True, shape=(3, 1), window_size=(w, 3 * hpanel))
+    panels = (
+        ("speed", "viridis", None, "liquid speed (m/s)"),
+        ("pressure", "coolwarm", None, "pressure (Pa)"),
+        ("solid_fraction", "Blues", (0, 1), "solid fraction"),
+    )
+    for k, (name, cmap, clim, title) in enumerate(panels):
+        pl.subplot(k, 0)
+        pl.add_mesh(
+            grid.copy(),
+            scalars=name,
+            cmap=cmap,
+            clim=clim,
+            show_edges=False,
+            scalar_bar_args=dict(title=title, vertical=True, position_x=0.88, height=0.8),
+        )
+        if s.dim == 2 and s.n:
+            discs = pyvista.merge(
+                [
+                    pyvista.Disc(
+                        center=(s.x[i, 0], s.x[i, 1], 1e-5), inner=0, outer=s.r[i], c_res=24
+                    )
+                    for i in range(s.n)
+                ]
             )
-            pl.add_mesh(disc, color="orange")
+            pl.add_mesh(discs, color="orange" if k == 2 else "white")
         pl.view_xy()
-    pl.camera.zoom(1.3)
-    pl.add_text(f"t = {sim.t:.3f} s, N = {s.n}", font_size=10)
+        pl.camera.zoom(1.2)
+        if k == 0:
+            pl.add_text(f"t = {sim.t:.3f} s, N = {s.n}", font_size=10)
     pl.screenshot(str(path))
     pl.close()
 
@@ -468,6 +589,55 @@ def plot_timeseries(csv_path: Path, png: Path) -> None:
     fig.tight_layout()
     fig.savefig(png, dpi=100)
     plt.close(fig)
+
+
+def series_summary(csv_path: Path, case: cs.Case) -> dict:
+    """The time series condensed for ``summary.json``: the means over the last
+    ``output.mean_window`` seconds (the whole run if shorter) of the pressure drops and
+    the deposit's metrics; with a filter, the clean filter's pressure drop (the last
+    row before the first injection, the liquid alone), Darcy's ``mu U t / K_f`` for it,
+    the clean channel's own loss between the sections (their difference), and the
+    deposit's share of the pressure drop (the mean minus the clean value)."""
+    import csv
+
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+
+    def num(v):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return math.nan
+
+    if not rows:
+        return {}
+    t = np.array([num(r["t"]) for r in rows])
+    window = case.output.mean_window
+    last = t >= t[-1] - window + 1e-9 * case.time.dt
+    means = {}
+    for c in rows[0]:
+        if c.startswith("dp_") or c.startswith("deposit"):
+            v = np.array([num(r[c]) for r in rows])[last]
+            v = v[np.isfinite(v)]
+            means[c] = float(v.mean()) if len(v) else None
+    out = {"mean_window_s": float(min(window, t[-1] - t[0] + case.time.dt)), "means": means}
+    f, inj = case.filter, case.injection
+    if f.enabled and "dp_filter" in rows[0]:
+        inlets = [b for b in case.boundary.values() if b.type == "inlet"]
+        if inlets and inlets[0].profile == "uniform":
+            out["dp_darcy"] = (
+                case.fluid.viscosity * inlets[0].velocity * f.thickness / (f.permeability)
+            )
+        before = t <= (inj.t_start if inj.enabled else t[-1]) + 1e-9 * case.time.dt
+        if before.any():
+            clean = num(rows[int(np.flatnonzero(before)[-1])]["dp_filter"])
+            out["dp_filter_clean"] = clean
+            out["dp_filter_clean_t"] = float(t[before][-1])
+            if "dp_darcy" in out:
+                out["dp_channel_loss"] = clean - out["dp_darcy"]
+            if means.get("dp_filter") is not None:
+                out["dp_deposit"] = means["dp_filter"] - clean
+    return out
 
 
 def versions() -> dict:
@@ -688,7 +858,7 @@ class Run:
             self.probes = {
                 "dp_filter": (
                     SectionProbe(fluid, f.x - f.probe_distance, lo, hi),
-                    SectionProbe(fluid, f.x + f.thickness + f.probe_distance, lo, hi),
+                    SectionProbe(fluid, f.x + f.thickness + cs.behind(f), lo, hi),
                 ),
                 **self.probes,
             }
@@ -702,7 +872,7 @@ class Run:
     def columns(self) -> list:
         cols = ["t", "step", *self.probes, "particles", "injected", "removed"]
         if self.case.filter.enabled:
-            cols.append("deposited")
+            cols += DEPOSIT_COLUMNS if self.case.dim == 2 else DEPOSIT_COLUMNS[:3]
         cols += [
             "kinetic_energy",
             "max_particle_speed",
@@ -714,7 +884,9 @@ class Run:
         ]
         return cols
 
-    def row(self, wall: float) -> dict:
+    def row(self, wall: float, output: bool = True) -> dict:
+        """One time-series row; the deposit's porosity (a raster computation) only on
+        ``output`` steps."""
         sim, s = self.sim, self.sim.dem.state
         p = sim.fluid.p
         r = {"t": sim.t, "step": sim.fluid.n_steps}
@@ -724,7 +896,8 @@ class Run:
         r["injected"] = sum(i.placed for i in self.injectors)
         r["removed"] = sim.removed
         if self.case.filter.enabled:
-            r["deposited"] = deposited(self.case, sim.dem)
+            dm = deposit_metrics(self.case, sim.dem, porosity=output)
+            r.update({k: dm[k] for k in self.columns() if k in dm})
         r["kinetic_energy"] = s.kinetic_energy()
         r["max_particle_speed"] = float(np.linalg.norm(s.v, axis=1).max(initial=0.0))
         u = sim.fluid.velocity_values()
@@ -741,7 +914,7 @@ class Run:
         r["step_wall_s"] = wall
         return r
 
-    def write_output(self, step: int) -> None:
+    def write_output(self, step: int, final: bool = False) -> None:
         from fem_dem.io import FieldWriter
 
         o, out, sim = self.case.output, self.out, self.sim
@@ -759,11 +932,14 @@ class Run:
             write_vtp(out / rel, sim.dem.state)
             self.pvd = [e for e in self.pvd if e[1] != rel] + [(t, rel)]
             write_pvd(out / "particles.pvd", self.pvd)
-        if self.rank0 and o.snapshots and self.comm.size == 1:
+        if o.snapshots and (final or step % (o.every * o.snapshot_every) == 0):
+            ok = 1
             try:
-                snapshot(sim, out / f"snapshot_{step:08d}.png")
+                snapshot(sim, out / f"snapshot_{step:08d}.png", self.comm)
             except Exception as e:  # no display, no pyvista: the run goes on
                 self.log(f"warning: no snapshot ({e})", err=True)
+                ok = 0
+            if not self.comm.allreduce(ok, op=MPI.MIN):
                 o.snapshots = False
         self.comm.barrier()
 
@@ -984,7 +1160,7 @@ class Run:
         code, ckpt = EXIT_OK, True
         self.status = "finished"
         try:
-            while sim.t < t_end - 1e-12 * dt:
+            while sim.t < t_end - 1e-6 * dt:
                 t0 = time.perf_counter()
                 nan, left = 0, None
                 try:
@@ -994,7 +1170,10 @@ class Run:
                 except ParticleOutsideFluid as e:  # the step is complete: report it below
                     left = e
                 step += 1
-                row = self.row(time.perf_counter() - t0)
+                # the end: t reaches t_end up to the round-off of adding dt step by step
+                done = sim.t >= t_end - 1e-6 * dt
+                output = step % o.every == 0 or done
+                row = self.row(time.perf_counter() - t0, output=output)
                 series.write(**row)
                 self.last_row = row
                 if comm.allreduce(nan, op=MPI.MAX):
@@ -1006,10 +1185,8 @@ class Run:
                 self.check_state()  # names the boundary the particle left through
                 if left is not None:
                     raise Stop(str(left))
-                done = sim.t >= t_end - 1e-12 * dt
-                output = step % o.every == 0 or done
                 if output:
-                    self.write_output(step)
+                    self.write_output(step, final=done)
                 if o.checkpoint_every and step % o.checkpoint_every == 0 and not done:
                     sim.checkpoint(self.out / "checkpoint")
                 if self.on_step is not None:
@@ -1069,6 +1246,12 @@ class Run:
                 except Exception as e:  # a plot is a bonus
                     self.log(f"warning: no plot ({e})", err=True)
             final = {k: v for k, v in self.last_row.items() if v != ""}
+            diag = {}
+            if (self.out / "timeseries.csv").exists():
+                try:
+                    diag = series_summary(self.out / "timeseries.csv", self.case)
+                except Exception as e:  # the summary is written whatever happens
+                    self.log(f"warning: no diagnostics in the summary ({e})", err=True)
             summary = {
                 "status": self.status,
                 "exit_code": code,
@@ -1084,6 +1267,7 @@ class Run:
                 "wall_time_s": time.perf_counter() - t_wall0,
                 "dofs": sim.fluid.num_dofs,
                 "final": final,
+                "diagnostics": diag,
                 "versions": versions(),
                 "case": self.case.to_dict(),
             }

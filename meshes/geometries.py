@@ -83,13 +83,20 @@ def filter_channel(
     h_filter: float = 0.5e-3,
     h_coarse: float = 4e-3,
     fine_width: float = 0.010,
+    fine_width_down: float | None = None,
+    h_band: float | None = None,
 ) -> None:
     """The filter channel: a 2D channel with a porous filter band across it.
 
     The band ``x in [length_up, length_up + filter_thickness]`` is its own surface
-    (tag FILTER); cells are ``h_filter`` within ``fine_width`` of the band and grow
-    to ``h_coarse`` upstream and downstream.
+    (tag FILTER); cells are ``h_filter`` within ``fine_width`` upstream of the band
+    (``fine_width_down`` downstream, default the same) and grow to ``h_coarse`` over
+    three times that distance. ``h_band`` (below ``h_filter``): cells of that size in
+    the band itself, growing to ``h_filter`` over ``2 h_filter`` on either side (a VANS
+    mesh keeps its cells of 1.5 d at the deposit while the band, whose Darcy flow has a
+    wall layer of ``sqrt(K_f)``, loses less flow to the cells at the walls).
     """
+    down_w = fine_width if fine_width_down is None else fine_width_down
     L = length_up + filter_thickness + length_down
     gmsh.model.add("filter_channel")
     up = gmsh.model.occ.addRectangle(0, 0, 0, length_up, height)
@@ -110,11 +117,22 @@ def filter_channel(
     f_box = gmsh.model.mesh.field.add("Box")
     gmsh.model.mesh.field.setNumber(f_box, "VIn", h_filter)
     gmsh.model.mesh.field.setNumber(f_box, "VOut", h_coarse)
-    x0, x1 = length_up - fine_width, length_up + filter_thickness + fine_width
+    x0, x1 = length_up - fine_width, length_up + filter_thickness + down_w
     for k, v in {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0}.items():
         gmsh.model.mesh.field.setNumber(f_box, k, v)
     gmsh.model.mesh.field.setNumber(f_box, "Thickness", 3 * fine_width)
-    gmsh.model.mesh.field.setAsBackgroundMesh(f_box)
+    field = f_box
+    if h_band is not None and h_band < h_filter:
+        f_band = gmsh.model.mesh.field.add("Box")
+        gmsh.model.mesh.field.setNumber(f_band, "VIn", h_band)
+        gmsh.model.mesh.field.setNumber(f_band, "VOut", h_coarse)
+        x0, x1 = length_up, length_up + filter_thickness
+        for k, v in {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0}.items():
+            gmsh.model.mesh.field.setNumber(f_band, k, v)
+        gmsh.model.mesh.field.setNumber(f_band, "Thickness", 2 * h_filter)
+        field = gmsh.model.mesh.field.add("Min")
+        gmsh.model.mesh.field.setNumbers(field, "FieldsList", [f_box, f_band])
+    gmsh.model.mesh.field.setAsBackgroundMesh(field)
     _mesh_2d(1)
 
 

@@ -442,6 +442,22 @@ def test_a_vans_case_runs(case_file, tmp_path):
     assert int(last["particles"]) == 6 and float(last["max_particle_speed"]) > 0
 
 
+def test_a_vans_case_with_particles_injected_later(tmp_path):
+    """coupling.method = "vans" on the small filter case, whose beads come from t = 0.02 s:
+    the first steps have no particle at all (the spread sinks are empty), then the
+    injected beads move with the liquid. The case as run says both method and sink."""
+    out = tmp_path / "vans_inj"
+    sets = ['coupling.method="vans"', "coupling.smoothing_length=3e-3", 'fluid.scheme="coupled"']
+    sets.append("time.t_end=0.04")
+    args = ["run", str(ROOT / "demos/cases/filter_small.toml"), "--out", str(out)]
+    assert main(args + [a for x in sets for a in ("--set", x)]) == 0
+    series = rows(out)
+    assert int(series[0]["particles"]) == 0 and int(series[-1]["injected"]) > 0
+    assert float(series[-1]["max_particle_speed"]) > 0
+    ran = (out / "case.toml").read_text()
+    assert 'method = "vans"' in ran and 'unresolved_sink = "vans"' in ran
+
+
 def test_a_projection_case_runs_like_the_coupled(case_file, tmp_path):
     """fluid.scheme = "projection": the first 20 ms of the case (the disks fall through
     the liquid, no contact yet) give the coupled scheme's particle paths to within 2 %

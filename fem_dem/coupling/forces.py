@@ -158,8 +158,9 @@ class BallKernel:
 
     def spread(self, per_particle: np.ndarray, n_cells: int) -> np.ndarray:
         """Sum over particles of ``per_particle_i * w_ic`` per owned cell (n_cells, k)."""
-        vals = per_particle.reshape(len(self.idx), -1)
-        out = np.zeros((n_cells, vals.shape[1]))
+        k = per_particle.shape[1] if per_particle.ndim > 1 else 1  # (no particle: 0 rows)
+        vals = per_particle.reshape(len(self.idx), k)
+        out = np.zeros((n_cells, k))
         for a in range(vals.shape[1]):
             out[:, a] = np.bincount(
                 self.cells, weights=self.w * vals[self.pid, a], minlength=n_cells
@@ -348,7 +349,7 @@ class HydrodynamicForces:
         n = self.projector.loc.num_owned
         return self._cell_vectors(form) / self.projector.cell_volume[:n, None]
 
-    def _prepare_averaged(self, state, idx, alpha) -> tuple[np.ndarray, BallKernel]:
+    def _prepare_averaged(self, state, idx, alpha, new=None) -> tuple[np.ndarray, BallKernel]:
         """The averaged sink of the unresolved particles ``idx``: each one's ball void
         fraction (into ``alpha``), its lagged drag coefficient at the interstitial slip
         ``ubar/alpha - v`` (ubar: the ball mean of u^n, superficial), and the exchange
@@ -382,7 +383,11 @@ class HydrodynamicForces:
         M = K.spread(b[:, None] * state.v[idx, :g], n_own) / vol_c[:, None]
         phi = K.spread(state.volume[idx], n_own)[:, 0] / vol_c
         if self._vans:  # the fluid's alpha carries the pressure term (-alpha grad p)
-            self._set_fluid_void_fraction(phi)
+            phi_new = None
+            if new is not None and np.any(new[idx]):
+                v_new = np.where(new[idx], state.volume[idx], 0.0)
+                phi_new = K.spread(v_new, n_own)[:, 0] / vol_c
+            self._set_fluid_void_fraction(phi, phi_new)
             phi = np.zeros_like(phi)
         ex = s.exchange
         res_dofs = ex.resistance.function_space.dofmap.list[:n_own]
@@ -418,10 +423,21 @@ class HydrodynamicForces:
             stacklevel=3,
         )
 
-    def _set_fluid_void_fraction(self, phi) -> None:
+    def _set_fluid_void_fraction(self, phi, phi_new=None) -> None:
         """VANS: the solver's void fraction, 1 minus the spread solid fraction ``phi``
         (owned cells) projected onto P1 (lumped mass), or filtered by the Helmholtz
         filter of ``void_fraction_filter``, bounded below by ``min_void_fraction``.
+        ``phi_new``: the part of ``phi`` of particles injected this step, taken out of
+        the history's void fraction too (``VANSSolver.add_to_void_fraction_history``).
+        Collective."""
+        lower = self.params.min_void_fraction
+        self.solver.set_void_fraction(np.clip(1.0 - self._smoothed(phi), lower, 1.0))
+        if phi_new is not None:
+            self.solver.add_to_void_fraction_history(-self._smoothed(phi_new), lower)
+
+    def _smoothed(self, phi) -> np.ndarray:
+        """The spread solid fraction ``phi`` (owned cells) as P1 dof values (local with
+        ghosts): the lumped-mass projection, or the Helmholtz filter. Linear in phi.
         Collective."""
         n_own = len(phi)
         self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0)
@@ -436,20 +452,19 @@ class HydrodynamicForces:
             if ksp.getConvergedReason() < 0:
                 raise RuntimeError("the void fraction's Helmholtz filter did not converge")
             phi_s.x.scatter_forward()
-            a = 1.0 - phi_s.x.array
-        else:
-            vec = fem.assemble_vector(self._phi_form)
-            vec.scatter_reverse(la.InsertMode.add)
-            vec.scatter_forward()
-            a = 1.0 - vec.array / self._lumped
-        self.solver.set_void_fraction(np.clip(a, self.params.min_void_fraction, 1.0))
+            return phi_s.x.array.copy()
+        vec = fem.assemble_vector(self._phi_form)
+        vec.scatter_reverse(la.InsertMode.add)
+        vec.scatter_forward()
+        return vec.array / self._lumped
 
     # ------------------------------------------------------------------- steps
-    def prepare(self, state) -> ParticleSink:
+    def prepare(self, state, new=None) -> ParticleSink:
         """Before the fluid step: classify the particles and fill the solver's sink
         fields (``solid_fraction``, ``chi``, ``u_s``, and the point-force exchange for the drag
-        sink; with no particles every one of them is emptied). Returns the
-        ``ParticleSink`` that ``compute`` takes. Collective."""
+        sink; with no particles every one of them is emptied). ``new``: a mask of the
+        particles injected since the last step (VANS puts them into the void fraction's
+        history too). Returns the ``ParticleSink`` that ``compute`` takes. Collective."""
         s, P, comm, g = self.solver, self.projector, self.solver.comm, self.gdim
         n_own = P.loc.num_owned
         resolved, ratio = self._classify(state)
@@ -488,7 +503,7 @@ class HydrodynamicForces:
             ex = beta_i
         kernel = None
         if self.sink in ("averaged", "vans"):
-            ex, kernel = self._prepare_averaged(state, np.flatnonzero(unres), alpha)
+            ex, kernel = self._prepare_averaged(state, np.flatnonzero(unres), alpha, new)
         return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel)
 
     def compute(self, state, sink: ParticleSink) -> tuple[np.ndarray, np.ndarray, ForceReport]:

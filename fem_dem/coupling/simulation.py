@@ -115,10 +115,13 @@ class Simulation:
     def step(self) -> None:
         """One coupled step (docs/method.md section 6): injection, particles -> sink,
         fluid step, sink + new fluid -> forces, DEM sub-steps, outlet removal."""
+        s = self.dem.state
+        before = s.id.copy()
         for inj in self.injectors:
             inj.inject(self)
         s = self.dem.state
-        sink = self.forces.prepare(s)  # with no particles: every sink field emptied
+        new = ~np.isin(s.id, before) if s.n > len(before) else None
+        sink = self.forces.prepare(s, new)  # with no particles: every sink field emptied
         self.fluid.step(self.dt)
         if s.n > 0:
             F, T, self.last_report = self.forces.compute(s, sink)
@@ -146,7 +149,7 @@ class Simulation:
         if checkpoint_every is not None and checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
         k = 0
-        while self.t < t_end - 1e-12 * self.dt:
+        while self.t < t_end - 1e-6 * self.dt:  # t is a sum of dt: round-off
             self.step()
             k += 1
             if callback is not None:

@@ -17,6 +17,17 @@ restitution coefficient is then exactly ``e`` whatever the impact speed.
 
 Walls are planes ``(point, inward normal)``: the same law with the wall an
 infinitely heavy, infinitely large body (``R* = r_i``, ``m* = m_i``).
+
+**2D (disks), the bead-row law** (``row=True``, docs/method.md 5a). A disk stands for
+the beads along one metre of depth, so its mass is that of a metre of depth; the
+sphere's Hertz force on that mass would make the contact hundreds of times too soft.
+Instead each disk is a row of beads at a spacing ``s`` equal to their diameter along
+the depth, and a contact is the beads' contacts per unit depth: the Hertz-Mindlin
+force above, computed with the mass ``m* s`` of one spacing of disk, divided by ``s``
+(``s = r_i + r_j`` for a pair, ``2 r_i`` at a wall). One spacing then moves exactly as
+a Hertz contact of mass ``m* s`` (a disk's length ``d`` of depth is 1.5 beads' mass):
+its contact time, restitution and overlap are the sphere's with that mass. The linear
+model is not scaled (its ``k_linear`` is per disk).
 """
 
 from __future__ import annotations
@@ -141,6 +152,7 @@ def contact_forces(
     F,
     T,
     contact_point,
+    row=False,
 ):
     """Add the contact forces and torques of all pairs and walls into F, T (N, 3).
 
@@ -156,6 +168,8 @@ def contact_forces(
         contact_point: lever arms to the middle of the overlap (``r - delta/2``), so that
             particle-particle contacts conserve angular momentum exactly; False: the
             radii (LIGGGHTS' choice; the two differ by O(delta/d)).
+        row: 2D bead-row law (Hertz only): the force per unit depth of a row of beads
+            at the spacing of their diameter (module docstring).
 
     Returns:
         (number of touching contacts, maximum overlap / diameter).
@@ -184,6 +198,7 @@ def contact_forces(
         max_ov = max(max_ov, delta / (2.0 * min(r[i], r[j])))
         R = r[i] * r[j] / rs
         ms = m[i] * m[j] / (m[i] + m[j])
+        sp = rs if row and model == HERTZ else 1.0  # bead spacing along the depth
         a, b = typ[i], typ[j]
         li, lj = r[i], r[j]
         if contact_point:
@@ -198,7 +213,7 @@ def contact_forces(
             li,
             lj,
             R,
-            ms,
+            ms * sp,
             v[i, 0] - v[j, 0],
             v[i, 1] - v[j, 1],
             v[i, 2] - v[j, 2],
@@ -213,6 +228,7 @@ def contact_forces(
             mu_f[a, b],
             kn_lin[a, b],
         )
+        fn, ftx, fty, ftz = fn / sp, ftx / sp, fty / sp, ftz / sp
         fx, fy, fz = -fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz
         F[i, 0] += fx
         F[i, 1] += fy
@@ -246,6 +262,7 @@ def contact_forces(
             max_ov = max(max_ov, delta / (2.0 * r[i]))
             nx, ny, nz = -wall_n[q, 0], -wall_n[q, 1], -wall_n[q, 2]
             a = typ[i]
+            sp = 2.0 * r[i] if row and model == HERTZ else 1.0
             fn, ftx, fty, ftz = _pair(
                 dt,
                 model,
@@ -256,7 +273,7 @@ def contact_forces(
                 r[i],
                 0.0,
                 r[i],
-                m[i],
+                m[i] * sp,
                 v[i, 0],
                 v[i, 1],
                 v[i, 2],
@@ -271,6 +288,7 @@ def contact_forces(
                 mu_f[a, nwt],
                 kn_lin[a, nwt],
             )
+            fn, ftx, fty, ftz = fn / sp, ftx / sp, fty / sp, ftz / sp
             F[i, 0] += -fn * nx + ftx
             F[i, 1] += -fn * ny + fty
             F[i, 2] += -fn * nz + ftz

@@ -26,7 +26,12 @@ from fem_dem.dem.neighbors import build_pairs, max_displacement, transfer_histor
 from fem_dem.dem.nonsmooth import nonsmooth_velocities
 from fem_dem.dem.state import Material, PairTable, ParticleState, rayleigh_time
 
-__all__ = ["DEM", "RAYLEIGH_LIMIT", "Timings"]
+__all__ = ["DEM", "LAWS_2D", "RAYLEIGH_LIMIT", "Timings"]
+
+# 2D contact laws (Hertz): "bead_row", each disk a row of beads at the spacing of their
+# diameter along the depth (the force per unit depth, consistent with the disk's mass
+# per unit depth); "per_disk", the sphere's force in newtons on the disk (too soft)
+LAWS_2D = ("bead_row", "per_disk")
 
 # soft contacts: a DEM step above this many Rayleigh times is refused (velocity Verlet
 # on a Hertz contact gains energy from about 0.8 and blows up to NaN from about 1;
@@ -97,6 +102,10 @@ class DEM:
         fluid_density: density of a surrounding fluid (kg/m^3): gravity then acts as
             the buoyant weight ``(m - rho_f V) g``. 0 (default) for dry particles, or
             when the coupling puts buoyancy into ``f_ext`` itself.
+        law_2d: 2D Hertz contacts: "bead_row" (default), each disk a row of beads at the
+            spacing of their diameter along the depth, so that the contact force is per
+            unit depth like the disk's mass (contacts.py); "per_disk", the sphere's
+            force in newtons on a metre of depth (far too soft; kept to compare).
         overlap_tolerance: the largest overlap of two particles, or of a particle and
             a wall (``add_wall``), accepted at the start, as a fraction of the smaller
             radius (settled beds have a few percent); larger ones are refused.
@@ -127,11 +136,16 @@ class DEM:
         pair_overrides: dict | None = None,
         fluid_density: float = 0.0,
         overlap_tolerance: float = 0.05,
+        law_2d: str = "bead_row",
     ):
         if not isinstance(state, ParticleState):
             raise TypeError(f"DEM state must be a ParticleState, got {type(state).__name__}")
         if contact not in ("soft", "nonsmooth"):
             raise ValueError(f"contact must be 'soft' or 'nonsmooth', got {contact!r}")
+        if law_2d not in LAWS_2D:
+            raise ValueError(
+                f"law_2d must be one of {', '.join(map(repr, LAWS_2D))}, got {law_2d!r}"
+            )
         if model not in ("hertz", "linear"):
             raise ValueError(f"model must be 'hertz' or 'linear', got {model!r}")
         if model == "linear" and not (
@@ -173,6 +187,7 @@ class DEM:
         self.table = PairTable.build(self.materials, self.wall_material, pair_overrides)
         self.kn_lin = np.full_like(self.table.E_star, k_linear or 0.0)
         self.model = HERTZ if model == "hertz" else LINEAR
+        self.law_2d = law_2d
         self.contact = contact
         self.gravity = gravity
         self.dt = float(dt)
@@ -384,6 +399,7 @@ class DEM:
             self.F,
             self.T,
             self.contact_point,
+            self.state.dim == 2 and self.law_2d == "bead_row",
         )
         if not self.rotation:
             self.T[:] = 0.0

@@ -98,6 +98,19 @@ class VANSSolver(FluidSolver):
             self.alpha_nm1.x.array[:] = self.alpha.x.array
             self._history_set = True
 
+    def add_to_void_fraction_history(self, delta, lower: float) -> None:
+        """Add ``delta`` (P1 dof values, local with ghosts) to the void fraction of the
+        last two steps, kept within [lower, 1]: particles that join the liquid (injected)
+        are then in the history as if they had always been there, and their sudden
+        appearance is no ``d(alpha)/dt`` mass source (it would be one particle volume
+        within one step: a pressure pulse). Before the first step the history is the
+        first void fraction set, which has them already: nothing to add. Collective."""
+        if self.n_steps == 0:
+            return
+        for f in (self.alpha_n, self.alpha_nm1):
+            f.x.array[:] = np.clip(f.x.array + np.asarray(delta, dtype=float), lower, 1.0)
+            f.x.scatter_forward()
+
     def update_boundary_data(self, t: float, steady: bool = False) -> None:
         """The inflow at time t; with ``superficial_inlet`` divided by the void fraction at
         the inlet (the same flow rate whatever the particles there)."""

@@ -124,6 +124,55 @@ def test_helmholtz_filter_keeps_the_solid_volume_and_smooths():
     assert peaks[1] < 0.5 * peaks[0]
 
 
+def test_an_injected_particle_is_no_mass_source():
+    """A 2 mm disk injected at rest into water at rest (an open tank: walls, the outlet
+    on top). Its volume appears within one step; were it not put into the void
+    fraction's history too, d(alpha)/dt would be a source of one particle volume per
+    step, pushing the liquid out of its ball at about V_p / (dt 2 pi L) = 0.12 m/s. With
+    it, the liquid moves only as the sinking disk drags it: at most the disk's own speed
+    (g dt per step at the start), here below 0.2 g dt."""
+    from fem_dem.coupling import InjectionParameters, Injector
+    from fem_dem.fluid import Outlet
+
+    d, dt, g = 2e-3, 1e-3, G
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (0.02, 0.02), (10, 10))
+    bcs = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Outlet()}  # outlet x = 0.02
+    fluid = VANSSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3))
+    empty = ParticleState(
+        x=np.zeros((0, 3)),
+        v=np.zeros((0, 3)),
+        w=np.zeros((0, 3)),
+        r=np.zeros(0),
+        rho=2500.0,
+        type=0,
+        dim=2,
+    )
+    dem = DEM(empty, [Material()], gravity=(-g, 0, 0), dt=dt, contact="nonsmooth")
+    cp = CouplingParameters(unresolved_sink="vans", smoothing_length=2 * d)
+    inj = Injector(
+        InjectionParameters(
+            lo=(0.009, 0.009),
+            hi=(0.011, 0.011),
+            count=1,
+            rate=1e4,
+            t_start=2 * dt,
+            diameter=d,
+            density=2500.0,
+            velocity=(0.0, 0.0),
+        )
+    )
+    sim = Simulation(fluid, dem, dt, coupling=cp, injectors=[inj])
+    speeds = []
+    for _ in range(5):
+        sim.step()
+        u = fluid.velocity_values()
+        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
+        speeds.append(MPI.COMM_WORLD.allreduce(local, op=MPI.MAX))
+    assert dem.state.n == 1
+    print("liquid speeds", speeds, "g dt", g * dt)
+    assert max(speeds) < 0.2 * g * dt
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_vans_settling_two_ranks_equal_serial():
