@@ -3,17 +3,28 @@
 RUN := tools/run
 PYTEST := python3 -m pytest
 
-.PHONY: demo test test-slow lint format env
+.PHONY: demo dfg study test test-slow lint format env
 
+# the main demo: the 4 mL filter-clogging case (Brinkman method) on 2 cores, to t = 1 s
+# (the deposit is at rest from about 0.6 s; the study runs it to 5 s)
 demo:
+	$(RUN) mpirun -n 2 fem-dem run demos/filter_clogging/brinkman_4ml.toml --out output/demo --set time.t_end=1.0
+
+# the DFG 2D-1 benchmark (the fluid solver's validation)
+dfg:
 	$(RUN) python3 demos/dfg_benchmark.py
+
+# the filter-clogging study: the eight cases, the friction runs, the mesh study (hours)
+study:
+	$(RUN) python3 demos/filter_clogging/study.py
 
 test: lint
 	$(RUN) $(PYTEST) -m "not slow and not mpi" tests
 	$(RUN) mpirun -n 2 $(PYTEST) -q -m "mpi and not slow" tests
 
 test-slow:
-	$(RUN) $(PYTEST) -m "slow" tests
+	$(RUN) $(PYTEST) -m "slow and not mpi" tests
+	$(RUN) mpirun -n 2 $(PYTEST) -q -m "mpi and slow" tests
 
 lint:
 	$(RUN) ruff check .

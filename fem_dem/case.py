@@ -124,7 +124,8 @@ class MeshSection:
     )
     fine_width_down: float = K(
         0.0,
-        "width of the fine zone downstream of the band (0: fine_width)",
+        "width of the fine zone downstream of the band (0: fine_width); the cells grow to "
+        "h_coarse over 3 fine_width on both sides",
         "m",
         ge=0,
         applies=("filter_channel",),
@@ -155,6 +156,9 @@ class BoundaryCondition:
         FilterChannel.ramp_time, "inlet: smooth start of the inflow over this time", "s", ge=0
     )
     exact_flow_rate: bool = K(True, "inlet: rescale the discrete inflow to the exact flux")
+    backflow: float = K(
+        1.0, "outlet: backflow stabilization beta (1: on, 0: off; fem_dem.fluid.Outlet)", ge=0
+    )
 
 
 _INLET_ONLY = ("velocity", "profile", "ramp_time", "exact_flow_rate")
@@ -647,9 +651,13 @@ def _applies(sec, name: str) -> bool:
 
 
 def _bc_dict(bc: BoundaryCondition) -> dict:
+    """The keys of the condition's type: an inlet's own, an outlet's backflow."""
     d = dataclasses.asdict(bc)
+    if bc.type == "outlet":
+        return {"type": bc.type, "backflow": bc.backflow}
     if bc.type != "inlet":
         return {"type": bc.type}
+    d.pop("backflow")
     return d
 
 
@@ -834,6 +842,10 @@ def _load_boundary(value, problems, given) -> dict:
                     )
         elif "velocity" not in bc:
             problems.append(Problem(f"{key}.velocity", "an inlet needs its velocity (m/s)"))
+        if cond.type != "outlet" and "backflow" in bc:
+            problems.append(
+                Problem(f"{key}.backflow", f"only an outlet takes backflow; this is a {cond.type}")
+            )
         out[tag] = cond
     return out
 
@@ -1030,6 +1042,14 @@ def check(case: Case) -> list[Problem]:
                 f"({m.h_filter:g} m) must not exceed mesh.h_coarse ({m.h_coarse:g} m)",
             )
         )
+    if m.kind == "filter_channel" and m.h_band >= m.h_filter:
+        problems.append(
+            Problem(
+                "mesh.h_band",
+                f"({m.h_band:g} m) is not below mesh.h_filter ({m.h_filter:g} m): it would "
+                "change nothing; make it smaller, or remove it",
+            )
+        )
     if m.kind == "filter_channel" and not case.filter.enabled:
         pass  # the band is then plain liquid
     if problems:
@@ -1091,7 +1111,8 @@ def check(case: Case) -> list[Problem]:
                         key,
                         f"({behind(f):g} m) puts the downstream pressure section behind "
                         f"the outlet (the band ends {x1 - f.x - f.thickness:g} m before "
-                        "it): make it smaller, or give filter.probe_behind",
+                        "it): make it smaller"
+                        + ("" if f.probe_behind else ", or give filter.probe_behind"),
                     )
                 )
         if m.kind in BOX and f.thickness < (info.hi[0] - info.lo[0]) / m.cells[0]:
@@ -1280,7 +1301,7 @@ def check(case: Case) -> list[Problem]:
             Problem(
                 "fluid.scheme",
                 "the projection scheme is not available for the VANS fluid "
-                "(coupling.unresolved_sink = 'vans'): set fluid.scheme = 'coupled'",
+                "(coupling.method = 'vans'): set fluid.scheme = 'coupled'",
             )
         )
     # time step: Rayleigh and CFL

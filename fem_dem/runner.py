@@ -137,8 +137,10 @@ def boundary_conditions(case: cs.Case, names: dict) -> dict:
                 ramp_time=bc.ramp_time,
                 exact_flow_rate=bc.exact_flow_rate,
             )
+        elif bc.type == "outlet":
+            cond = Outlet(backflow=bc.backflow)
         else:
-            cond = {"wall": Wall, "outlet": Outlet, "symmetry": Symmetry}[bc.type]()
+            cond = {"wall": Wall, "symmetry": Symmetry}[bc.type]()
         out[names[tag]] = cond
     return out
 
@@ -527,7 +529,8 @@ def snapshot(sim, path: Path, comm) -> None:
     lo, hi = grid.bounds[0::2], grid.bounds[1::2]
     aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-300)
     w = 1000
-    hpanel = int(min(max(w * aspect * 1.25, 200), 600))
+    # panels a little flatter than the domain: it fills 80 % of the width, the bar the right
+    hpanel = int(min(max(w * aspect * 0.8, 120), 600))
     pl = pyvista.Plotter(off_screen=True, shape=(3, 1), window_size=(w, 3 * hpanel))
     panels = (
         ("speed", "viridis", None, "liquid speed (m/s)"),
@@ -542,7 +545,9 @@ def snapshot(sim, path: Path, comm) -> None:
             cmap=cmap,
             clim=clim,
             show_edges=False,
-            scalar_bar_args=dict(title=title, vertical=True, position_x=0.88, height=0.8),
+            scalar_bar_args=dict(
+                title=title, vertical=True, position_x=0.91, width=0.06, height=0.8
+            ),
         )
         if s.dim == 2 and s.n:
             discs = pyvista.merge(
@@ -555,7 +560,7 @@ def snapshot(sim, path: Path, comm) -> None:
             )
             pl.add_mesh(discs, color="orange" if k == 2 else "white")
         pl.view_xy()
-        pl.camera.zoom(1.2)
+        pl.camera.tight(padding=0.02, adjust_render_window=False)
         if k == 0:
             pl.add_text(f"t = {sim.t:.3f} s, N = {s.n}", font_size=10)
     pl.screenshot(str(path))
@@ -628,7 +633,9 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
             out["dp_darcy"] = (
                 case.fluid.viscosity * inlets[0].velocity * f.thickness / (f.permeability)
             )
+        # the liquid alone: before the first injection, and no particle in the liquid
         before = t <= (inj.t_start if inj.enabled else t[-1]) + 1e-9 * case.time.dt
+        before &= np.array([num(r["particles"]) == 0 for r in rows])
         if before.any():
             clean = num(rows[int(np.flatnonzero(before)[-1])]["dp_filter"])
             out["dp_filter_clean"] = clean
@@ -1272,7 +1279,63 @@ class Run:
                 "case": self.case.to_dict(),
             }
             _atomic_write(self.out / "summary.json", json.dumps(summary, indent=1, default=str))
+            try:  # a report, not a result: never let it fail the run
+                for line in summary_lines(summary, self.out):
+                    self.log(line)
+            except Exception as e:
+                self.log(f"warning: no summary report ({e})", err=True)
         self.comm.barrier()
+
+
+def summary_lines(summary: dict, out: Path) -> list[str]:
+    """The end-of-run report: pressure drops, the deposit, wall time, and the outputs."""
+    d, f = summary.get("diagnostics", {}), summary.get("final", {})
+    m = d.get("means", {})
+    w = d.get("mean_window_s", 0.0)
+    lines = [f"summary (means over the last {w:.3g} s of {summary['t']:.4g} s):"]
+
+    def fmt(v, scale=1.0, unit="", digits=4):
+        return "-" if v is None else f"{v * scale:.{digits}g}{unit}"
+
+    if "dp_filter" in m:
+        txt = f"  pressure drop, filter + deposit  {fmt(m['dp_filter'], unit=' Pa')}"
+        if "dp_filter_clean" in d:
+            txt += f" (clean filter {fmt(d['dp_filter_clean'], unit=' Pa')}"
+            if "dp_darcy" in d:
+                txt += f", Darcy {fmt(d['dp_darcy'], unit=' Pa')}"
+            if d.get("dp_deposit") is not None:
+                txt += f"; the deposit's share {fmt(d['dp_deposit'], unit=' Pa')}"
+                if d["dp_filter_clean"]:
+                    txt += f", {d['dp_deposit'] / d['dp_filter_clean']:+.2%}"
+            txt += ")"
+        lines.append(txt)
+    if "dp_inlet_outlet" in m:
+        lines.append(f"  pressure drop, inlet - outlet    {fmt(m['dp_inlet_outlet'], unit=' Pa')}")
+    if "deposited" in f:
+        lines.append(
+            f"  deposit (at the end)             {f.get('deposited')} of {f.get('particles')} "
+            f"particles deposited, x spread {fmt(f.get('deposit_x'), 1e3, ' mm', 3)}, "
+            f"y spread {fmt(f.get('deposit_y'), 1e3, ' mm', 3)}, porosity "
+            f"{fmt(f.get('deposit_porosity'), digits=3)} (3D equivalent "
+            f"{fmt(f.get('deposit_porosity_3d'), digits=3)})"
+        )
+    wall, t = summary["wall_time_s"], summary["t"]
+    per = f", {wall / t:.4g} s per simulated second" if t > 0 else ""
+    lines.append(
+        f"  wall time                        {wall:.4g} s on {summary['ranks']} rank(s){per}"
+    )
+    lines.append(f"outputs in {out}:")
+    for name, what in (
+        ("timeseries.csv", "one row per step: pressure drops, deposit, counts, speeds, timings"),
+        ("timeseries.png", "its plots"),
+        ("summary.json", "this summary, the case as run, versions"),
+        ("fields.xdmf", "u, p, chi_s, solid_fraction over time (open in ParaView)"),
+        ("particles.pvd", "the particles over time (ParaView: Glyph, sphere, scale by diameter)"),
+        ("snapshot_*.png", "liquid speed, pressure, particles at the output times"),
+    ):
+        if any(out.glob(name)):
+            lines.append(f"  {name:<16} {what}")
+    return lines
 
 
 def _fmt_x(x, dim, unit="m") -> str:

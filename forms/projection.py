@@ -69,6 +69,7 @@ def velocity_forms(
     dx_exchange=None,
     tractions=(),
     tau_m=None,
+    backflow=(),
 ):
     """The velocity step: the bilinear form shared by all components and the linear form
     of each one.
@@ -85,6 +86,8 @@ def velocity_forms(
         exchange: an ``Exchange`` (``beta u - m - phi_u grad p``, with ``p^n``), or None.
         dx_exchange: the measure of the exchange terms.
         tractions: ``[(g, ds)]`` prescribed outlet tractions (vectors) and their measures.
+        backflow: ``[(c, ds)]``: the outlets' backflow stabilization ``c (w, z)_ds``
+            (``FluidSolver._backflow_coefficients``), the same for every component.
         tau_m: the SUPG parameter (e.g. its cell-wise values, a DG0 Function), or None
             for ``stabilization_parameters``' expression at every quadrature point.
 
@@ -102,6 +105,8 @@ def velocity_forms(
     )
     if exchange is not None:
         a += exchange.resistance * w * z * dx_exchange
+    for c, ds in backflow:
+        a += c * w * z * ds
     if stabilization:
         if tau_m is None:
             tau_m = supg_parameter(b, h, rho, mu, sigma, dt, tau_resistance)

@@ -384,6 +384,7 @@ class HydrodynamicForces:
         phi = K.spread(state.volume[idx], n_own)[:, 0] / vol_c
         if self._vans:  # the fluid's alpha carries the pressure term (-alpha grad p)
             phi_new = None
+            # the same on every rank (the particles are on every rank): collective-safe
             if new is not None and np.any(new[idx]):
                 v_new = np.where(new[idx], state.volume[idx], 0.0)
                 phi_new = K.spread(v_new, n_own)[:, 0] / vol_c

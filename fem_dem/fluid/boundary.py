@@ -81,9 +81,23 @@ class Outlet:
         traction: None for traction-free ("do-nothing", g = 0), or a callable
             ``traction(x, t) -> UFL vector`` of the spatial coordinate and time
             Constant (e.g. ``-p_out * n`` or a manufactured traction).
+        backflow: ``beta`` of the backflow stabilization (Esmaily Moghadam et al.
+            2011): the transient steps add ``-beta rho/2 min(b.n, 0) (u, v)_ds``
+            (b: the extrapolated velocity), which takes out the kinetic energy that
+            liquid flowing back in through the outlet brings, and which otherwise
+            diverges (a recirculation behind a clogged filter reaching the outlet);
+            zero where the liquid leaves. 1 (default) cancels that energy; 0: off
+            (the plain traction condition, e.g. for manufactured solutions with
+            inflow through a traction boundary).
     """
 
     traction: Callable | None = None
+    backflow: float = 1.0
+
+    def __post_init__(self):
+        b = self.backflow
+        if isinstance(b, bool) or not isinstance(b, int | float) or not (0 <= b < float("inf")):
+            raise ValueError(f"Outlet.backflow must be a number >= 0 (1: on, 0: off), got {b!r}")
 
 
 @dataclass

@@ -194,6 +194,7 @@ class ProjectionStep:
             b=b,
             bdf=bdf,
             tractions=tractions,
+            backflow=s._backflow_coefficients(b),
         )
         # tau_M cell-wise (at the cell midpoints, refreshed each step): the SUPG terms
         # are then polynomials, integrated at 3k - 1 (exact for the Galerkin terms)

@@ -22,7 +22,7 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fem_dem.fluid.boundary import build_dirichlet
+from fem_dem.fluid.boundary import Outlet, build_dirichlet
 from fem_dem.fluid.linear_solvers import KINDS, configure_ksp
 from fem_dem.fluid.projection import ProjectionStep
 from forms.navier_stokes import (
@@ -539,6 +539,22 @@ class FluidSolver:
             u, p, v, q, b=b, dudt=dudt, dt=dt, **self._residual_coefficients()
         )
 
+    def _backflow_density(self):
+        """The density in front of the convective term (VANS: times alpha)."""
+        return self.rho
+
+    def _backflow_coefficients(self, b) -> list:
+        """``[(c, ds)]`` of the outlets' backflow stabilization (``Outlet.backflow``):
+        ``c = -beta rho/2 min(b.n, 0) >= 0``, the term ``c (u, v)_ds``."""
+        ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
+        n = ufl.FacetNormal(self.mesh)
+        inflow = ufl.min_value(ufl.dot(b, n), 0.0)
+        return [
+            (-0.5 * cond.backflow * self._backflow_density() * inflow, ds(tag))
+            for tag, cond in self._conditions.items()
+            if isinstance(cond, Outlet) and cond.backflow > 0
+        ]
+
     def _traction_terms(self, v):
         """``-sum_outlets (g, v)_ds`` for outlets with a prescribed traction g."""
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
@@ -561,6 +577,8 @@ class FluidSolver:
         b = self.bdf.extrapolation(u_n, u_nm1)
         dudt = self.bdf.time_derivative(u, u_n, u_nm1)
         F = self.residual(u, p, v, q, b=b, dudt=dudt, dt=self.bdf.dt) + self._traction_terms(v)
+        for c, ds in self._backflow_coefficients(b):
+            F += c * ufl.inner(u, v) * ds
         self._a_form = fem.form(ufl.lhs(F))
         self._L_form = fem.form(ufl.rhs(F))
         self._A = fpetsc.create_matrix(self._a_form)

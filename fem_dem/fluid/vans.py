@@ -111,6 +111,9 @@ class VANSSolver(FluidSolver):
             f.x.array[:] = np.clip(f.x.array + np.asarray(delta, dtype=float), lower, 1.0)
             f.x.scatter_forward()
 
+    def _backflow_density(self):
+        return self.rho * self.alpha
+
     def update_boundary_data(self, t: float, steady: bool = False) -> None:
         """The inflow at time t; with ``superficial_inlet`` divided by the void fraction at
         the inlet (the same flow rate whatever the particles there)."""

@@ -141,3 +141,27 @@ def test_cfl_time_step():
     assert 0.5 * h_min / 1.5 * (1 - 1e-12) <= dt <= 1.0
     s.step(dt)
     assert s.cfl_time_step(cfl=10.0, dt_max=1.0) <= 1.2 * dt * (1 + 1e-12)  # growth limit
+
+
+@pytest.mark.parametrize("scheme", ["coupled", "projection"])
+def test_outlet_backflow_term_is_zero_where_the_liquid_leaves(scheme):
+    """The backflow stabilization (Outlet.backflow, -beta rho/2 min(b.n, 0) (u, v)_ds)
+    acts only where liquid enters through the outlet: a channel starting from rest, whose
+    outlet only ever sees outflow, gives the same steps with it on (the default) and off,
+    to round-off; a negative beta is refused."""
+    sols = []
+    for beta in (1.0, 0.0):
+        tm = rectangle(MPI.COMM_WORLD, (0, 0), (L, H), (12, 6))
+        bcs = {
+            Tags.INLET: Inlet(U=1.0, profile="parabolic", ramp_time=0.2),
+            Tags.WALL: Wall(),
+            Tags.OUTLET: Outlet(backflow=beta),
+        }
+        s = FluidSolver(tm, bcs, FluidParameters(rho=1.0, mu=0.1, scheme=scheme))
+        for _ in range(10):
+            s.step(0.05)
+        sols.append(s.solution.x.array.copy())
+    scale = np.abs(sols[1]).max()
+    assert np.abs(sols[0] - sols[1]).max() < 1e-12 * scale
+    with pytest.raises(ValueError, match="Outlet.backflow"):
+        Outlet(backflow=-1.0)

@@ -135,7 +135,12 @@ def half_channel_projection(comm, steps=20):
         return np.vstack([6.0 * x[1] * (H - x[1]) / H**2, 0 * x[0]])
 
     bcs = {Tags.INLET: Inlet(profile=half), Tags.WALL: Wall(), Tags.OUTLET: Outlet(), 7: Symmetry()}
-    s = FluidSolver(tm, bcs, FluidParameters(rho=1.0, mu=0.1, scheme="projection"))
+    # Krylov tolerances well below the 1e-8 at which 1 and 2 ranks are compared (the
+    # default velocity tolerance is 1e-8 itself)
+    tight = {"u_ksp_rtol": 1e-12, "p_ksp_rtol": 1e-12, "m_ksp_rtol": 1e-12}
+    s = FluidSolver(
+        tm, bcs, FluidParameters(rho=1.0, mu=0.1, scheme="projection"), petsc_options=tight
+    )
     for _ in range(steps):
         s.step(0.1)
     return s
