@@ -15,6 +15,7 @@ from mpi4py import MPI
 from fem_dem import case as cs
 from fem_dem.runner import Run
 
+from .conftest import on_rank0
 from .test_run import final_particles, physics, rows
 
 CASES = Path(__file__).resolve().parents[1] / "demos" / "filter_clogging"
@@ -80,10 +81,10 @@ def test_one_and_two_ranks_agree_on_a_short_case(mpi_tmp_path):
     the fine cells; no contact with the deposit yet): 2 ranks and 1 agree on the
     pressure drops and the particle positions to 1e-6 relative, the velocities to 1e-6 of
     the inflow speed (measured: 8e-9 m/s at most)."""
-    comm = MPI.COMM_WORLD
     sets = ["time.t_end=0.3", "output.every=300"]
     run("brinkman_4ml", mpi_tmp_path / "two", sets)
-    if comm.rank == 0:
+
+    def compare():
         run("brinkman_4ml", mpi_tmp_path / "one", sets, comm=MPI.COMM_SELF)
         two, one = rows(mpi_tmp_path / "two"), rows(mpi_tmp_path / "one")
         assert len(two) == len(one) == 300
@@ -97,4 +98,5 @@ def test_one_and_two_ranks_agree_on_a_short_case(mpi_tmp_path):
         # relative comparison of near-zero components would compare round-off)
         np.testing.assert_allclose(pa[n : 2 * n], pb[n : 2 * n], rtol=0, atol=1e-6 * 0.885)
         assert np.array_equal(pa[2 * n :], pb[2 * n :])  # ids
-    comm.barrier()
+
+    on_rank0(compare)
