@@ -904,7 +904,7 @@ class Run:
         r["removed"] = sim.removed
         if self.case.filter.enabled:
             dm = deposit_metrics(self.case, sim.dem, porosity=output)
-            r.update({k: dm[k] for k in self.columns() if k in dm})
+            r.update({k: dm[k] for k in self.series.columns if k in dm})
         r["kinetic_energy"] = s.kinetic_energy()
         r["max_particle_speed"] = float(np.linalg.norm(s.v, axis=1).max(initial=0.0))
         u = sim.fluid.velocity_values()
