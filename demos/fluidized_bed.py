@@ -69,7 +69,14 @@ def initial_bed(n: int, seed: int = 1) -> np.ndarray:
 
 
 def run(
-    u_over_umf: float, n: int, t_end: float, comm, dt: float = 2e-3, stabilization=False
+    u_over_umf: float,
+    n: int,
+    t_end: float,
+    comm,
+    dt: float = 2e-3,
+    stabilization=False,
+    kernel: str = "ball",
+    filter_length: float = 0.0,
 ) -> dict:
     from fem_dem.coupling import CouplingParameters, Simulation
     from fem_dem.dem import DEM, Material, ParticleState, rayleigh_time
@@ -93,7 +100,12 @@ def run(
     dem = DEM(st, [mat], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
     dem.add_box((0, 0, 0), (H, W, W))
     cp = CouplingParameters(
-        drag_law="di-felice", unresolved_sink="vans", smoothing_length=2 * D, ball_order=4
+        drag_law="di-felice",
+        unresolved_sink="vans",
+        smoothing_length=2 * D if kernel == "ball" else 0.0,
+        ball_order=4,
+        void_fraction_kernel=kernel,
+        void_fraction_filter=filter_length * D,
     )
     sim = Simulation(fluid, dem, dt, n_sub, coupling=cp)
     g = (np.arange(6) + 0.5) / 6 * W
@@ -108,7 +120,8 @@ def run(
     while sim.t < t_end - 1e-9:
         sim.step()
         if sim.t >= 0.6 * t_end:  # the last 40 %: the bed is steady
-            dps.append(section(0.5 * D) - section(H - 0.5 * D))
+            # from the distributor (the inlet) to above the bed: the whole bed's drag
+            dps.append(section(0.0) - section(H - 0.5 * D))
             heights.append(float(np.percentile(st.x[:, 0], 95)) + D / 2)
     weight = n * (RHO_P - RHO_F) * np.pi * D**3 / 6 * G / W**2
     height = float(np.mean(heights))
@@ -134,18 +147,23 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=1500, help="number of beads")
     ap.add_argument("--u", default="0.5,2,3", help="inflow / Wen-Yu U_mf")
     ap.add_argument("--t-end", type=float, default=0.6, help="simulated time per inflow (s)")
+    ap.add_argument("--kernel", default="ball", choices=["ball", "centre", "overlap"])
+    ap.add_argument("--filter", type=float, default=0.0, help="Helmholtz filter length / d")
     args = ap.parse_args()
     comm = MPI.COMM_WORLD
     us = [float(v) for v in args.u.split(",")]
     if args.n < 1 or args.t_end <= 0 or min(us) <= 0:
         raise SystemExit("need --n >= 1, --t-end > 0 and --u > 0")
-    rows = [run(u, args.n, args.t_end, comm) for u in us]
+    rows = [
+        run(u, args.n, args.t_end, comm, kernel=args.kernel, filter_length=args.filter) for u in us
+    ]
     fluidized = [r for r in rows if r["u_over_umf"] > 1.2]
     worst = max((abs(r["dp"] / r["weight"] - 1) for r in fluidized), default=0.0)
     if comm.rank == 0:
         print(
             f"{args.n} glass beads of {D * 1e3:g} mm in water, column {W * 1e3:g} x "
-            f"{W * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; VANS, Di Felice"
+            f"{W * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; VANS, Di Felice, "
+            f"kernel {args.kernel}, filter {args.filter:g} d"
         )
         print(
             f"{'U/U_mf':>6} {'U mm/s':>7} {'dp Pa':>8} {'weight Pa':>9} {'dp/weight':>9} "

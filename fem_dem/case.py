@@ -33,7 +33,7 @@ import numpy as np
 
 from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
 from fem_dem.coupling.injection import InjectionParameters
-from fem_dem.coupling.parameters import SINKS, CouplingParameters
+from fem_dem.coupling.parameters import KERNELS, SINKS, CouplingParameters
 from fem_dem.dem.engine import DEM, LAWS_2D
 from fem_dem.dem.state import Material, rayleigh_time
 from fem_dem.fluid.linear_solvers import KINDS as LINEAR_SOLVERS
@@ -332,6 +332,13 @@ class CouplingSection:
         "unresolved: unresolved_sink = vans)",
         choices=METHODS,
     )
+    vans_model: str = K(
+        "A",
+        "vans: A (the pressure gradient and the stress on both phases; the particles get "
+        "the pressure-gradient force and the drag) or B (on the liquid alone; the particles "
+        "get the drag over the void fraction)",
+        choices=("A", "B"),
+    )
     drag_law: str = K(_CP.drag_law, "drag law of unresolved particles (fem_dem.coupling.drag)")
     resolved_ratio: float = K(
         _CP.resolved_ratio, "d/h above which a particle is resolved (penalized)", gt=0
@@ -341,6 +348,12 @@ class CouplingSection:
         "drag (point forces), penalty, averaged (dense regions: spread over a ball), or "
         "vans (the volume-averaged fluid and coupling)",
         choices=SINKS,
+    )
+    void_fraction_kernel: str = K(
+        _CP.void_fraction_kernel,
+        "averaged / vans: spread a particle over a ball (of radius smoothing_length), into "
+        "the cell of its centre, or by its exact overlaps with the cells",
+        choices=KERNELS,
     )
     smoothing_length: float = K(
         _CP.smoothing_length, "radius of the drag's averaging ball (0: point forces)", "m", ge=0
@@ -793,6 +806,14 @@ def _resolve_method(case: Case, given: set, problems: list) -> None:
     """``coupling.method`` and ``coupling.unresolved_sink`` agree: "vans" sets the sink
     (a sink "vans" alone sets the method); a contradiction is a problem."""
     c = case.coupling
+    if c.vans_model != "A" and c.method != "vans" and c.unresolved_sink != "vans":
+        problems.append(
+            Problem(
+                "coupling.vans_model",
+                f"is {c.vans_model!r} but the case is not VANS (coupling.method = "
+                f"{c.method!r}): set coupling.method = 'vans' or remove the key",
+            )
+        )
     if c.method == "vans":
         if "coupling.unresolved_sink" in given and c.unresolved_sink != "vans":
             problems.append(
@@ -1418,6 +1439,7 @@ def _coupling_values(cs: CouplingSection) -> dict:
     """The CouplingParameters keys of the section (``method`` is the case's own)."""
     values = dataclasses.asdict(cs)
     values.pop("method")
+    values.pop("vans_model")
     return values
 
 
@@ -1692,6 +1714,10 @@ def _wrap(text: str, width: int = 88) -> list[str]:
 
 # ------------------------------------------------------------------------ fingerprint
 _NOT_STATE = {"time.t_end", "time.speed_limit", "time.cfl_max"}
+# keys added after runs had been fingerprinted, each at the value that gives the
+# behaviour before it existed: left out of the fingerprint at that value, so that a
+# run of an earlier version stays finished and resumable
+_LATER_KEYS = {"coupling.vans_model": "A", "coupling.void_fraction_kernel": "ball"}
 
 
 def fingerprint_items(case: Case) -> dict:
@@ -1714,6 +1740,9 @@ def fingerprint_items(case: Case) -> dict:
     walk("", d)
     for k in _NOT_STATE:
         flat.pop(k, None)
+    for k, v in _LATER_KEYS.items():
+        if flat.get(k) == v:
+            del flat[k]
     if case.mesh.kind == "gmsh":  # the file's content, not only its name
         path = case.resolve(case.mesh.file)
         if path.exists():

@@ -806,13 +806,14 @@ class Run:
         case = self.case
         tm, names, filter_tag = build_mesh(case, self.comm)
         # the VANS coupling needs the volume-averaged fluid
-        solver = VANSSolver if case.coupling.unresolved_sink == "vans" else FluidSolver
-        fluid = solver(
+        vans = case.coupling.unresolved_sink == "vans"
+        fluid = (VANSSolver if vans else FluidSolver)(
             tm,
             boundary_conditions(case, names),
             cs.fluid_parameters(case),
             filter_tag=filter_tag,
             linear_solver=case.fluid.linear_solver,
+            **({"model": case.coupling.vans_model} if vans else {}),
         )
         self.n_sub = cs.substeps(case)
         from fem_dem.checks import check_particles_in_fluid

@@ -42,11 +42,20 @@ How the unresolved particles act on the fluid is ``unresolved_sink``:
   constant fields: the resistance and momentum of the exchange and the pressure
   fraction ``phi_u`` of ``-(1 - phi_u) grad p`` (implicit in u and p). The particles'
   whole forces balance the fluid's sink to round-off (docs/method.md section 4).
-* ``"vans"`` (with a ``fem_dem.fluid.VANSSolver``): the same balls, but the spread solid
-  fraction becomes the fluid's void fraction (projected onto P1, lumped), the drag sees
-  the interstitial ``ubar - v``, and the pressure-gradient force's reaction is the
-  fluid's own ``-alpha grad p`` (no pressure fraction): model A of VANS. The momentum
-  balances up to the P1 projection of the void fraction (docs/method.md section 3).
+* ``"vans"`` (with a ``fem_dem.fluid.VANSSolver``): the same spreading, but the spread
+  solid fraction becomes the fluid's void fraction (projected onto P1, lumped, or
+  Helmholtz-filtered), the drag sees the interstitial ``ubar - v``, and the
+  pressure-gradient force's reaction is the fluid's own ``-alpha grad p`` (no pressure
+  fraction): model A of VANS. The particles' pressure-gradient force is the adjoint of
+  that projection (``_pressure_gradient_cells``), so the momentum balances to round-off
+  where the void fraction is not clipped (docs/method.md section 3).
+* ``"vans"`` with a model-B ``VANSSolver`` (``model="B"``): the fluid carries ``-grad p``
+  and the particles' exchange is the drag divided by the void fraction (the kernel mean
+  of the fluid's alpha), with no separate pressure-gradient force (Zhou et al. 2010).
+* The spreading (``void_fraction_kernel``): over a ball of radius L (``"ball"``), into
+  the cell of the centre (``"centre"``), or by the exact overlaps (``"overlap"``); with
+  the last two the void fraction the drag sees is the fluid's, not centred on the
+  particle.
 * ``"penalty"``: the unresolved particles' volume enters ``chi_s`` like the resolved
   ones and their drag uses the point value ``u(x_i)``; the fluid then feels
   ``chi_s^eta mu/K`` instead of the drag reaction (the third law does not hold for
@@ -124,17 +133,23 @@ class ParticleSink:
 
 @dataclass
 class BallKernel:
-    """Each averaged particle's ball (radius L) as weights on the owned cells it
-    overlaps: ``w_ic = |ball_i & c| / |ball_i & domain|`` (the weights of a particle sum
-    to 1 over all ranks). A field's ball mean is ``sum_c w_ic X_c`` (``mean``), and a
-    particle's share of a cell is ``w_ic / |c|`` per unit volume.
+    """How the averaged particles are spread over the owned cells
+    (``CouplingParameters.void_fraction_kernel``): weights ``w_ic`` that sum to 1 over
+    all ranks for each particle. ``"ball"``: ``w_ic = |ball_i & c| / |ball_i & domain|``
+    for the ball of radius L; ``"centre"``: 1 in the cell that holds the centre;
+    ``"overlap"``: ``|P_i & c| / |P_i & domain|``. A field's mean is ``sum_c w_ic X_c``
+    (``mean``), and a particle's share of a cell is ``share_i w_ic / |c|`` per unit
+    volume.
 
     Attributes:
         idx: the particles (indices into the state).
         pid: (M,) index into ``idx`` of each (particle, cell) pair.
         cells: (M,) the owned cell of each pair.
         w: (M,) the weights.
-        inside: (len(idx),) bool, the ball overlaps the mesh.
+        inside: (len(idx),) bool, the particle (or its ball) overlaps the mesh.
+        share: (len(idx),) the part of each particle that counts, in [0, 1]: 1, except
+            with ``"overlap"`` for a particle cut by the domain's boundary (an inlet, an
+            outlet, a cut through a bed), which counts with its part inside.
     """
 
     idx: np.ndarray
@@ -142,6 +157,11 @@ class BallKernel:
     cells: np.ndarray
     w: np.ndarray
     inside: np.ndarray
+    share: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.share is None:
+            self.share = self.inside.astype(float)
 
     def mean(self, values: np.ndarray, comm) -> np.ndarray:
         """Ball means (len(idx), k) of cell values (owned cells, k), the same on every
@@ -211,6 +231,7 @@ class HydrodynamicForces:
         self.point_sink = PointSink(solver, projector.loc) if self.sink == "drag" else None
         self.smoothing_length = float(params.smoothing_length)
         self._vans = self.sink == "vans"
+        self._model_b = self._vans and getattr(solver, "model", "A") == "B"
         self._warned_cells = False
         if self._vans and not hasattr(solver, "set_void_fraction"):
             raise ValueError(
@@ -239,6 +260,14 @@ class HydrodynamicForces:
             lumped.scatter_reverse(la.InsertMode.add)
             lumped.scatter_forward()
             self._lumped = lumped.array.copy()
+            # the particles' pressure-gradient force as the adjoint of that projection:
+            # G_a = int N_j d_a p dx per P1 node, mapped back onto the cells (see
+            # _pressure_gradient_cells), so that it sums to int (1 - alpha) grad p
+            w0 = ufl.TestFunction(fem.functionspace(msh, ("DG", 0)))
+            self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
+            self._G_nodal = fem.Function(P1)
+            self._G_cell_form = fem.form(self._G_nodal * w0 * ufl.dx)
+            self._alpha_cell_form = fem.form(solver.alpha * w0 * ufl.dx)
             self._filter = None
             Ls = float(params.void_fraction_filter)
             if Ls > 0:  # Helmholtz: (phi_s, v) + Ls^2 (grad phi_s, grad v) = (phi, v)
@@ -330,6 +359,67 @@ class HydrodynamicForces:
             ubar[:, a] = np.bincount(pid, weights=wn * np.nan_to_num(u[:, a]), minlength=len(idx))
         return ubar, ok, (pts, wn, pid, self.kernel_probe.cells)
 
+    def _spread_kernel(self, state, idx) -> BallKernel:
+        """The weights of ``void_fraction_kernel`` for the particles ``idx`` (the probe
+        has located them: ``_classify``). Collective."""
+        kind = self.params.void_fraction_kernel
+        if kind == "ball":
+            return self._ball_kernel(state, idx)
+        comm, n_own = self.solver.comm, self.projector.loc.num_owned
+        idx = np.asarray(idx)
+        if kind == "centre":
+            cells = self.probe.cells[idx]
+            own = (cells >= 0) & (cells < n_own)  # one owner per centre (ParticleProbe)
+            found = np.empty(len(idx))
+            comm.Allreduce(own.astype(float), found, op=MPI.SUM)
+            pid = np.flatnonzero(own)
+            return BallKernel(idx, pid, cells[own], np.ones(len(pid)), found > 0)
+        offs, cells, vols = self.projector.overlaps(state, idx)
+        pid = np.repeat(np.arange(len(idx)), np.diff(offs))
+        loc = np.bincount(pid, weights=vols, minlength=len(idx))
+        tot = np.empty_like(loc)
+        comm.Allreduce(loc, tot, op=MPI.SUM)
+        inside = tot > 0
+        w = vols / np.where(inside, tot, 1.0)[pid]
+        share = np.minimum(tot / state.volume[idx], 1.0)
+        return BallKernel(idx, pid, cells, w, inside, share)
+
+    def _alpha_cell_means(self) -> np.ndarray:
+        """VANS: the fluid's void fraction averaged over each owned cell."""
+        n = self.projector.loc.num_owned
+        vec = fem.assemble_vector(self._alpha_cell_form)
+        return vec.array[:n] / self.projector.cell_volume[:n]
+
+    def _pressure_gradient_cells(self) -> np.ndarray:
+        """VANS: per owned cell, the vector ``g_c`` (n_own, gdim) whose solid-weighted sum
+        ``sum_c phi_c |c| g_c`` is ``int (1 - alpha) grad p dx`` for the void fraction
+        that ``_smoothed`` makes of a spread solid fraction ``phi``: the adjoint of the
+        lumped projection (nodal ``G_a / m``) or of the Helmholtz filter (``A^-1 G_a``),
+        averaged over the cell. A particle's pressure-gradient force ``-V_i sum_c w_ic
+        g_c`` then sums with the others' to minus the fluid's ``-alpha grad p`` reaction,
+        to round-off where the void fraction is not clipped. Collective."""
+        n = self.projector.loc.num_owned
+        out = np.empty((n, self.gdim))
+        for a, form in enumerate(self._G_forms):
+            if self._filter is not None:
+                ksp, _, _, b = self._filter
+                with b.localForm() as loc:
+                    loc.set(0.0)
+                fpetsc.assemble_vector(b, form)
+                b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                ksp.solve(b, self._G_nodal.x.petsc_vec)
+                if ksp.getConvergedReason() < 0:
+                    raise RuntimeError("the void fraction's Helmholtz filter did not converge")
+                self._G_nodal.x.scatter_forward()
+            else:
+                vec = fem.assemble_vector(form)
+                vec.scatter_reverse(la.InsertMode.add)
+                vec.scatter_forward()
+                self._G_nodal.x.array[:] = vec.array / self._lumped
+            cell = fem.assemble_vector(self._G_cell_form)
+            out[:, a] = cell.array[:n] / self.projector.cell_volume[:n]
+        return out
+
     def _ball_kernel(self, state, idx) -> BallKernel:
         """The balls of radius L around the particles ``idx`` on the owned cells (exact
         overlaps in 2D, the projector's quadrature in 3D). Collective."""
@@ -350,18 +440,30 @@ class HydrodynamicForces:
         return self._cell_vectors(form) / self.projector.cell_volume[:n, None]
 
     def _prepare_averaged(self, state, idx, alpha, new=None) -> tuple[np.ndarray, BallKernel]:
-        """The averaged sink of the unresolved particles ``idx``: each one's ball void
+        """The averaged sink of the unresolved particles ``idx``: each one's void
         fraction (into ``alpha``), its lagged drag coefficient at the interstitial slip
-        ``ubar/alpha - v`` (ubar: the ball mean of u^n, superficial), and the exchange
+        ``ubar/alpha - v`` (ubar: the kernel mean of u^n, superficial), and the exchange
         fields per cell: resistance ``sum_i beta_i w_ic / (alpha_i |c|)``, momentum
-        ``sum_i beta_i w_ic v_i / |c|``, pressure fraction ``sum_i V_i w_ic / |c|``.
-        Returns (beta (N,), kernel). Collective."""
+        ``sum_i beta_i w_ic v_i / |c|``, pressure fraction ``sum_i V_i w_ic / |c|``
+        (VANS: the void fraction instead). A particle's beta and volume count with its
+        kernel's ``share``. Returns (beta (N,), kernel). Collective."""
         s, g = self.solver, self.gdim
         n_own = self.projector.loc.num_owned
         vol_c = self.projector.cell_volume[:n_own]
-        K = self._ball_kernel(state, idx)
-        solid = np.minimum(s.solid_fraction.x.array[:n_own], 1.0)
-        a = 1.0 - K.mean(solid, s.comm)[:, 0]
+        K = self._spread_kernel(state, idx)
+        vol_i = state.volume[idx] * K.share
+        phi = K.spread(vol_i, n_own)[:, 0] / vol_c
+        if self._vans:  # the fluid's alpha carries the pressure term (-alpha grad p)
+            phi_new = None
+            # the same on every rank (the particles are on every rank): collective-safe
+            if new is not None and np.any(new[idx]):
+                phi_new = K.spread(np.where(new[idx], vol_i, 0.0), n_own)[:, 0] / vol_c
+            self._set_fluid_void_fraction(phi, phi_new)
+        if self._vans and self.params.void_fraction_kernel != "ball":
+            a = K.mean(self._alpha_cell_means(), s.comm)[:, 0]  # the fluid's own
+        else:  # the kernel mean of the exact solid fraction of all particles
+            solid = np.minimum(s.solid_fraction.x.array[:n_own], 1.0)
+            a = 1.0 - K.mean(solid, s.comm)[:, 0]
         if g == 2 and self.params.void_fraction_3d:
             a = void_fraction_3d(a)
         a = np.clip(a, self.params.min_void_fraction, 1.0 - 1e-12)
@@ -375,20 +477,15 @@ class HydrodynamicForces:
             ii = idx[sel]
             speed = np.linalg.norm(ubar[sel] / inter[sel, None] - state.v[ii, :g], axis=1)
             rho_f, mu = float(s.rho.value), float(s.mu.value)
-            beta[ii] = self.law.beta(
+            beta[ii] = K.share[sel] * self.law.beta(
                 speed, state.r[ii], rho_f, mu, g, a[sel] if self.law.dense else None
             )
+            if self._model_b:  # the whole fluid-particle force: the drag over alpha
+                beta[ii] /= K.mean(self._alpha_cell_means(), s.comm)[sel, 0]
         b = beta[idx]
         R = K.spread(b / np.where(K.inside, inter, 1.0), n_own)[:, 0] / vol_c
         M = K.spread(b[:, None] * state.v[idx, :g], n_own) / vol_c[:, None]
-        phi = K.spread(state.volume[idx], n_own)[:, 0] / vol_c
-        if self._vans:  # the fluid's alpha carries the pressure term (-alpha grad p)
-            phi_new = None
-            # the same on every rank (the particles are on every rank): collective-safe
-            if new is not None and np.any(new[idx]):
-                v_new = np.where(new[idx], state.volume[idx], 0.0)
-                phi_new = K.spread(v_new, n_own)[:, 0] / vol_c
-            self._set_fluid_void_fraction(phi, phi_new)
+        if self._vans:  # no pressure fraction: the fluid's alpha carries it
             phi = np.zeros_like(phi)
         ex = s.exchange
         res_dofs = ex.resistance.function_space.dofmap.list[:n_own]
@@ -413,14 +510,17 @@ class HydrodynamicForces:
             return
         k = int(small[np.argmax(ratio[small])])
         d = 2 * state.r[k]
-        if self.smoothing_length >= 1.5 * d:
+        ball = self.params.void_fraction_kernel == "ball"
+        key = "smoothing_length" if ball else "void_fraction_filter"
+        length = self.smoothing_length if ball else self.params.void_fraction_filter
+        if length >= 1.5 * d:
             return
         self._warned_cells = True
         warnings.warn(
             f"VANS: particle {int(state.id[k])} (d = {d:.3g} m) is in a cell of h = "
             f"{d / ratio[k]:.3g} m, smaller than 1.5 d ({len(small)} particles so): the void "
-            f"fraction is then not an average over many particles; raise smoothing_length "
-            f"(now {self.smoothing_length:.3g} m) to 2 d or more, or use coarser cells",
+            f"fraction is then not an average over many particles; raise {key} "
+            f"(now {length:.3g} m) to 2 d or more, or use coarser cells",
             stacklevel=3,
         )
 
@@ -532,11 +632,16 @@ class HydrodynamicForces:
             # slip and the pressure-gradient force, whose reactions the fluid carried
             K = sink.kernel
             ubar = K.mean(self._cell_means(self._u_form), s.comm)
-            gp = K.mean(self._cell_means(self._gradp_form), s.comm)
+            # VANS: the adjoint of the void fraction's projection, so that the particles'
+            # pressure-gradient forces balance the fluid's -alpha grad p
             ii, ok = K.idx[K.inside], K.inside
             a = 1.0 if self._vans else sink.void_fraction[ii, None]
             Fx[ii, :g] = sink.beta[ii, None] * (ubar[ok] / a - state.v[ii, :g])
-            F[ii, :g] -= state.volume[ii, None] * gp[ok]
+            if not self._model_b:  # model B: the pressure is in the drag over alpha
+                cells = self._pressure_gradient_cells() if self._vans else None
+                gp = self._cell_means(self._gradp_form) if cells is None else cells
+                gp = K.mean(gp, s.comm)
+                F[ii, :g] -= (state.volume[ii] * K.share[ok])[:, None] * gp[ok]
         elif unres.any():
             F[unres, :g] -= state.volume[unres, None] * gradp[unres]
         if self.sink == "drag":

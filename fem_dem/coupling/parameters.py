@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SINKS", "CouplingParameters"]
+__all__ = ["KERNELS", "SINKS", "CouplingParameters"]
 
 SINKS = ("drag", "penalty", "averaged", "vans")
+KERNELS = ("ball", "centre", "overlap")
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,17 @@ class CouplingParameters:
             ``-(1 - phi_u) grad p``; momentum balances to round-off), or ``"vans"``
             (the same spreading for a ``VANSSolver``: the spread solid fraction becomes
             the fluid's void fraction, the drag sees the interstitial ``u - v``).
+        void_fraction_kernel: how the ``"averaged"`` and ``"vans"`` sinks spread a
+            particle over the cells: ``"ball"`` (over the ball of radius
+            ``smoothing_length`` centred on it; its void fraction is the ball mean of
+            the solid fraction), ``"centre"`` (the whole particle in the cell that holds
+            its centre, the particle centroid method of CFDEMcoupling), or ``"overlap"``
+            (its exact overlaps with the cells; a particle cut by the domain's boundary
+            counts with the part inside). With ``"centre"`` and ``"overlap"`` the void
+            fraction a particle sees is not centred on it: it is the fluid's own (VANS:
+            the P1 void fraction, filtered by ``void_fraction_filter`` if given, averaged
+            with the particle's weights), so give the cells (or the filter) a few
+            diameters: a cell of one particle's size has a void fraction between 0 and 1.
         smoothing_length: 0, or the radius L (m) of the ball over which the drag of an
             unresolved particle averages the fluid velocity and spreads its reaction
             (needs ``unresolved_sink="drag"`` or ``"averaged"``, which requires it;
@@ -64,6 +76,7 @@ class CouplingParameters:
     drag_law: str = "schiller-naumann"
     resolved_ratio: float = 2.0
     unresolved_sink: str = "drag"
+    void_fraction_kernel: str = "ball"
     smoothing_length: float = 0.0
     kernel_order: int = 2
     ball_order: int = 8
@@ -100,11 +113,23 @@ class CouplingParameters:
                 "CouplingParameters.smoothing_length needs unresolved_sink='drag' or "
                 "'averaged' (got 'penalty')"
             )
-        if self.unresolved_sink in ("averaged", "vans") and self.smoothing_length == 0:
+        if self.void_fraction_kernel not in KERNELS:
+            raise ValueError(
+                f"CouplingParameters.void_fraction_kernel must be one of {KERNELS}, "
+                f"got {self.void_fraction_kernel!r}"
+            )
+        spread = self.unresolved_sink in ("averaged", "vans")
+        if self.void_fraction_kernel != "ball" and not spread:
+            raise ValueError(
+                f"CouplingParameters.void_fraction_kernel={self.void_fraction_kernel!r} "
+                "spreads particles for the averaged sink or VANS: it needs "
+                f"unresolved_sink='averaged' or 'vans' (got {self.unresolved_sink!r})"
+            )
+        if spread and self.void_fraction_kernel == "ball" and self.smoothing_length == 0:
             raise ValueError(
                 f"CouplingParameters.unresolved_sink={self.unresolved_sink!r} spreads each "
                 "particle over a ball: give its radius smoothing_length > 0 (m), e.g. twice "
-                "the particle diameter"
+                "the particle diameter (or void_fraction_kernel='centre' or 'overlap')"
             )
         if not (np.isfinite(self.void_fraction_filter) and self.void_fraction_filter >= 0):
             raise ValueError(

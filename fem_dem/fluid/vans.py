@@ -1,4 +1,4 @@
-"""The volume-averaged Navier-Stokes solver (VANS, model A): the FluidSolver with a void
+"""The volume-averaged Navier-Stokes solver (VANS, model A or B): the FluidSolver with a void
 fraction (docs/method.md section 3).
 
 ``VANSSolver`` is a ``FluidSolver`` whose forms are ``forms.vans`` with the void
@@ -26,9 +26,13 @@ __all__ = ["VANSSolver"]
 
 
 class VANSSolver(FluidSolver):
-    """FluidSolver of the volume-averaged equations (model A).
+    """FluidSolver of the volume-averaged equations (model A or B).
 
     Args (besides FluidSolver's):
+        model: ``"A"`` (default: ``-alpha grad p`` and ``div(alpha tau)`` in the fluid,
+            the particles get the pressure-gradient force besides the drag) or ``"B"``
+            (``-grad p`` and ``div(tau)`` in the fluid alone, the particles get the drag
+            divided by the void fraction: ``forms.vans``; Zhou et al. 2010).
         superficial_inlet: the inlets' velocity is the superficial one (the flow rate of
             the Navier-Stokes case): the interstitial velocity there is ``U / alpha``
             (a bed resting on the distributor gets the flow rate asked for). False: the
@@ -48,8 +52,12 @@ class VANSSolver(FluidSolver):
         alpha_rate=True,
         mass_source=None,
         superficial_inlet=True,
+        model="A",
         **kw,
     ):
+        if model not in ("A", "B"):
+            raise ValueError(f"VANSSolver model must be 'A' or 'B', got {model!r}")
+        self.model = model
         if params is not None and getattr(params, "scheme", "coupled") != "coupled":
             raise ValueError(
                 f"VANSSolver steps with the coupled scheme only (FluidParameters.scheme = "
@@ -149,6 +157,7 @@ class VANSSolver(FluidSolver):
             dt=dt,
             alpha_rate=rate,
             g=self._g(),
+            model=self.model,
             **self._residual_coefficients(),
         )
 

@@ -48,13 +48,14 @@ class MMSCase:
 
     def source(self, solver, convection: bool):
         """Body force f(x, t) (callable for FluidSolver's ``source``) making (u, p) exact.
-        For a VANSSolver the volume-averaged momentum equation with the solver's own
-        (discrete, P1) void fraction."""
+        For a VANSSolver the volume-averaged momentum equation (its model, A or B) with
+        the solver's own (discrete, P1) void fraction."""
         a = getattr(solver, "alpha", 1.0)
+        s = a if getattr(solver, "model", "A") == "A" else 1.0  # model B: stress, grad p
 
         def f(x, t):
             u, p = self.u_ufl(x, t), self.p_ufl(x, t)
-            r = -ufl.div(a * solver.mu * ufl.grad(u)) + a * ufl.grad(p)
+            r = -ufl.div(s * solver.mu * ufl.grad(u)) + s * ufl.grad(p)
             r = r + solver.sigma * (u - solver.u_s)
             if convection:
                 r = r + solver.rho * a * ufl.dot(ufl.grad(u), u)

@@ -13,19 +13,21 @@ from fem_dem.coupling import CellLocator, HydrodynamicForces, ParticleProbe, Sol
 from fem_dem.coupling.drag import drag_force, get_law
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.dem import ParticleState
-from fem_dem.fluid import FluidParameters, FluidSolver, Outlet, Wall
+from fem_dem.fluid import FluidParameters, FluidSolver, Outlet, VANSSolver, Wall
 from fem_dem.mesh import Tags, box, rectangle
 from forms.navier_stokes import brinkman_resistance
 
 
-def setup(comm, dim, d, centres, sink="drag", smoothing=0.0, **coupling):
+def setup(
+    comm, dim, d, centres, sink="drag", smoothing=0.0, solver=FluidSolver, pressure=None, **coupling
+):
     n = len(centres)
     tm = (
         rectangle(comm, (0, 0), (1, 1), (32, 32))
         if dim == 2
         else box(comm, (0, 0, 0), (1, 1, 1), (10, 10, 10))
     )
-    s = FluidSolver(
+    s = solver(
         tm,
         {Tags.INLET: Outlet(), Tags.WALL: Wall(), Tags.OUTLET: Outlet()},
         FluidParameters(rho=1000.0, mu=1e-3, K=1e-6),
@@ -36,7 +38,7 @@ def setup(comm, dim, d, centres, sink="drag", smoothing=0.0, **coupling):
     else:
         u.interpolate(lambda x: np.vstack([np.sin(3 * x[1]), x[0] * x[2], 1 - x[1] ** 2]))
     p = s.solution.sub(1).collapse()
-    p.interpolate(lambda x: 2 * x[0] - x[1])
+    p.interpolate(pressure or (lambda x: 2 * x[0] - x[1]))
     s.set_solution(u, p)
     rng = np.random.default_rng(4)
     x = np.zeros((n, 3))
@@ -157,6 +159,96 @@ def test_averaged_forces_balance_the_sink(dim, law):
     gp[:2] = (2.0, -1.0)
     pressure = F[un, :dim] - rep.exchange[un, :dim]
     np.testing.assert_allclose(pressure, -state.volume[un, None] * gp, rtol=1e-10)
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize(
+    "kernel, filt, model",
+    [
+        ("ball", 0.0, "A"),
+        ("centre", 0.0, "A"),
+        ("overlap", 0.0, "A"),
+        ("overlap", 0.1, "A"),
+        ("overlap", 0.0, "B"),
+    ],
+    ids=["ball", "centre", "overlap", "overlap-filtered", "overlap-model-B"],
+)
+def test_vans_forces_balance_the_sink(dim, kernel, filt, model):
+    """VANS, every kernel, with and without the Helmholtz filter: the particles' whole
+    forces (drag and pressure-gradient force) sum to the fluid's sink, the exchange
+    ``R u - M`` plus the reaction ``(1 - alpha) grad p`` of model A's ``-alpha grad p``,
+    to round-off (the pressure-gradient force is the adjoint of the void fraction's
+    projection; before, the cell mean of grad p missed it by 0.7 % in a fixed bed). One
+    particle is cut by the outlet: with ``"overlap"`` it counts with its part inside.
+    Model B: the fluid carries -grad p itself, and the particles' whole force (the drag
+    over the void fraction) is the exchange alone."""
+    d = [0.01, 0.012, 0.01, 0.011, 0.012] if dim == 2 else [0.03, 0.035, 0.03, 0.03, 0.035]
+    centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.72, 0.37, 0.62], [0.8, 0.93, 0.2]]
+    centres.append([1.0 - 0.3 * d[4], 0.55, 0.45])  # cut by the outlet x = 1
+    s, state, hf, sink = setup(
+        MPI.COMM_WORLD,
+        dim,
+        d,
+        centres,
+        sink="vans",
+        smoothing=0.1 if kernel == "ball" else 0.0,
+        solver=lambda *a, **k: VANSSolver(*a, model=model, **k),
+        # a pressure whose gradient varies from cell to cell (a linear one would not
+        # tell the adjoint from the cell mean of grad p)
+        pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+        drag_law="gidaspow",
+        void_fraction_kernel=kernel,
+        void_fraction_filter=filt,
+    )
+    F, _, rep = hf.compute(state, sink)
+    assert not rep.resolved.any()
+    u, p = ufl.split(s.solution)
+    ex = s.exchange
+    dx = ufl.Measure("dx", s.mesh, metadata={"quadrature_degree": ex.degree})
+    f = ex.resistance * u - ex.momentum
+    if model == "A":
+        f = f - (1 - s.alpha) * ufl.grad(p)
+
+    def integ(e):
+        return s.comm.allreduce(fem.assemble_scalar(fem.form(e * dx)), op=MPI.SUM)
+
+    sink_F = np.array([integ(f[k]) for k in range(dim)])
+    scale = np.abs(F[:, :dim]).sum()
+    np.testing.assert_allclose(F[:, :dim].sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
+    # each part on its own: the drag against the exchange, the pressure-gradient force
+    # against (1 - alpha) grad p (a small part of the whole here)
+    pressure = F[:, :dim] - rep.exchange[:, :dim]
+    if model == "A":
+        p_sink = np.array([integ(-(1 - s.alpha) * ufl.grad(p)[k]) for k in range(dim)])
+        np.testing.assert_allclose(
+            pressure.sum(axis=0), p_sink, rtol=0, atol=1e-10 * np.abs(pressure).sum()
+        )
+    else:  # the drag over alpha: above model A's drag by 1/alpha, no pressure force
+        np.testing.assert_array_equal(pressure, 0.0)
+        a_model = setup(
+            MPI.COMM_WORLD,
+            dim,
+            d,
+            centres,
+            sink="vans",
+            solver=VANSSolver,
+            pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+            drag_law="gidaspow",
+            void_fraction_kernel=kernel,
+        )
+        _, _, rep_a = a_model[2].compute(a_model[1], a_model[3])
+        ratio = rep.exchange[:, :dim] / rep_a.exchange[:, :dim]
+        assert np.all(ratio > 1.0) and np.all(ratio < 1.2)
+    # and the solid is all there
+    share = sink.kernel.share
+    solid = integ((1 - s.alpha) * ufl.as_ufl(1.0))
+    expect = (state.volume * share).sum()
+    assert solid == pytest.approx(expect, rel=1e-9)
+    if kernel == "overlap":
+        assert 0.6 < share[-1] < 0.9 and np.all(share[:-1] > 1 - 1e-9)
+    else:
+        np.testing.assert_array_equal(share, 1.0)
 
 
 def test_averaged_void_fraction_is_the_packing_s():

@@ -5,6 +5,7 @@ channel's momentum balances (demos/packed_bed.py is the full study, Re 0.1 to 10
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,11 +14,35 @@ from mpi4py import MPI
 ROOT = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("packed_bed", ROOT / "demos" / "packed_bed.py")
 bed = importlib.util.module_from_spec(_spec)
+sys.modules["packed_bed"] = bed  # (its dataclass looks its module up)
 _spec.loader.exec_module(bed)
 
 
-def run(re, **kw):
-    return bed.bed_pressure_drop(re, 1, "gidaspow", MPI.COMM_WORLD, **kw)
+def run(re, shape=None, **kw):
+    return bed.bed_pressure_drop(re, shape or bed.lattice_bed(1), "gidaspow", MPI.COMM_WORLD, **kw)
+
+
+@pytest.fixture(scope="module")
+def random_bed():
+    return bed.random_bed(1)
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("model", ["A", "B"])
+def test_random_bed_in_vans_follows_ergun(random_bed, model):
+    """A random packing (3648 spheres of 2 mm cut out of a settled bed of 100,000,
+    porosity 0.406 by sampling), 12 d wide and 18 d deep, free-slip sides, in VANS with
+    the exact-overlap void fraction on cells of 1.2 d (the P1 void fraction averages
+    over a node's patch of cells): the interior pressure drop within 5 % of Ergun
+    (measured -3.5 % at Re = 0.1; -3.5 % at Re = 1 in the demo), and dp A = the
+    particles' whole force to the sections' sampling (measured 1.4e-5). The
+    particle-centred ball (L = d) on the same bed is biased: +39 %. Model B (the drag
+    over alpha, -grad p in the liquid) gives the same bed (measured -3.5 %)."""
+    assert random_bed.porosity == pytest.approx(0.406, abs=0.002)
+    r = run(0.1, random_bed, method="vans", kernel="overlap", vans_model=model)
+    assert r["void"] == pytest.approx(random_bed.porosity, abs=0.01)
+    assert r["dp_bulk"] == pytest.approx(r["ergun_bulk"], rel=0.05)
+    assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=1e-3)
 
 
 @pytest.mark.validation
@@ -25,11 +50,11 @@ def test_vans_bed_interior_follows_ergun():
     """The same bed in VANS (the spread solid fraction as the fluid's void fraction, P1;
     the drag at the interstitial slip; -alpha grad p in the fluid): the interior within
     5 % of Ergun (measured -2.4 %); the momentum balance holds to the P1 projection of
-    the void fraction (measured 0.7 %: the fluid's alpha is not exactly one minus the
-    particles' spread volume)."""
+    the void fraction's adjoint (measured 2e-5, the sections' sampling: 0.7 % before
+    the pressure-gradient force was the adjoint of the P1 projection)."""
     r = run(0.1, method="vans")
     assert r["dp_bulk"] == pytest.approx(r["ergun_bulk"], rel=0.05)
-    assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=0.02)
+    assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=1e-3)
 
 
 @pytest.mark.validation

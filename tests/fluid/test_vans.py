@@ -18,7 +18,7 @@ from tests.fluid.test_mms import assert_rates
 MU = 0.1
 
 
-def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD):
+def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD, model="A"):
     """Errors (u L2, u H1, p L2) of the steady VANS-Brinkman MMS on an N^dim mesh."""
     case = mms_vans(dim)
     if dim == 2:
@@ -26,7 +26,7 @@ def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD
     else:
         tm = box(comm, (0, 0, 0), (1, 1, 1), (N, N, N))
     params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, stabilization=stabilization)
-    s = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False)
+    s = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False, model=model)
     s.set_void_fraction(case.alpha)
     s.source = case.source(s, convection=convection)
     s.mass_source = case.mass_source(s)
@@ -38,18 +38,44 @@ def vans_errors(dim, N, stabilization=True, convection=True, comm=MPI.COMM_WORLD
 
 
 @pytest.mark.mms
+@pytest.mark.parametrize("model", ["A", "B"])
 @pytest.mark.parametrize("stabilization", [True, False], ids=["stab", "galerkin"])
-def test_vans_rates_2d(stabilization):
+def test_vans_rates_2d(stabilization, model):
     Ns = [8, 16, 32]
-    E = np.array([vans_errors(2, N, stabilization) for N in Ns])
+    E = np.array([vans_errors(2, N, stabilization, model=model) for N in Ns])
     assert_rates(Ns, E, (2.8, 1.8, 1.8))
 
 
 @pytest.mark.mms
-def test_vans_rates_3d():
+@pytest.mark.parametrize("model", ["A", "B"])
+def test_vans_rates_3d(model):
     Ns = [3, 5, 8]
-    E = np.array([vans_errors(3, N) for N in Ns])
+    E = np.array([vans_errors(3, N, model=model) for N in Ns])
     assert_rates(Ns, E, (2.8, 1.8, 1.8))
+
+
+def test_model_b_is_not_model_a():
+    """The two models differ where alpha varies: model B's solver given model A's
+    manufactured source misses the solution by far more than the discretization error
+    (so the rates of model B above test its own form); a bad model name is refused."""
+    case = mms_vans(2)
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (1, 1), (16, 16))
+    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10)
+    a = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False)
+    b = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False, model="B")
+    for s in (a, b):
+        s.set_void_fraction(case.alpha)
+        s.source = case.source(a, convection=True)  # model A's source for both
+        s.mass_source = case.mass_source(s)
+        s.chi.interpolate(case.chi)
+        s.u_s.interpolate(case.u_s)
+        s.solve_steady(convection=True)
+    x = ufl.SpatialCoordinate(a.mesh)
+    ea = errors(a, case.u_ufl(x), case.p_ufl(x))
+    eb = errors(b, case.u_ufl(x), case.p_ufl(x))
+    assert eb[2] > 20 * ea[2]
+    with pytest.raises(ValueError, match="model must be 'A' or 'B'"):
+        VANSSolver(tm, case.dirichlet_conditions(), params, model="C")
 
 
 def channel(comm, cls, **kw):
