@@ -245,6 +245,22 @@ MALFORMED = {
         {**BASE, "coupling": {"unresolved_sink": "penalty", "smoothing_length": 1e-3}},
         ["coupling: coupling.smoothing_length needs unresolved_sink"],
     ),
+    "VANS model B in a Brinkman case": (
+        {**BASE, "coupling": {"vans_model": "B"}},
+        ["coupling.vans_model: is 'B' but the case is not VANS", "coupling.method = 'vans'"],
+    ),
+    "unknown void fraction kernel": (
+        {**BASE, "coupling": {"void_fraction_kernel": "cloud"}},
+        ["coupling.void_fraction_kernel", "cloud"],
+    ),
+    "void fraction kernel without the averaged sink": (
+        {**BASE, "coupling": {"void_fraction_kernel": "overlap"}},
+        ["coupling", "needs unresolved_sink='averaged' or 'vans'"],
+    ),
+    "VANS with a ball of radius 0": (
+        {**BASE, "coupling": {"method": "vans"}},
+        ["give its radius smoothing_length > 0", "void_fraction_kernel='centre' or 'overlap'"],
+    ),
     "injection diameter spread of 100 %": (
         edited(injection__diameter_spread=1.0),
         ["injection.diameter_spread: must be < 1"],
@@ -388,6 +404,23 @@ def test_fingerprint_names_what_defines_the_state(tmp_path):
     c, _ = cs.load(p, ["particles.count=11"])
     assert cs.fingerprint(a) == cs.fingerprint(b)  # a longer run of the same case
     assert cs.fingerprint(a) != cs.fingerprint(c)
+
+
+def test_keys_added_later_leave_the_fingerprint_at_their_old_behaviour(tmp_path):
+    """coupling.vans_model and coupling.void_fraction_kernel came after runs had been
+    fingerprinted: at the values that behave as before (A, ball) a case keeps the
+    fingerprint it had, so its finished runs stay finished and resumable; other values
+    change it."""
+    vans = {**BASE, "coupling": {"method": "vans", "smoothing_length": 2e-3}}
+    p = write(tmp_path, vans)
+    a, pa = cs.load(p)
+    b, pb = cs.load(p, ["coupling.vans_model=A", "coupling.void_fraction_kernel=ball"])
+    c, pc = cs.load(p, ["coupling.vans_model=B"])
+    d, pd = cs.load(p, ["coupling.void_fraction_kernel=overlap"])
+    assert not (pa or pb or pc or pd)
+    assert "coupling.vans_model" not in cs.fingerprint_items(a)
+    assert cs.fingerprint(a) == cs.fingerprint(b)
+    assert len({cs.fingerprint(x) for x in (a, c, d)}) == 3
 
 
 def test_lattice_capacity_matches_the_settling_box_demo():
