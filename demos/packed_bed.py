@@ -222,11 +222,17 @@ def bed_pressure_drop(
         pts = np.column_stack([np.full(yy.size, xs), yy.ravel(), zz.ravel()])
         return float(np.mean(evaluate(fluid.p, pts)))
 
+    if re > 20:  # Newton needs a start near the steady flow: march there in time first
+        steps = 40
+        dt = 2 * bed.total / U / steps  # two flow-through times
+        for _ in range(steps):
+            forces.prepare(st)
+            fluid.step(dt)
     dp_prev, iterations = np.inf, 0
     while iterations < max_it:
         iterations += 1
         sink = forces.prepare(st)
-        if iterations == 1 and re > 1:  # from the Stokes flow: Newton's basin is larger
+        if iterations == 1 and 1 < re <= 20:  # from Stokes: Newton's basin is larger
             fluid.solve_steady(convection=False)
         fluid.solve_steady(convection=re > 1)
         dp = section(bed.whole[0]) - section(bed.whole[1])

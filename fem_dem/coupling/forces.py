@@ -249,10 +249,17 @@ class HydrodynamicForces:
             up = ufl.split(solver.solution)
             self._u_form = fem.form(ufl.inner(up[0], v0) * ufl.dx)  # int_c u dx
             self._gradp_form = fem.form(ufl.inner(ufl.grad(up[1]), v0) * ufl.dx)
-        if self._vans:
-            # the fluid's void fraction: the spread solid fraction (DG0) projected onto
-            # P1 with a lumped mass (bounds kept)
-            P1 = solver.alpha.function_space
+        # the P1 void fraction (VANS: the fluid's; the averaged sink with the centre or
+        # overlap kernel: the one its closures see, made alike)
+        self._p1_void = self.sink == "averaged" and params.void_fraction_kernel != "ball"
+        if self._vans or self._p1_void:
+            # the spread solid fraction (DG0) projected onto P1 with a lumped mass
+            # (bounds kept)
+            P1 = (
+                solver.alpha.function_space
+                if self._vans
+                else fem.functionspace(msh, ("Lagrange", 1))
+            )
             v1 = ufl.TestFunction(P1)
             self._phi_cells = fem.Function(fem.functionspace(msh, ("DG", 0)))
             self._phi_form = fem.form(self._phi_cells * v1 * ufl.dx)
@@ -267,7 +274,8 @@ class HydrodynamicForces:
             self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
             self._G_nodal = fem.Function(P1)
             self._G_cell_form = fem.form(self._G_nodal * w0 * ufl.dx)
-            self._alpha_cell_form = fem.form(solver.alpha * w0 * ufl.dx)
+            self._alpha_p1 = solver.alpha if self._vans else fem.Function(P1)
+            self._alpha_cell_form = fem.form(self._alpha_p1 * w0 * ufl.dx)
             self._filter = None
             Ls = float(params.void_fraction_filter)
             if Ls > 0:  # Helmholtz: (phi_s, v) + Ls^2 (grad phi_s, grad v) = (phi, v)
@@ -385,7 +393,7 @@ class HydrodynamicForces:
         return BallKernel(idx, pid, cells, w, inside, share)
 
     def _alpha_cell_means(self) -> np.ndarray:
-        """VANS: the fluid's void fraction averaged over each owned cell."""
+        """The P1 void fraction (VANS: the fluid's) averaged over each owned cell."""
         n = self.projector.loc.num_owned
         vec = fem.assemble_vector(self._alpha_cell_form)
         return vec.array[:n] / self.projector.cell_volume[:n]
@@ -459,10 +467,13 @@ class HydrodynamicForces:
             if new is not None and np.any(new[idx]):
                 phi_new = K.spread(np.where(new[idx], vol_i, 0.0), n_own)[:, 0] / vol_c
             self._set_fluid_void_fraction(phi, phi_new)
-        if self._vans and self.params.void_fraction_kernel != "ball":
-            a = K.mean(self._alpha_cell_means(), s.comm)[:, 0]  # the fluid's own
+        solid = np.minimum(s.solid_fraction.x.array[:n_own], 1.0)
+        if self._p1_void:  # as VANS's: the P1 (lumped) void fraction of all particles
+            lower = self.params.min_void_fraction
+            self._alpha_p1.x.array[:] = np.clip(1.0 - self._smoothed(solid), lower, 1.0)
+        if (self._vans and self.params.void_fraction_kernel != "ball") or self._p1_void:
+            a = K.mean(self._alpha_cell_means(), s.comm)[:, 0]  # the P1 void fraction
         else:  # the kernel mean of the exact solid fraction of all particles
-            solid = np.minimum(s.solid_fraction.x.array[:n_own], 1.0)
             a = 1.0 - K.mean(solid, s.comm)[:, 0]
         if g == 2 and self.params.void_fraction_3d:
             a = void_fraction_3d(a)

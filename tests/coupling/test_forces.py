@@ -136,8 +136,10 @@ def test_mixed_forces_balance_the_sink(dim, smoothing, law):
 @pytest.mark.validation
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("law", ["schiller-naumann", "beetstra"])
-def test_averaged_forces_balance_the_sink(dim, law):
-    """The averaged sink (volume, drag and pressure-gradient force spread over a ball,
+@pytest.mark.parametrize("kernel", ["ball", "overlap"])
+def test_averaged_forces_balance_the_sink(dim, law, kernel):
+    """The averaged sink (volume, drag and pressure-gradient force spread over a ball or
+    by the exact overlaps,
     one ball cut by the wall) with resolved particles: the particles' whole forces
     (drag and pressure-gradient force) sum to the fluid's whole sink, phi_u grad p
     included, to round-off; the ball void fraction sees the neighbours."""
@@ -145,7 +147,14 @@ def test_averaged_forces_balance_the_sink(dim, law):
     centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.75, 0.38, 0.62], [0.8, 0.96, 0.2]]
     centres.append([0.62, 0.68, 0.7])
     s, state, hf, sink = setup(
-        MPI.COMM_WORLD, dim, d, centres, sink="averaged", smoothing=0.1, drag_law=law
+        MPI.COMM_WORLD,
+        dim,
+        d,
+        centres,
+        sink="averaged",
+        smoothing=0.1 if kernel == "ball" else 0.0,
+        drag_law=law,
+        void_fraction_kernel=kernel,
     )
     F, T, rep = hf.compute(state, sink)
     np.testing.assert_array_equal(rep.resolved, [True, False, False, False, True])
