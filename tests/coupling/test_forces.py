@@ -138,9 +138,9 @@ def test_mixed_forces_balance_the_sink(dim, smoothing, law):
 @pytest.mark.parametrize("law", ["schiller-naumann", "beetstra"])
 @pytest.mark.parametrize("kernel", ["ball", "overlap"])
 def test_averaged_forces_balance_the_sink(dim, law, kernel):
-    """The averaged sink (volume, drag and pressure-gradient force spread over a ball or
-    by the exact overlaps,
-    one ball cut by the wall) with resolved particles: the particles' whole forces
+    """The averaged sink (volume, drag and pressure-gradient force spread over a ball,
+    one ball cut by the wall, or by the exact overlaps) with resolved particles: the
+    particles' whole forces
     (drag and pressure-gradient force) sum to the fluid's whole sink, phi_u grad p
     included, to round-off; the ball void fraction sees the neighbours."""
     d = [0.3, 0.05, 0.05, 0.06, 0.3] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.35]
