@@ -570,6 +570,20 @@ class HydrodynamicForces:
         vec.scatter_forward()
         return vec.array / self._lumped
 
+    def remove_from_void_fraction_history(self, state, sink, leaving) -> None:
+        """VANS: the particles ``leaving`` (a mask over ``state``, the same on every rank:
+        removed at the outlet after this step) are taken out of the void fraction's
+        history, spread as ``sink`` (this step's) spread them, as if they had never been
+        there: their sudden absence from the next void fraction is then no
+        ``d(alpha)/dt`` mass sink. Other sinks: nothing to do. Collective."""
+        if not self._vans or sink.kernel is None or not np.any(leaving):
+            return
+        K = sink.kernel
+        n_own = self.projector.loc.num_owned
+        vol = np.where(leaving[K.idx], state.volume[K.idx] * K.share, 0.0)
+        phi = K.spread(vol, n_own)[:, 0] / self.projector.cell_volume[:n_own]
+        self.solver.add_to_void_fraction_history(self._smoothed(phi), self.params.min_void_fraction)
+
     # ------------------------------------------------------------------- steps
     def prepare(self, state, new=None) -> ParticleSink:
         """Before the fluid step: classify the particles and fill the solver's sink

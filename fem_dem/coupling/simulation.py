@@ -131,6 +131,8 @@ class Simulation:
             out = s.x[:, 0] > self.outlet_x
             if out.any():
                 self.removed += int(out.sum())
+                # VANS: out of the void fraction's history too (no mass sink next step)
+                self.forces.remove_from_void_fraction_history(s, sink, out)
                 self.dem.remove(out)
         # only the outlet lets particles out (ParticleOutsideFluid otherwise)
         check_particles_in_fluid(self.fluid.mesh, s, t=self.t, outlet_x=self.outlet_x)

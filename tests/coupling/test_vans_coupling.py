@@ -173,6 +173,42 @@ def test_an_injected_particle_is_no_mass_source():
     assert max(speeds) < 0.2 * g * dt
 
 
+def test_a_particle_removed_at_the_outlet_is_no_mass_sink():
+    """The mirror of the injection: a 2 mm disk in water at rest (the tank above) beyond
+    the outlet plane (outlet_x in the middle of the tank) is removed after the first
+    step. Were it not taken out of the void fraction's history, its volume would vanish
+    within one step, d(alpha)/dt a sink of one particle volume, drawing the liquid into
+    its ball at about 0.12 m/s; with it, the liquid keeps only what the disk's drag gave
+    it in that step: below 0.2 g dt."""
+    from fem_dem.fluid import Outlet
+
+    d, dt, g = 2e-3, 1e-3, G
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (0.02, 0.02), (10, 10))
+    bcs = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Outlet()}
+    fluid = VANSSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3))
+    st = ParticleState(
+        x=np.array([[0.0103, 0.01, 0.0]]),
+        v=np.zeros((1, 3)),
+        w=np.zeros((1, 3)),
+        r=np.array([d / 2]),
+        rho=2500.0,
+        type=0,
+        dim=2,
+    )
+    dem = DEM(st, [Material()], gravity=(-g, 0, 0), dt=dt, contact="nonsmooth")
+    cp = CouplingParameters(unresolved_sink="vans", smoothing_length=2 * d)
+    sim = Simulation(fluid, dem, dt, coupling=cp, outlet_x=0.01)
+    speeds = []
+    for _ in range(5):
+        sim.step()
+        u = fluid.velocity_values()
+        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
+        speeds.append(MPI.COMM_WORLD.allreduce(local, op=MPI.MAX))
+    assert dem.state.n == 0 and sim.removed == 1
+    print("liquid speeds", speeds, "g dt", g * dt)
+    assert max(speeds) < 0.2 * g * dt
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_vans_settling_two_ranks_equal_serial():
