@@ -380,3 +380,39 @@ def test_averaged_forces_parallel_equal_serial(dim):
     Fs, _, rs = ser[2].compute(ser[1], ser[3])
     np.testing.assert_allclose(Fp, Fs, rtol=1e-9, atol=1e-12 * np.abs(Fs).max())
     np.testing.assert_allclose(rp.void_fraction, rs.void_fraction, rtol=1e-12)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize(
+    "kernel, filt, model",
+    [("ball", 0.0, "A"), ("centre", 0.0, "A"), ("overlap", 0.1, "A"), ("overlap", 0.0, "B")],
+    ids=["ball", "centre", "overlap-filtered", "overlap-model-B"],
+)
+def test_vans_forces_parallel_equal_serial(dim, kernel, filt, model):
+    """VANS on 2 ranks (particles and their spreading across the partition, one on the
+    partition face, one cut by the outlet): the same forces, void fractions and shares
+    as serially, for every kernel, the filter and model B."""
+    centres = [[0.3, 0.3, 0.3], [0.7, 0.5, 0.4], [0.5, 0.52, 0.6], [0.2, 0.7, 0.5]]
+    centres.append([0.5, 0.5, 0.5])
+    centres.append([0.996, 0.4, 0.6])
+    d = [0.01, 0.012, 0.01, 0.011, 0.012, 0.012]
+    if dim == 3:
+        d = [0.03, 0.035, 0.03, 0.03, 0.035, 0.035]
+    kw = dict(
+        sink="vans",
+        smoothing=0.1 if kernel == "ball" else 0.0,
+        solver=lambda *a, **k: VANSSolver(*a, model=model, **k),
+        pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+        drag_law="gidaspow",
+        void_fraction_kernel=kernel,
+        void_fraction_filter=filt,
+    )
+    par = setup(MPI.COMM_WORLD, dim, d, centres, **kw)
+    ser = setup(MPI.COMM_SELF, dim, d, centres, **kw)
+    Fp, _, rp = par[2].compute(par[1], par[3])
+    Fs, _, rs = ser[2].compute(ser[1], ser[3])
+    np.testing.assert_allclose(Fp, Fs, rtol=1e-9, atol=1e-12 * np.abs(Fs).max())
+    np.testing.assert_allclose(rp.void_fraction, rs.void_fraction, rtol=1e-10)
+    np.testing.assert_allclose(par[3].kernel.share, ser[3].kernel.share, rtol=1e-12)
