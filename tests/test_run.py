@@ -21,6 +21,8 @@ from mpi4py import MPI
 from fem_dem import case as cs
 from fem_dem.cli import main
 
+from .conftest import on_rank0
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # a channel 20 mm x 10 mm, parabolic inflow, 6 glass disks of 0.6 mm near the inlet
@@ -355,7 +357,8 @@ def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
     assert (
         main(["run", str(p), "--out", str(mpi_tmp_path / "two"), "--set", "time.t_end=0.02"]) == 0
     )
-    if comm.rank == 0:
+
+    def check():  # on rank 0 (a failure there fails every rank: no hang)
         case, problems = cs.load(p, ["time.t_end=0.02"])
         assert not problems
         assert Run(case, mpi_tmp_path / "one", comm=MPI.COMM_SELF, quiet=True).execute() == 0
@@ -372,7 +375,8 @@ def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
         )
         s = json.loads((mpi_tmp_path / "two" / "summary.json").read_text())
         assert s["ranks"] == 2
-    comm.barrier()
+
+    on_rank0(check, comm)
 
 
 @pytest.mark.mpi
@@ -390,14 +394,17 @@ def test_a_run_resumes_on_another_number_of_ranks(mpi_tmp_path):
     comm.barrier()
     half, full = (cs.load(p, [f"time.t_end={t}"])[0] for t in (0.01, 0.02))
     one, one_two, two_one = (mpi_tmp_path / n for n in ("one", "one_two", "two_one"))
-    if comm.rank == 0:
+
+    def serial_runs():
         assert Run(full, one, comm=MPI.COMM_SELF, quiet=True).execute() == 0
         assert Run(half, one_two, comm=MPI.COMM_SELF, quiet=True).execute() == 0
-    comm.barrier()
+
+    on_rank0(serial_runs, comm)
     resume = ["--resume", "--set", "time.t_end=0.02"]
     assert main(["run", str(p), "--out", str(one_two), *resume]) == 0
     assert main(["run", str(p), "--out", str(two_one), "--set", "time.t_end=0.01"]) == 0
-    if comm.rank == 0:
+
+    def check():  # on rank 0 (a failure there fails every rank: no hang)
         assert Run(full, two_one, comm=MPI.COMM_SELF, resume=True, quiet=True).execute() == 0
         ref = rows(one)
         assert len(ref) == 10
@@ -412,7 +419,8 @@ def test_a_run_resumes_on_another_number_of_ranks(mpi_tmp_path):
             np.testing.assert_allclose(
                 final_particles(out), final_particles(one), rtol=1e-8, atol=1e-14
             )
-    comm.barrier()
+
+    on_rank0(check, comm)
 
 
 def test_a_contact_solver_at_its_cap_is_reported(case_file, tmp_path, monkeypatch):
