@@ -211,6 +211,8 @@ def measured_umf(rows: list[dict]) -> float:
     A = np.column_stack([U, U**2]) if len(packed) > 1 else U[:, None]
     coef = np.linalg.lstsq(A, dp, rcond=None)[0]
     a, b = coef[0], (coef[1] if len(coef) > 1 else 0.0)
+    if b < 0 or a <= 0:  # no inertial part to be seen: the viscous line alone
+        a, b = float(np.linalg.lstsq(U[:, None], dp, rcond=None)[0][0]), 0.0
     w = packed[0]["weight"]
     return float(w / a) if b == 0 else float((-a + np.sqrt(a * a + 4 * b * w)) / (2 * b))
 

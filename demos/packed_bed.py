@@ -205,7 +205,7 @@ def bed_pressure_drop(
     params = CouplingParameters(
         drag_law=law,
         unresolved_sink="vans" if method == "vans" else "averaged",
-        smoothing_length=smoothing * D,
+        smoothing_length=smoothing * D if kernel == "ball" else 0.0,
         void_fraction_kernel=kernel,
         void_fraction_filter=filter_length * D,
     )
@@ -292,6 +292,12 @@ def main() -> int:
         raise SystemExit(f"bad --laws {unknown} (choose from {sorted(LAWS)}), --re or --cells")
     if args.filter and args.method != "vans":
         raise SystemExit("--filter filters the VANS void fraction: it needs --method vans")
+    if args.bed == "random" and args.kernel != "overlap":
+        raise SystemExit(
+            "--bed random is cut out of a larger bed: 535 of its spheres lie partly outside "
+            "the box, and only --kernel overlap counts them with their part inside (the "
+            "ball would put their whole volume in, the centre drop them): use --kernel overlap"
+        )
     beds = {
         c: lattice_bed(c, args.shift) if args.bed == "lattice" else random_bed(c) for c in cells
     }

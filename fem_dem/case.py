@@ -1370,20 +1370,30 @@ def check(case: Case) -> list[Problem]:
 
 def _check_coupling(cs: CouplingSection) -> list[Problem]:
     """The section as a whole first (keys that only go together, e.g. the vans sink and a
-    smoothing length); if it fails, each key alone, to name the bad ones."""
-    values = _coupling_values(cs)
-    try:
-        CouplingParameters(**values)
-        return []
-    except ValueError as e:
-        whole = Problem("coupling", str(e).replace("CouplingParameters.", "coupling."))
-    out = []
-    for k, v in values.items():
+    smoothing length); if it fails, the keys whose default would mend it are named with
+    the section's message, else each key that fails alone, else the section."""
+
+    def problem(values):
         try:
-            CouplingParameters(**{k: v})
+            CouplingParameters(**values)
+            return None
         except ValueError as e:
-            out.append(Problem(f"coupling.{k}", str(e).replace("CouplingParameters.", "coupling.")))
-    return out or [whole]
+            return str(e).replace("CouplingParameters.", "coupling.")
+
+    values = _coupling_values(cs)
+    whole = problem(values)
+    if whole is None:
+        return []
+    default = dataclasses.asdict(CouplingParameters())
+    culprits = [
+        k
+        for k, v in values.items()
+        if v != default[k] and problem({**values, k: default[k]}) is None
+    ]
+    if culprits:
+        return [Problem(f"coupling.{k}", whole) for k in culprits]
+    alone = [(k, problem({k: v})) for k, v in values.items()]
+    return [Problem(f"coupling.{k}", m) for k, m in alone if m] or [Problem("coupling", whole)]
 
 
 def _overlaps_band(box, f: FilterSection) -> bool:

@@ -243,7 +243,7 @@ MALFORMED = {
     ),
     "coupling smoothing with the penalty sink": (
         {**BASE, "coupling": {"unresolved_sink": "penalty", "smoothing_length": 1e-3}},
-        ["coupling: coupling.smoothing_length needs unresolved_sink"],
+        ["coupling.smoothing_length: coupling.smoothing_length needs unresolved_sink"],
     ),
     "VANS model B in a Brinkman case": (
         {**BASE, "coupling": {"vans_model": "B"}},
@@ -256,6 +256,17 @@ MALFORMED = {
     "void fraction kernel without the averaged sink": (
         {**BASE, "coupling": {"void_fraction_kernel": "overlap"}},
         ["coupling", "needs unresolved_sink='averaged' or 'vans'"],
+    ),
+    "a ball radius with the overlap kernel": (
+        {
+            **BASE,
+            "coupling": {
+                "method": "vans",
+                "void_fraction_kernel": "overlap",
+                "smoothing_length": 2e-3,
+            },
+        },
+        ["coupling", "smoothing_length is the radius of the averaging ball", "remove it"],
     ),
     "VANS with a ball of radius 0": (
         {**BASE, "coupling": {"method": "vans"}},
@@ -419,6 +430,7 @@ def test_keys_added_later_leave_the_fingerprint_at_their_old_behaviour(tmp_path)
     d, pd = cs.load(p, ["coupling.void_fraction_kernel=overlap"])
     assert not (pa or pb or pc or pd)
     assert "coupling.vans_model" not in cs.fingerprint_items(a)
+    assert "coupling.void_fraction_kernel" not in cs.fingerprint_items(a)
     assert cs.fingerprint(a) == cs.fingerprint(b)
     assert len({cs.fingerprint(x) for x in (a, c, d)}) == 3
 

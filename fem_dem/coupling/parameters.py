@@ -125,6 +125,12 @@ class CouplingParameters:
                 "spreads particles for the averaged sink or VANS: it needs "
                 f"unresolved_sink='averaged' or 'vans' (got {self.unresolved_sink!r})"
             )
+        if spread and self.void_fraction_kernel != "ball" and self.smoothing_length > 0:
+            raise ValueError(
+                "CouplingParameters.smoothing_length is the radius of the averaging ball: "
+                f"with void_fraction_kernel={self.void_fraction_kernel!r} it is not used; "
+                "remove it (or smooth the VANS void fraction with void_fraction_filter)"
+            )
         if spread and self.void_fraction_kernel == "ball" and self.smoothing_length == 0:
             raise ValueError(
                 f"CouplingParameters.unresolved_sink={self.unresolved_sink!r} spreads each "

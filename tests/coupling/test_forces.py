@@ -248,14 +248,24 @@ def test_vans_forces_balance_the_sink(dim, kernel, filt, model):
         )
         _, _, rep_a = a_model[2].compute(a_model[1], a_model[3])
         ratio = rep.exchange[:, :dim] / rep_a.exchange[:, :dim]
-        assert np.all(ratio > 1.0) and np.all(ratio < 1.2)
+        np.testing.assert_allclose(ratio, ratio[:, :1] * np.ones(dim), rtol=1e-10)
+        assert np.all(ratio > 1.0)
+        if dim == 3:  # the closures see the fluid's alpha itself: the divisor, exactly
+            np.testing.assert_allclose(ratio[:, 0], 1 / rep.void_fraction, rtol=1e-10)
     # and the solid is all there
     share = sink.kernel.share
     solid = integ((1 - s.alpha) * ufl.as_ufl(1.0))
     expect = (state.volume * share).sum()
     assert solid == pytest.approx(expect, rel=1e-9)
-    if kernel == "overlap":
-        assert 0.6 < share[-1] < 0.9 and np.all(share[:-1] > 1 - 1e-9)
+    if kernel == "overlap":  # the part inside x < 1 of a disk / sphere at 1 - 0.3 d
+        r, c = d[4] / 2, 0.2 * d[4]  # the cap outside: height c
+        if dim == 2:
+            seg = r * r * np.arccos((r - c) / r) - (r - c) * np.sqrt(2 * r * c - c * c)
+            exact, tol = 1 - seg / (np.pi * r * r), 1e-9
+        else:
+            exact, tol = 1 - c * c * (3 * r - c) / (4 * r**3), 1e-2  # (3D quadrature)
+        assert share[-1] == pytest.approx(exact, rel=tol)
+        assert np.all(share[:-1] > 1 - 1e-9)
     else:
         np.testing.assert_array_equal(share, 1.0)
 

@@ -35,9 +35,8 @@ def test_random_bed_in_vans_follows_ergun(random_bed, model):
     the exact-overlap void fraction on cells of 1.2 d (the P1 void fraction averages
     over a node's patch of cells): the interior pressure drop within 5 % of Ergun
     (measured -3.5 % at Re = 0.1; -3.5 % at Re = 1 in the demo), and dp A = the
-    particles' whole force to the sections' sampling (measured 1.4e-5). The
-    particle-centred ball (L = d) on the same bed is biased: +39 %. Model B (the drag
-    over alpha, -grad p in the liquid) gives the same bed (measured -2.9 %)."""
+    particles' whole force to the sections' sampling (measured 1.4e-5). Model B (the
+    drag over alpha, -grad p in the liquid) gives the same bed (measured -2.9 %)."""
     assert random_bed.porosity == pytest.approx(0.406, abs=0.002)
     r = run(0.1, random_bed, method="vans", kernel="overlap", vans_model=model)
     assert r["void"] == pytest.approx(random_bed.porosity, abs=0.01)
