@@ -2,7 +2,10 @@
 
 Glass beads (d = 1 mm, 2500 kg/m^3) in water fill the bottom of a square column; the
 water enters uniformly through the bottom (x = 0, gravity along -x; the four sides are
-free-slip planes, so the walls hold no weight). For each superficial velocity U the
+free-slip planes, so the walls hold no weight). The bed is first let settle by the DEM
+alone from a loose lattice (``settled_bed``), and every run starts from that packed
+bed (a bed still settling would make the packed rows' pressure drop a transient one).
+For each superficial velocity U the
 coupled VANS CFD-DEM runs (soft Hertz-Mindlin contacts with sub-steps, Di Felice drag
 at the particles' ball void fraction) until the bed is steady, then the pressure drop
 across the column and the bed height are averaged over the last part of the run.
@@ -76,6 +79,40 @@ def initial_bed(n: int, seed: int = 1) -> np.ndarray:
     return x
 
 
+def _material():
+    from fem_dem.dem import Material
+
+    return Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)
+
+
+def _substeps(dt: float) -> int:
+    from fem_dem.dem import rayleigh_time
+
+    return int(np.ceil(dt / (0.2 * rayleigh_time(D / 2, RHO_P, _material()))))
+
+
+def settled_bed(n: int, dt: float = 2e-3, seed: int = 1) -> np.ndarray:
+    """The loose lattice of ``initial_bed`` let settle in the column under its buoyant
+    weight by the DEM alone (the same contacts and sub-steps, no liquid), until every
+    bead is at rest (below 1 mm/s), so that each run starts from the same packed bed."""
+    from fem_dem.dem import DEM, ParticleState
+
+    x = initial_bed(n, seed)
+    st = ParticleState(
+        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=3
+    )
+    n_sub = _substeps(dt)
+    dem = DEM(
+        st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft", fluid_density=RHO_F
+    )
+    dem.add_box((0, 0, 0), (H, W, W))
+    for _ in range(200):  # at most 2 s, in steps of 10 ms
+        dem.step(5 * n_sub)
+        if np.abs(st.v).max() < 1e-3:
+            return st.x.copy()
+    raise RuntimeError("the bed did not come to rest within 2 s of settling")
+
+
 def run(
     u_over_umf: float,
     n: int,
@@ -86,9 +123,10 @@ def run(
     kernel: str = "ball",
     filter_length: float = 0.0,
     out: Path | None = None,
+    x0: np.ndarray | None = None,
 ) -> dict:
     from fem_dem.coupling import CouplingParameters, Simulation
-    from fem_dem.dem import DEM, Material, ParticleState, rayleigh_time
+    from fem_dem.dem import DEM, ParticleState
     from fem_dem.fluid import FluidParameters, Inlet, Outlet, Symmetry, VANSSolver
     from fem_dem.fluid.probes import evaluate
     from fem_dem.mesh import Tags, box, retag_walls
@@ -100,13 +138,12 @@ def run(
     bcs.update({t: Symmetry() for t in SIDES})
     # slow flow through a bed (cell Reynolds number ~ 70, held by the drag): Galerkin
     fluid = VANSSolver(tm, bcs, FluidParameters(rho=RHO_F, mu=MU, stabilization=stabilization))
-    x = initial_bed(n)
+    x = (initial_bed(n) if x0 is None else x0).copy()
     st = ParticleState(
         x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=3
     )
-    mat = Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)
-    n_sub = int(np.ceil(dt / (0.2 * rayleigh_time(D / 2, RHO_P, mat))))
-    dem = DEM(st, [mat], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
+    n_sub = _substeps(dt)
+    dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
     dem.add_box((0, 0, 0), (H, W, W))
     cp = CouplingParameters(
         drag_law="di-felice",
@@ -270,7 +307,8 @@ def main() -> None:
     if args.n < 1 or args.t_end <= 0 or min(us) <= 0:
         raise SystemExit("need --n >= 1, --t-end > 0 and --u > 0")
     out = Path(args.out)
-    kw = dict(kernel=args.kernel, filter_length=args.filter, out=out)
+    x0 = settled_bed(args.n)  # every run starts from the same packed bed
+    kw = dict(kernel=args.kernel, filter_length=args.filter, out=out, x0=x0)
     rows = [run(u, args.n, args.t_end, comm, **kw) for u in us]
     umf = measured_umf(rows)
     fluidized = [r for r in rows if r["u_over_umf"] > 1.2]
