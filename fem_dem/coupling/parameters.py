@@ -44,8 +44,10 @@ class CouplingParameters:
             counts with the part inside). With ``"centre"`` and ``"overlap"`` the void
             fraction a particle sees is not centred on it: it is the fluid's own (VANS:
             the P1 void fraction, filtered by ``void_fraction_filter`` if given, averaged
-            with the particle's weights), so give the cells (or the filter) a few
-            diameters: a cell of one particle's size has a void fraction between 0 and 1.
+            with the particle's weights; the averaged sink: the P1 (lumped) projection of
+            the exact solid fraction of all particles, for both kernels), so give the
+            cells (or the filter) a few diameters: a cell of one particle's size has a
+            void fraction between 0 and 1.
         smoothing_length: 0, or the radius L (m) of the ball over which the drag of an
             unresolved particle averages the fluid velocity and spreads its reaction
             (needs ``unresolved_sink="drag"`` or ``"averaged"``, which requires it;
