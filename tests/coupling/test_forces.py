@@ -170,6 +170,25 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel):
     np.testing.assert_allclose(pressure, -state.volume[un, None] * gp, rtol=1e-10)
 
 
+def vans_setup(comm, dim, d, centres, kernel, filt=0.0, model="A"):
+    """``setup`` for VANS with the kernel, filter and model given, Gidaspow, and a
+    pressure whose gradient varies from cell to cell (a linear one would not tell the
+    adjoint of the void fraction's projection from the cell mean of grad p)."""
+    return setup(
+        comm,
+        dim,
+        d,
+        centres,
+        sink="vans",
+        smoothing=0.1 if kernel == "ball" else 0.0,
+        solver=lambda *a, **k: VANSSolver(*a, model=model, **k),
+        pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+        drag_law="gidaspow",
+        void_fraction_kernel=kernel,
+        void_fraction_filter=filt,
+    )
+
+
 @pytest.mark.validation
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize(
@@ -195,21 +214,7 @@ def test_vans_forces_balance_the_sink(dim, kernel, filt, model):
     d = [0.01, 0.012, 0.01, 0.011, 0.012] if dim == 2 else [0.03, 0.035, 0.03, 0.03, 0.035]
     centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.72, 0.37, 0.62], [0.8, 0.93, 0.2]]
     centres.append([1.0 - 0.3 * d[4], 0.55, 0.45])  # cut by the outlet x = 1
-    s, state, hf, sink = setup(
-        MPI.COMM_WORLD,
-        dim,
-        d,
-        centres,
-        sink="vans",
-        smoothing=0.1 if kernel == "ball" else 0.0,
-        solver=lambda *a, **k: VANSSolver(*a, model=model, **k),
-        # a pressure whose gradient varies from cell to cell (a linear one would not
-        # tell the adjoint from the cell mean of grad p)
-        pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
-        drag_law="gidaspow",
-        void_fraction_kernel=kernel,
-        void_fraction_filter=filt,
-    )
+    s, state, hf, sink = vans_setup(MPI.COMM_WORLD, dim, d, centres, kernel, filt, model)
     F, _, rep = hf.compute(state, sink)
     assert not rep.resolved.any()
     u, p = ufl.split(s.solution)
@@ -235,17 +240,7 @@ def test_vans_forces_balance_the_sink(dim, kernel, filt, model):
         )
     else:  # the drag over alpha: above model A's drag by 1/alpha, no pressure force
         np.testing.assert_array_equal(pressure, 0.0)
-        a_model = setup(
-            MPI.COMM_WORLD,
-            dim,
-            d,
-            centres,
-            sink="vans",
-            solver=VANSSolver,
-            pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
-            drag_law="gidaspow",
-            void_fraction_kernel=kernel,
-        )
+        a_model = vans_setup(MPI.COMM_WORLD, dim, d, centres, kernel)
         _, _, rep_a = a_model[2].compute(a_model[1], a_model[3])
         ratio = rep.exchange[:, :dim] / rep_a.exchange[:, :dim]
         np.testing.assert_allclose(ratio, ratio[:, :1] * np.ones(dim), rtol=1e-10)
@@ -410,17 +405,8 @@ def test_vans_forces_parallel_equal_serial(dim, kernel, filt, model):
     d = [0.01, 0.012, 0.01, 0.011, 0.012, 0.012]
     if dim == 3:
         d = [0.03, 0.035, 0.03, 0.03, 0.035, 0.035]
-    kw = dict(
-        sink="vans",
-        smoothing=0.1 if kernel == "ball" else 0.0,
-        solver=lambda *a, **k: VANSSolver(*a, model=model, **k),
-        pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
-        drag_law="gidaspow",
-        void_fraction_kernel=kernel,
-        void_fraction_filter=filt,
-    )
-    par = setup(MPI.COMM_WORLD, dim, d, centres, **kw)
-    ser = setup(MPI.COMM_SELF, dim, d, centres, **kw)
+    par = vans_setup(MPI.COMM_WORLD, dim, d, centres, kernel, filt, model)
+    ser = vans_setup(MPI.COMM_SELF, dim, d, centres, kernel, filt, model)
     Fp, _, rp = par[2].compute(par[1], par[3])
     Fs, _, rs = ser[2].compute(ser[1], ser[3])
     np.testing.assert_allclose(Fp, Fs, rtol=1e-9, atol=1e-12 * np.abs(Fs).max())

@@ -51,6 +51,17 @@ def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0, 
     return t, v, drag_law_ode(t, d, rho_p, rho_f, mu, dim, law), vt, amin
 
 
+def liquid_speeds(sim, fluid, steps: int) -> list[float]:
+    """The liquid's largest speed after each of ``steps`` coupled steps."""
+    out = []
+    for _ in range(steps):
+        sim.step()
+        u = fluid.velocity_values()
+        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
+        out.append(MPI.COMM_WORLD.allreduce(local, op=MPI.MAX))
+    return out
+
+
 @pytest.mark.validation
 @pytest.mark.parametrize("dim", [2, 3])
 def test_vans_settling_reaches_the_terminal_velocity(dim):
@@ -162,12 +173,7 @@ def test_an_injected_particle_is_no_mass_source():
         )
     )
     sim = Simulation(fluid, dem, dt, coupling=cp, injectors=[inj])
-    speeds = []
-    for _ in range(5):
-        sim.step()
-        u = fluid.velocity_values()
-        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
-        speeds.append(MPI.COMM_WORLD.allreduce(local, op=MPI.MAX))
+    speeds = liquid_speeds(sim, fluid, 5)
     assert dem.state.n == 1
     print("liquid speeds", speeds, "g dt", g * dt)
     assert max(speeds) < 0.2 * g * dt
@@ -198,12 +204,7 @@ def test_a_particle_removed_at_the_outlet_is_no_mass_sink():
     dem = DEM(st, [Material()], gravity=(-g, 0, 0), dt=dt, contact="nonsmooth")
     cp = CouplingParameters(unresolved_sink="vans", smoothing_length=2 * d)
     sim = Simulation(fluid, dem, dt, coupling=cp, outlet_x=0.01)
-    speeds = []
-    for _ in range(5):
-        sim.step()
-        u = fluid.velocity_values()
-        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
-        speeds.append(MPI.COMM_WORLD.allreduce(local, op=MPI.MAX))
+    speeds = liquid_speeds(sim, fluid, 5)
     assert dem.state.n == 0 and sim.removed == 1
     print("liquid speeds", speeds, "g dt", g * dt)
     assert max(speeds) < 0.2 * g * dt
