@@ -267,13 +267,14 @@ class HydrodynamicForces:
             lumped.scatter_reverse(la.InsertMode.add)
             lumped.scatter_forward()
             self._lumped = lumped.array.copy()
-            # the particles' pressure-gradient force as the adjoint of that projection:
-            # G_a = int N_j d_a p dx per P1 node, mapped back onto the cells (see
-            # _pressure_gradient_cells), so that it sums to int (1 - alpha) grad p
             w0 = ufl.TestFunction(fem.functionspace(msh, ("DG", 0)))
-            self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
-            self._G_nodal = fem.Function(P1)
-            self._G_cell_form = fem.form(self._G_nodal * w0 * ufl.dx)
+            self._p1 = fem.Function(P1)  # the P1 solve's result (_p1_values)
+            if self._vans:
+                # the particles' pressure-gradient force as the adjoint of that
+                # projection: G_a = int N_j d_a p dx per P1 node, mapped back onto the
+                # cells (_pressure_gradient_cells): it sums to int (1 - alpha) grad p
+                self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
+                self._G_cell_form = fem.form(self._p1 * w0 * ufl.dx)
             self._alpha_p1 = solver.alpha if self._vans else fem.Function(P1)
             self._alpha_cell_form = fem.form(self._alpha_p1 * w0 * ufl.dx)
             self._filter = None
@@ -289,7 +290,7 @@ class HydrodynamicForces:
                 ksp.setType("cg")
                 ksp.getPC().setType("jacobi")
                 ksp.setTolerances(rtol=1e-12, atol=0.0, max_it=1000)
-                self._filter = (ksp, A, fem.Function(P1), fpetsc.create_vector(self._phi_form))
+                self._filter = (ksp, A, fpetsc.create_vector(self._phi_form))
         if self.sink == "drag" and self.smoothing_length > 0:
             ref, wq = particle_quadrature(g, params.kernel_order)
             self._kernel = (ref, wq / wq.sum())  # nodes and normalized weights of the ball
@@ -409,24 +410,31 @@ class HydrodynamicForces:
         n = self.projector.loc.num_owned
         out = np.empty((n, self.gdim))
         for a, form in enumerate(self._G_forms):
-            if self._filter is not None:
-                ksp, _, _, b = self._filter
-                with b.localForm() as loc:
-                    loc.set(0.0)
-                fpetsc.assemble_vector(b, form)
-                b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-                ksp.solve(b, self._G_nodal.x.petsc_vec)
-                if ksp.getConvergedReason() < 0:
-                    raise RuntimeError("the void fraction's Helmholtz filter did not converge")
-                self._G_nodal.x.scatter_forward()
-            else:
-                vec = fem.assemble_vector(form)
-                vec.scatter_reverse(la.InsertMode.add)
-                vec.scatter_forward()
-                self._G_nodal.x.array[:] = vec.array / self._lumped
+            self._p1_values(form)  # into self._p1, which _G_cell_form integrates
             cell = fem.assemble_vector(self._G_cell_form)
             out[:, a] = cell.array[:n] / self.projector.cell_volume[:n]
         return out
+
+    def _p1_values(self, form) -> np.ndarray:
+        """The P1 dof values (local with ghosts, in ``self._p1``) whose right-hand side
+        is the P1 vector of ``form`` (``int f N_j dx``): ``A^-1 b`` with the Helmholtz
+        filter of ``void_fraction_filter``, else the lumped ``b_j / m_j``. Collective."""
+        if self._filter is not None:
+            ksp, _, b = self._filter
+            with b.localForm() as loc:
+                loc.set(0.0)
+            fpetsc.assemble_vector(b, form)
+            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            ksp.solve(b, self._p1.x.petsc_vec)
+            if ksp.getConvergedReason() < 0:
+                raise RuntimeError("the void fraction's Helmholtz filter did not converge")
+            self._p1.x.scatter_forward()
+        else:
+            vec = fem.assemble_vector(form)
+            vec.scatter_reverse(la.InsertMode.add)
+            vec.scatter_forward()
+            self._p1.x.array[:] = vec.array / self._lumped
+        return self._p1.x.array
 
     def _ball_kernel(self, state, idx) -> BallKernel:
         """The balls of radius L around the particles ``idx`` on the owned cells (exact
@@ -471,8 +479,14 @@ class HydrodynamicForces:
         if self._p1_void:  # as VANS's: the P1 (lumped) void fraction of all particles
             lower = self.params.min_void_fraction
             self._alpha_p1.x.array[:] = np.clip(1.0 - self._smoothed(solid), lower, 1.0)
-        if (self._vans and self.params.void_fraction_kernel != "ball") or self._p1_void:
-            a = K.mean(self._alpha_cell_means(), s.comm)[:, 0]  # the P1 void fraction
+        # the closures see the P1 void fraction (VANS: the fluid's), or the ball's
+        p1_seen = (self._vans and self.params.void_fraction_kernel != "ball") or self._p1_void
+        # its kernel mean: what they see, and model B's divisor
+        p1_mean = (
+            K.mean(self._alpha_cell_means(), s.comm)[:, 0] if p1_seen or self._model_b else None
+        )
+        if p1_seen:
+            a = p1_mean
         else:  # the kernel mean of the exact solid fraction of all particles
             a = 1.0 - K.mean(solid, s.comm)[:, 0]
         if g == 2 and self.params.void_fraction_3d:
@@ -492,7 +506,7 @@ class HydrodynamicForces:
                 speed, state.r[ii], rho_f, mu, g, a[sel] if self.law.dense else None
             )
             if self._model_b:  # the whole fluid-particle force: the drag over alpha
-                beta[ii] /= K.mean(self._alpha_cell_means(), s.comm)[sel, 0]
+                beta[ii] /= p1_mean[sel]
         b = beta[idx]
         R = K.spread(b / np.where(K.inside, inter, 1.0), n_own)[:, 0] / vol_c
         M = K.spread(b[:, None] * state.v[idx, :g], n_own) / vol_c[:, None]
@@ -554,21 +568,7 @@ class HydrodynamicForces:
         n_own = len(phi)
         self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0)
         self._phi_cells.x.scatter_forward()
-        if self._filter is not None:  # the Helmholtz filter (void_fraction_filter)
-            ksp, _, phi_s, b = self._filter
-            with b.localForm() as loc:
-                loc.set(0.0)
-            fpetsc.assemble_vector(b, self._phi_form)
-            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-            ksp.solve(b, phi_s.x.petsc_vec)
-            if ksp.getConvergedReason() < 0:
-                raise RuntimeError("the void fraction's Helmholtz filter did not converge")
-            phi_s.x.scatter_forward()
-            return phi_s.x.array.copy()
-        vec = fem.assemble_vector(self._phi_form)
-        vec.scatter_reverse(la.InsertMode.add)
-        vec.scatter_forward()
-        return vec.array / self._lumped
+        return self._p1_values(self._phi_form).copy()
 
     def remove_from_void_fraction_history(self, state, sink, leaving) -> None:
         """VANS: the particles ``leaving`` (a mask over ``state``, the same on every rank:
@@ -663,9 +663,12 @@ class HydrodynamicForces:
             a = 1.0 if self._vans else sink.void_fraction[ii, None]
             Fx[ii, :g] = sink.beta[ii, None] * (ubar[ok] / a - state.v[ii, :g])
             if not self._model_b:  # model B: the pressure is in the drag over alpha
-                cells = self._pressure_gradient_cells() if self._vans else None
-                gp = self._cell_means(self._gradp_form) if cells is None else cells
-                gp = K.mean(gp, s.comm)
+                gp = K.mean(
+                    self._pressure_gradient_cells()
+                    if self._vans
+                    else self._cell_means(self._gradp_form),
+                    s.comm,
+                )
                 F[ii, :g] -= (state.volume[ii] * K.share[ok])[:, None] * gp[ok]
         elif unres.any():
             F[unres, :g] -= state.volume[unres, None] * gradp[unres]
