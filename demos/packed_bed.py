@@ -39,6 +39,7 @@ table on screen, output/packed_bed.csv; the last line says whether Gidaspow's bu
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gzip
 import time
 from dataclasses import dataclass
@@ -129,7 +130,6 @@ def random_bed(cells: int = 1) -> Bed:
     up = 5 * D
     W, L = hi[0] - lo[0], hi[2] - lo[2]
     centres = np.column_stack([xyz[:, 2] + up, xyz[:, 0], xyz[:, 1]])
-    h = RANDOM_H / cells
     total = up + L + up
     interior = (up + 3 * D, up + L - 3 * D)
     # the porosity of the interior slab, by sampling (a regular grid, 4e6 points)
@@ -139,18 +139,16 @@ def random_bed(cells: int = 1) -> Bed:
     X, Y, Z = np.meshgrid(gx, g * W, g * W, indexing="ij")
     dist, _ = cKDTree(centres).query(np.column_stack([X.ravel(), Y.ravel(), Z.ravel()]))
     eps = float(np.mean(dist > D / 2))
-    return Bed(
-        "random",
-        centres,
-        W,
-        up,
-        L,
-        total,
-        (round(total / h), round(W / h)),
-        interior,
-        (up - 2 * D, up + L + 2 * D),
-        eps,
+    bed = Bed(
+        "random", centres, W, up, L, total, (0, 0), interior, (up - 2 * D, up + L + 2 * D), eps
     )
+    return dataclasses.replace(bed, cubes=random_bed_cubes(bed, cells))
+
+
+def random_bed_cubes(bed: Bed, cells: int) -> tuple[int, int]:
+    """The random bed's mesh cubes (along, across) at ``cells`` cubes per RANDOM_H."""
+    h = RANDOM_H / cells
+    return round(bed.total / h), round(bed.width / h)
 
 
 def ergun(u: float, length: float, eps: float) -> float:
@@ -298,11 +296,14 @@ def main() -> int:
             "the box, and only --kernel overlap counts them with their part inside (the "
             "ball would put their whole volume in, the centre drop them): use --kernel overlap"
         )
-    beds = {
-        c: lattice_bed(c, args.shift) if args.bed == "lattice" else random_bed(c) for c in cells
-    }
-    kw = dict(method=args.method, kernel=args.kernel, filter_length=args.filter)
-    kw["vans_model"] = args.model
+    if args.bed == "lattice":
+        beds = {c: lattice_bed(c, args.shift) for c in cells}
+    else:  # one read and one porosity sampling of the packing, a mesh per cells value
+        one = random_bed(1)
+        beds = {c: dataclasses.replace(one, cubes=random_bed_cubes(one, c)) for c in cells}
+    kw = dict(
+        method=args.method, kernel=args.kernel, filter_length=args.filter, vans_model=args.model
+    )
     rows = [
         bed_pressure_drop(r, beds[c], law, comm, args.smoothing, **kw)
         for law in laws
