@@ -230,8 +230,9 @@ def snapshot(st, U: float, path: Path) -> None:
 def ergun_umf(eps: float) -> float:
     """Ergun's minimum fluidization velocity for a bed of porosity ``eps``: the U at
     which Ergun's pressure gradient equals the bed's buoyant weight per volume."""
-    a = 150 * MU * (1 - eps) ** 2 / (eps**3 * D**2)
-    b = 1.75 * RHO_F * (1 - eps) / (eps**3 * D)
+    from fem_dem.coupling.drag import ergun_coefficients
+
+    a, b = ergun_coefficients(eps, D, MU, RHO_F)
     w = (1 - eps) * (RHO_P - RHO_F) * G
     return float((-a + np.sqrt(a * a + 4 * b * w)) / (2 * b))
 

@@ -153,7 +153,9 @@ def random_bed_cubes(bed: Bed, cells: int) -> tuple[int, int]:
 
 def ergun(u: float, length: float, eps: float) -> float:
     """Ergun's pressure drop (Pa) over ``length`` at superficial velocity ``u``."""
-    a, b = 150 * MU * (1 - eps) ** 2 / (eps**3 * D**2), 1.75 * RHO * (1 - eps) / (eps**3 * D)
+    from fem_dem.coupling.drag import ergun_coefficients
+
+    a, b = ergun_coefficients(eps, D, MU, RHO)
     return (a * u + b * u**2) * length
 
 

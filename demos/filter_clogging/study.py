@@ -171,12 +171,10 @@ def row_of(name: str, out: Path) -> dict | None:
         r["dp_deposit_over_kc"] = r["dp_deposit_Pa"] / r["dp_kc_layer_Pa"]
         # Ergun (1952) with its inertial term: at U = 0.885 m/s the beads' Reynolds
         # number is 1.8e3, and the inertial term is some 30 times the viscous one
-        rho = float(case["fluid"]["density"])
-        e = eps3
-        r["dp_ergun_layer_Pa"] = L * (
-            150 * mu * U * (1 - e) ** 2 / (e**3 * d_p**2)
-            + 1.75 * rho * U**2 * (1 - e) / (e**3 * d_p)
-        )
+        from fem_dem.coupling.drag import ergun_coefficients
+
+        a, b = ergun_coefficients(eps3, d_p, mu, float(case["fluid"]["density"]))
+        r["dp_ergun_layer_Pa"] = L * (a * U + b * U**2)
         r["dp_deposit_over_ergun"] = r["dp_deposit_Pa"] / r["dp_ergun_layer_Pa"]
     return r
 

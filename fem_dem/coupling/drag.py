@@ -62,6 +62,7 @@ __all__ = [
     "check_law",
     "drag_coefficient",
     "drag_force",
+    "ergun_coefficients",
     "get_law",
     "particle_volume",
     "reference_area",
@@ -410,6 +411,17 @@ LAWS: dict[str, DragLaw] = {
         Rong(),
     )
 }
+
+
+def ergun_coefficients(eps, d, mu, rho) -> tuple[float, float]:
+    """Ergun's (1952) fixed-bed pressure gradient ``dp/L = a U + b U^2`` at the
+    superficial velocity U, for spheres of diameter ``d`` at porosity ``eps``:
+    ``a = 150 mu (1 - eps)^2 / (eps^3 d^2)`` (viscous), ``b = 1.75 rho (1 - eps) /
+    (eps^3 d)`` (inertial). Returns (a, b)."""
+    return (
+        150 * mu * (1 - eps) ** 2 / (eps**3 * d**2),
+        1.75 * rho * (1 - eps) / (eps**3 * d),
+    )
 
 
 def void_fraction_3d(alpha_2d):
