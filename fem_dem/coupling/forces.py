@@ -55,7 +55,9 @@ How the unresolved particles act on the fluid is ``unresolved_sink``:
 * The spreading (``void_fraction_kernel``): over a ball of radius L (``"ball"``), into
   the cell of the centre (``"centre"``), or by the exact overlaps (``"overlap"``); with
   the last two the void fraction the drag sees is the fluid's, not centred on the
-  particle.
+  particle (the averaged sink builds it alike: the P1 projection of the solid
+  fraction, and projects its pressure fraction ``phi_u`` the same way, with the
+  particles' pressure-gradient force the adjoint of that projection, as in VANS).
 * ``"penalty"``: the unresolved particles' volume enters ``chi_s`` like the resolved
   ones and their drag uses the point value ``u(x_i)``; the fluid then feels
   ``chi_s^eta mu/K`` instead of the drag reaction (the third law does not hold for
@@ -238,8 +240,11 @@ class HydrodynamicForces:
                 "unresolved_sink='vans' needs the volume-averaged fluid: build the fluid as "
                 "fem_dem.fluid.VANSSolver (or use 'averaged' with the FluidSolver)"
             )
+        # the P1 void fraction (VANS: the fluid's; the averaged sink with the centre or
+        # overlap kernel: the one its closures see, and its pressure fraction, made alike)
+        self._p1_void = self.sink == "averaged" and params.void_fraction_kernel != "ball"
         if self.sink in ("averaged", "vans"):
-            solver.enable_exchange()
+            solver.enable_exchange("P1" if self._p1_void else "DG0")
             # the balls' overlaps: exact in 2D, a quadrature of their own order in 3D
             self._ball_projector = (
                 projector
@@ -249,17 +254,10 @@ class HydrodynamicForces:
             up = ufl.split(solver.solution)
             self._u_form = fem.form(ufl.inner(up[0], v0) * ufl.dx)  # int_c u dx
             self._gradp_form = fem.form(ufl.inner(ufl.grad(up[1]), v0) * ufl.dx)
-        # the P1 void fraction (VANS: the fluid's; the averaged sink with the centre or
-        # overlap kernel: the one its closures see, made alike)
-        self._p1_void = self.sink == "averaged" and params.void_fraction_kernel != "ball"
         if self._vans or self._p1_void:
             # the spread solid fraction (DG0) projected onto P1 with a lumped mass
             # (bounds kept)
-            P1 = (
-                solver.alpha.function_space
-                if self._vans
-                else fem.functionspace(msh, ("Lagrange", 1))
-            )
+            P1 = (solver.alpha if self._vans else solver.pressure_fraction).function_space
             v1 = ufl.TestFunction(P1)
             self._phi_cells = fem.Function(fem.functionspace(msh, ("DG", 0)))
             self._phi_form = fem.form(self._phi_cells * v1 * ufl.dx)
@@ -269,12 +267,12 @@ class HydrodynamicForces:
             self._lumped = lumped.array.copy()
             w0 = ufl.TestFunction(fem.functionspace(msh, ("DG", 0)))
             self._p1 = fem.Function(P1)  # the P1 solve's result (_p1_values)
-            if self._vans:
-                # the particles' pressure-gradient force as the adjoint of that
-                # projection: G_a = int N_j d_a p dx per P1 node, mapped back onto the
-                # cells (_pressure_gradient_cells): it sums to int (1 - alpha) grad p
-                self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
-                self._G_cell_form = fem.form(self._p1 * w0 * ufl.dx)
+            # the particles' pressure-gradient force as the adjoint of that projection:
+            # G_a = int N_j d_a p dx per P1 node, mapped back onto the cells
+            # (_pressure_gradient_cells): it sums to int (1 - alpha) grad p (VANS) or to
+            # int phi_u grad p (the averaged sink's P1 pressure fraction)
+            self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
+            self._G_cell_form = fem.form(self._p1 * w0 * ufl.dx)
             self._alpha_p1 = solver.alpha if self._vans else fem.Function(P1)
             self._alpha_cell_form = fem.form(self._alpha_p1 * w0 * ufl.dx)
             self._filter = None
@@ -400,9 +398,10 @@ class HydrodynamicForces:
         return vec.array[:n] / self.projector.cell_volume[:n]
 
     def _pressure_gradient_cells(self) -> np.ndarray:
-        """VANS: per owned cell, the vector ``g_c`` (n_own, gdim) whose solid-weighted sum
-        ``sum_c phi_c |c| g_c`` is ``int (1 - alpha) grad p dx`` for the void fraction
-        that ``_smoothed`` makes of a spread solid fraction ``phi``: the adjoint of the
+        """VANS (and the averaged sink's P1 pressure fraction): per owned cell, the vector
+        ``g_c`` (n_own, gdim) whose solid-weighted sum ``sum_c phi_c |c| g_c`` is
+        ``int (1 - alpha) grad p dx`` for the void fraction that ``_smoothed`` makes of
+        a spread solid fraction ``phi`` (``int phi_u grad p dx``, phi_u = its P1 solid): the adjoint of the
         lumped projection (nodal ``G_a / m``) or of the Helmholtz filter (``A^-1 G_a``),
         averaged over the cell. A particle's pressure-gradient force ``-V_i sum_c w_ic
         g_c`` then sums with the others' to minus the fluid's ``-alpha grad p`` reaction,
@@ -461,7 +460,8 @@ class HydrodynamicForces:
         ``ubar/alpha - v`` (ubar: the kernel mean of u^n, superficial), and the exchange
         fields per cell: resistance ``sum_i beta_i w_ic / (alpha_i |c|)``, momentum
         ``sum_i beta_i w_ic v_i / |c|``, pressure fraction ``sum_i V_i w_ic / |c|``
-        (VANS: the void fraction instead). A particle's beta and volume count with its
+        (with the centre or overlap kernel projected onto P1 as the closures' void
+        fraction is; VANS: the void fraction instead). A particle's beta and volume count with its
         kernel's ``share``. Returns (beta (N,), kernel). Collective."""
         s, g = self.solver, self.gdim
         n_own = self.projector.loc.num_owned
@@ -520,11 +520,19 @@ class HydrodynamicForces:
         # cell constants in the DG fields (Lagrange bases sum to one)
         ex.resistance.x.array[res_dofs] = R[:, None]
         ex.momentum.x.array.reshape(-1, g)[mom_dofs] = M[:, None, :]
-        for f, vals in ((ex.resistance_mean, R), (ex.pressure_fraction, phi)):
-            f.x.array[f.function_space.dofmap.list[:n_own, 0]] = vals
-        for f in (ex.resistance, ex.momentum, ex.resistance_mean, ex.pressure_fraction):
+        pf = ex.pressure_fraction
+        pf_dofs = pf.function_space.dofmap.list[:n_own]
+        ex.resistance_mean.x.array[ex.resistance_mean.function_space.dofmap.list[:n_own, 0]] = R
+        if not self._p1_void:
+            pf.x.array[pf_dofs[:, 0]] = phi
+        for f in (ex.resistance, ex.momentum, ex.resistance_mean, pf):
             f.x.scatter_forward()
-        s.set_exchange_cells(np.unique(K.cells))
+        cells = K.cells
+        if self._p1_void:  # phi_u projected as the closures' void fraction is (P1)
+            # (unclipped where particles overlap, as the DG0 one: the balance is exact)
+            pf.x.array[:] = self._smoothed(phi, clip=False)
+            cells = np.concatenate([cells, np.flatnonzero((pf.x.array[pf_dofs] != 0).any(1))])
+        s.set_exchange_cells(np.unique(cells))
         return beta, K
 
     def _warn_small_cells(self, state, ratio) -> None:
@@ -561,12 +569,12 @@ class HydrodynamicForces:
         if phi_new is not None:
             self.solver.add_to_void_fraction_history(-self._smoothed(phi_new), lower)
 
-    def _smoothed(self, phi) -> np.ndarray:
-        """The spread solid fraction ``phi`` (owned cells) as P1 dof values (local with
-        ghosts): the lumped-mass projection, or the Helmholtz filter. Linear in phi.
-        Collective."""
+    def _smoothed(self, phi, clip: bool = True) -> np.ndarray:
+        """The spread solid fraction ``phi`` (owned cells; with ``clip`` at most 1) as P1
+        dof values (local with ghosts): the lumped-mass projection, or the Helmholtz
+        filter. Linear in phi (unclipped). Collective."""
         n_own = len(phi)
-        self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0)
+        self._phi_cells.x.array[:n_own] = np.minimum(phi, 1.0) if clip else phi
         self._phi_cells.x.scatter_forward()
         return self._p1_values(self._phi_form).copy()
 
@@ -665,7 +673,7 @@ class HydrodynamicForces:
             if not self._model_b:  # model B: the pressure is in the drag over alpha
                 gp = K.mean(
                     self._pressure_gradient_cells()
-                    if self._vans
+                    if self._vans or self._p1_void
                     else self._cell_means(self._gradp_form),
                     s.comm,
                 )

@@ -273,11 +273,23 @@ class FluidSolver:
         """The PETSc KSP of the transient step (None before the first step)."""
         return self._ksp
 
-    def enable_exchange(self) -> Exchange:
+    def enable_exchange(self, pressure_fraction: str = "DG0") -> Exchange:
         """Add the drag-reaction sink ``beta_h u - m_p - phi_u grad p`` to the momentum
         equation (the fields start at zero, on no cell; ``phi_u`` is
-        ``pressure_fraction``). May be called at any time, also after steps
+        ``pressure_fraction``, cell-wise constant (``"DG0"``) or continuous piecewise
+        linear (``"P1"``, whose support reaches the cells around its nodes: give those to
+        ``set_exchange_cells`` too)). May be called at any time, also after steps
         of the fluid alone: the sink has forms of its own. Returns the ``Exchange``."""
+        spaces = {"DG0": ("DG", 0), "P1": ("Lagrange", 1)}
+        if pressure_fraction not in spaces:
+            raise ValueError(f"pressure_fraction must be 'DG0' or 'P1', got {pressure_fraction!r}")
+        if self.exchange is not None:
+            have = self.pressure_fraction.function_space.ufl_element().basix_element
+            if (have.degree == 1) != (pressure_fraction == "P1"):
+                raise ValueError(
+                    f"the exchange is already enabled with another pressure_fraction "
+                    f"space than {pressure_fraction!r}: one solver carries one kind"
+                )
         if self.exchange is None:
             msh, k = self.mesh, self.degree
             self.beta_h = fem.Function(fem.functionspace(msh, ("DG", 2 * k)), name="beta_h")
@@ -286,7 +298,7 @@ class FluidSolver:
             )
             # phi_u: the spread solid fraction of averaged unresolved particles
             self.pressure_fraction = fem.Function(
-                fem.functionspace(msh, ("DG", 0)), name="pressure_fraction"
+                fem.functionspace(msh, spaces[pressure_fraction]), name="pressure_fraction"
             )
             self.exchange = Exchange(
                 self.beta_h, self.m_p, self.exchange_resistance, 4 * k, self.pressure_fraction

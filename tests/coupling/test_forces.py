@@ -137,12 +137,16 @@ def test_mixed_forces_balance_the_sink(dim, smoothing, law):
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("law", ["schiller-naumann", "beetstra"])
 @pytest.mark.parametrize("kernel", ["ball", "overlap"])
-def test_averaged_forces_balance_the_sink(dim, law, kernel):
+@pytest.mark.parametrize("varying", [False, True], ids=["linear-p", "varying-grad-p"])
+def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
     """The averaged sink (volume, drag and pressure-gradient force spread over a ball,
     one ball cut by the wall, or by the exact overlaps) with resolved particles: the
     particles' whole forces
     (drag and pressure-gradient force) sum to the fluid's whole sink, phi_u grad p
-    included, to round-off; the ball void fraction sees the neighbours."""
+    included, to round-off; the ball void fraction sees the neighbours. With the
+    overlap kernel phi_u is P1 (as the closures' void fraction) and the pressure-gradient
+    force its adjoint: a pressure whose gradient varies from cell to cell tells that from
+    the cell mean of grad p; the solver's exchange cells hold all of phi_u."""
     d = [0.3, 0.05, 0.05, 0.06, 0.3] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.35]
     centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.75, 0.38, 0.62], [0.8, 0.96, 0.2]]
     centres.append([0.62, 0.68, 0.7])
@@ -155,6 +159,9 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel):
         smoothing=0.1 if kernel == "ball" else 0.0,
         drag_law=law,
         void_fraction_kernel=kernel,
+        pressure=(lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]))
+        if varying
+        else None,
     )
     F, T, rep = hf.compute(state, sink)
     np.testing.assert_array_equal(rep.resolved, [True, False, False, False, True])
@@ -163,11 +170,20 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel):
     np.testing.assert_allclose(F[:, :dim].sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
     un = slice(1, 4)
     assert np.abs(rep.exchange[un]).sum() > 1e-3 * scale
-    # the pressure-gradient force is the ball mean of grad p = (2, -1): exactly -V (2, -1)
-    gp = np.zeros(dim)
-    gp[:2] = (2.0, -1.0)
-    pressure = F[un, :dim] - rep.exchange[un, :dim]
-    np.testing.assert_allclose(pressure, -state.volume[un, None] * gp, rtol=1e-10)
+    # what the fluid step integrates (its exchange cells) is all of phi_u
+    pf = s.exchange.pressure_fraction
+    on_cells, whole = (
+        s.comm.allreduce(fem.assemble_scalar(fem.form(pf * m)), op=MPI.SUM)
+        for m in (s.exchange_measure(), ufl.dx(domain=s.mesh))
+    )
+    assert whole > 0
+    assert on_cells == pytest.approx(whole, rel=1e-12)
+    if not varying:
+        # the pressure-gradient force is the mean of grad p = (2, -1): exactly -V (2, -1)
+        gp = np.zeros(dim)
+        gp[:2] = (2.0, -1.0)
+        pressure = F[un, :dim] - rep.exchange[un, :dim]
+        np.testing.assert_allclose(pressure, -state.volume[un, None] * gp, rtol=1e-10)
 
 
 def vans_setup(comm, dim, d, centres, kernel, filt=0.0, model="A"):
@@ -372,13 +388,21 @@ def test_forces_parallel_equal_serial(smoothing):
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 @pytest.mark.parametrize("dim", [2, 3])
-def test_averaged_forces_parallel_equal_serial(dim):
-    """The averaged sink on 2 ranks (balls across the partition): the same forces and
-    void fractions as serially."""
+@pytest.mark.parametrize("kernel", ["ball", "overlap"])
+def test_averaged_forces_parallel_equal_serial(dim, kernel):
+    """The averaged sink on 2 ranks (balls or overlaps across the partition; with the
+    overlap kernel the P1 pressure fraction and its adjoint, under a pressure whose
+    gradient varies from cell to cell): the same forces and void fractions as serially."""
     centres = [[0.3, 0.3, 0.3], [0.7, 0.5, 0.4], [0.5, 0.52, 0.6], [0.2, 0.7, 0.5]]
     centres.append([0.5, 0.5, 0.5])
     d = [0.3, 0.05, 0.05, 0.06, 0.05] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.06]
     kw = dict(sink="averaged", smoothing=0.1, drag_law="beetstra")
+    if kernel == "overlap":
+        kw.update(
+            smoothing=0.0,
+            void_fraction_kernel="overlap",
+            pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+        )
     par = setup(MPI.COMM_WORLD, dim, d, centres, **kw)
     ser = setup(MPI.COMM_SELF, dim, d, centres, **kw)
     Fp, _, rp = par[2].compute(par[1], par[3])

@@ -28,17 +28,24 @@ def random_bed():
 
 
 @pytest.mark.validation
-@pytest.mark.parametrize("model", ["A", "B"])
-def test_random_bed_in_vans_follows_ergun(random_bed, model):
+@pytest.mark.parametrize(
+    "method, model",
+    [("vans", "A"), ("vans", "B"), ("brinkman", "A")],
+    ids=["vans-A", "vans-B", "averaged"],
+)
+def test_random_bed_follows_ergun(random_bed, method, model):
     """A random packing (3648 spheres of 2 mm cut out of a settled bed of 100,000,
-    porosity 0.406 by sampling), 12 d wide and 18 d deep, free-slip sides, in VANS with
-    the exact-overlap void fraction on cells of 1.2 d (the P1 void fraction averages
-    over a node's patch of cells): the interior pressure drop within 5 % of Ergun
-    (measured -3.5 % at Re = 0.1; -3.5 % at Re = 1 in the demo), and dp A = the
-    particles' whole force to the sections' sampling (measured 1.4e-5). Model B (the
-    drag over alpha, -grad p in the liquid) gives the same bed (measured -2.9 %)."""
+    porosity 0.406 by sampling), 12 d wide and 18 d deep, free-slip sides, with the
+    exact-overlap void fraction on cells of 1.2 d (the P1 void fraction averages over a
+    node's patch of cells): the interior pressure drop within 5 % of Ergun, and dp A =
+    the particles' whole force to the sections' sampling (measured 1.4e-5).
+    In VANS model A measured -3.5 % at Re = 0.1 (-3.5 % at Re = 1 in the demo); model B
+    (the drag over alpha, -grad p in the liquid) -2.9 %. The Brinkman method's averaged
+    sink (superficial velocity, the pressure fraction phi_u projected onto P1 as the
+    closures' void fraction, the pressure-gradient force its adjoint) -2.9 % (-5.1 %
+    when phi_u was the raw cell-wise solid fraction)."""
     assert random_bed.porosity == pytest.approx(0.406, abs=0.002)
-    r = run(0.1, random_bed, method="vans", kernel="overlap", vans_model=model)
+    r = run(0.1, random_bed, method=method, kernel="overlap", vans_model=model)
     assert r["void"] == pytest.approx(random_bed.porosity, abs=0.01)
     assert r["dp_bulk"] == pytest.approx(r["ergun_bulk"], rel=0.05)
     assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=1e-3)
