@@ -403,9 +403,10 @@ class HydrodynamicForces:
         ``int (1 - alpha) grad p dx`` for the void fraction that ``_smoothed`` makes of
         a spread solid fraction ``phi`` (``int phi_u grad p dx``, phi_u its P1 solid):
         the adjoint of the lumped projection (nodal ``G_a / m``) or of the Helmholtz
-        filter (``A^-1 G_a``), averaged over the cell. A particle's pressure-gradient force ``-V_i sum_c w_ic
-        g_c`` then sums with the others' to minus the fluid's ``-alpha grad p`` reaction,
-        to round-off where the void fraction is not clipped. Collective."""
+        filter (``A^-1 G_a``), averaged over the cell. A particle's pressure-gradient
+        force ``-V_i sum_c w_ic g_c`` then sums with the others' to minus the fluid's
+        ``-alpha grad p`` reaction, to round-off where the void fraction is not clipped.
+        Collective."""
         n = self.projector.loc.num_owned
         out = np.empty((n, self.gdim))
         for a, form in enumerate(self._G_forms):
