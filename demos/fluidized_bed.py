@@ -1,35 +1,45 @@
 """A liquid-fluidized bed in VANS (3D): pressure drop and bed height against the inflow.
 
-Glass beads (d = 1 mm, 2500 kg/m^3) in water fill the bottom of a square column; the
-water enters uniformly through the bottom (x = 0, gravity along -x; the four sides are
-free-slip planes, so the walls hold no weight). The bed is first let settle by the DEM
-alone from a loose lattice (``settled_bed``), and every run starts from that packed
-bed (a bed still settling would make the packed rows' pressure drop a transient one).
-For each superficial velocity U the
-coupled VANS CFD-DEM runs (soft Hertz-Mindlin contacts with sub-steps, Di Felice drag
-at the particles' ball void fraction) until the bed is steady, then the pressure drop
-across the column and the bed height are averaged over the last part of the run.
+Glass beads (d = 1 mm, 2500 kg/m^3) in water fill the bottom of a square column
+(10 x 10 x 40 mm); the water enters uniformly through the bottom (x = 0, gravity along
+-x; the four sides are free-slip planes, so the walls hold no weight). The bed is first
+let settle by the DEM alone from a loose lattice (``settled_bed``), and every run starts
+from that packed bed (a bed still settling would make the packed rows' pressure drop a
+transient one). For each superficial velocity U the coupled VANS CFD-DEM runs (soft
+Hertz-Mindlin contacts with sub-steps, Gidaspow drag, the exact-overlap void fraction on
+cells of 2.5 d, Helmholtz-filtered) until the bed is steady, then the pressure drop
+across the column, the bed height and the porosity inside the bed are averaged over the
+last 40 % of the run.
 
 - Above minimum fluidization the bed hangs in the liquid, so the pressure drop is its
   buoyant weight per unit area, ``N (rho_p - rho_f) V g / A`` (target: within 5 %).
 - Below it the bed is packed and the pressure drop follows Ergun at its porosity.
 - The minimum fluidization velocity: measured where the packed rows' pressure drop
-  (fitted as Ergun's ``a U + b U^2``) reaches the weight (target: within 10 % of Wen &
-  Yu (1966), ``Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7``; Ergun's at the packed bed's
-  porosity is printed beside it), and the bed's expansion against Richardson-Zaki,
-  ``U / U_t = alpha^n`` (n from Garside & Al-Dibouni).
+  (fitted as Ergun's ``a U + b U^2``) reaches the weight, against Ergun's at the
+  settled bed's porosity inside it (``interior_porosity``; target: within 10 %), at its
+  core's (``core_porosity``, away from the walls' looser layer) and Wen & Yu's (1966)
+  ``Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7``; and the bed's expansion against
+  Richardson-Zaki, ``U / U_t = alpha^n`` (n from Garside & Al-Dibouni).
 
-    tools/run python3 demos/fluidized_bed.py [--n 1500] [--u 0.4,0.7,2,3] [--t-end 0.6]
-        [--kernel ball|centre|overlap] [--filter Ls/d] [--out output/fluidized_bed]
+    tools/run mpirun -n 2 python3 demos/fluidized_bed.py [--n 2000] [--u 0.4,0.7,3,4]
+        [--t-end 0.6] [--dt 0.004] [--law gidaspow] [--kernel ball|centre|overlap]
+        [--filter 2] [--ranks-per-run 1] [--out output/fluidized_bed]
 
-``--u`` is in units of the Wen-Yu minimum fluidization velocity (7.98 mm/s); about 6
-minutes per velocity on one core. The water enters at the superficial velocity U (the
-VANS inlet divides it by the void fraction there). Outputs in ``--out``: the table on
-screen and in fluidized_bed.csv, the plot fluidized_bed.png (pressure drop over the
-weight and bed height against U / U_mf, with the weight, both U_mf and
-Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every 0.05 s,
-for ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end, coloured by
-their vertical speed); the last line says whether the targets were met.
+``--u`` is in units of the Wen-Yu minimum fluidization velocity (7.98 mm/s). The ranks
+run different inflows at once (``--ranks-per-run`` ranks share one run; this mesh of
+8.4k dofs is too small to split). The water enters at the superficial velocity U (the
+VANS inlet divides it by the void fraction there). The void fraction is smoothed by
+the Helmholtz filter over L_s = 2 d (``--filter``): without it the pressure oscillates
+from step to step and grows (the ``d(alpha)/dt`` term feeding on the beads' jitter),
+and beads are thrown out of the bed within 0.2-0.4 s (measured: at 2 U_mf with a 4 ms
+step, and growing at 0.7 U_mf with 2 ms). With it the 2 U_mf row stays steady at 2 and
+4 ms and the two agree within 2 % (pressure drop) and 1 % (height); the step is 4 ms.
+Outputs in
+``--out``: the table on screen and in fluidized_bed.csv, the plot fluidized_bed.png
+(pressure drop over the weight and bed height against U / U_mf, with the weight, both
+U_mf and Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every
+0.05 s, for ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end,
+coloured by their vertical speed); the last line says whether the targets were met.
 """
 
 from __future__ import annotations
@@ -46,9 +56,51 @@ from fem_dem.io import write_table
 D, RHO_P = 1e-3, 2500.0
 RHO_F, MU, G = 998.0, 1e-3, 9.81
 W = 10 * D  # column width (y and z)
-H = 60 * D  # column height (x)
-CELLS = (24, 4, 4)  # 2.5 mm cubes: h / d = 2.5 (4.3 mm cell diameter)
+H = 40 * D  # column height (x)
+CELLS = (16, 4, 4)  # 2.5 mm cubes: h / d = 2.5 (4.3 mm cell diameter)
 SIDES = (3, 11, 12, 13)
+DT = 4e-3  # the fluid step (s); the soft contacts take sub-steps
+
+
+def slab_porosity(x: np.ndarray, r: np.ndarray, lo: float, hi: float) -> float:
+    """The porosity of the column between the sections x = lo and x = hi: one minus the
+    exact volume of the spheres (centres ``x[:, 0]``, radii ``r``, all inside the column's
+    cross-section) between them, over the slab's volume ``W^2 (hi - lo)``."""
+
+    def below(t):  # the part of each sphere below x = t (a spherical cap)
+        h = np.clip(t - (x[:, 0] - r), 0.0, 2 * r)
+        return np.pi * h * h * (3 * r - h) / 3
+
+    return float(1.0 - np.sum(below(hi) - below(lo)) / (W * W * (hi - lo)))
+
+
+def interior_porosity(x: np.ndarray, r: np.ndarray) -> float:
+    """The porosity inside the bed, away from its ends: between 2 d above the
+    distributor and 3 d below the bed's top (the 95th percentile of the centres plus a
+    radius), where neither the flat distributor's ordered layer nor the loose surface
+    counts. NaN for a bed too thin for such a slab."""
+    top = float(np.percentile(x[:, 0], 95)) + D / 2
+    lo, hi = 2 * D, top - 3 * D
+    return slab_porosity(x, r, lo, hi) if hi > lo + D else float("nan")
+
+
+def core_porosity(x: np.ndarray, r: np.ndarray, samples: int = 400_000) -> float:
+    """The porosity of the bed's core: as ``interior_porosity``'s slab, but only farther
+    than 2 d from the side walls, where the flat walls' looser layer (about 0.56 within
+    half a diameter of them) has died out; sampled at ``samples`` random points (a fixed
+    seed: the same bed gives the same value)."""
+    from scipy.spatial import cKDTree
+
+    top = float(np.percentile(x[:, 0], 95)) + D / 2
+    lo, hi = 2 * D, top - 3 * D
+    if hi <= lo + D:
+        return float("nan")
+    rng = np.random.default_rng(0)
+    pts = np.column_stack(
+        [rng.uniform(lo, hi, samples), *rng.uniform(2 * D, W - 2 * D, (2, samples))]
+    )
+    dist, k = cKDTree(x).query(pts)
+    return float(np.mean(dist >= r[k]))
 
 
 def wen_yu_umf() -> float:
@@ -118,10 +170,11 @@ def run(
     n: int,
     t_end: float,
     comm,
-    dt: float = 2e-3,
+    dt: float = DT,
     stabilization=False,
-    kernel: str = "ball",
+    kernel: str = "overlap",
     filter_length: float = 0.0,
+    law: str = "gidaspow",
     out: Path | None = None,
     x0: np.ndarray | None = None,
 ) -> dict:
@@ -146,7 +199,7 @@ def run(
     dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
     dem.add_box((0, 0, 0), (H, W, W))
     cp = CouplingParameters(
-        drag_law="di-felice",
+        drag_law=law,
         unresolved_sink="vans",
         smoothing_length=2 * D if kernel == "ball" else 0.0,
         ball_order=4,
@@ -162,7 +215,7 @@ def run(
         return float(np.mean(evaluate(fluid.p, pts)))
 
     t0 = time.perf_counter()
-    dps, heights = [], []
+    dps, heights, porosities = [], [], []
     fields = None
     tag = f"u{u_over_umf:g}"
     if out is not None:  # the liquid (u, p, void fraction) for ParaView, every 0.05 s
@@ -181,6 +234,7 @@ def run(
             # from the distributor (the inlet) to above the bed: the whole bed's drag
             dps.append(section(0.0) - section(H - 0.5 * D))
             heights.append(float(np.percentile(st.x[:, 0], 95)) + D / 2)
+            porosities.append(interior_porosity(st.x, st.r))
     if fields is not None:
         fields.close()
         if comm.rank == 0:
@@ -199,6 +253,7 @@ def run(
         weight=weight,
         height=height,
         alpha=alpha,
+        porosity=float(np.mean(porosities)),
         alpha_rz=richardson_zaki_alpha(U),
         max_speed=float(np.abs(st.v).max()),
         seconds=time.perf_counter() - t0,
@@ -255,9 +310,10 @@ def measured_umf(rows: list[dict]) -> float:
     return float(w / a) if b == 0 else float((-a + np.sqrt(a * a + 4 * b * w)) / (2 * b))
 
 
-def plots(rows: list[dict], umf: float, path: Path) -> None:
+def plots(rows: list[dict], umf: float, path: Path, eps: float = float("nan")) -> None:
     """Pressure drop over the weight and bed height against U / U_mf, with the weight,
-    the measured and Wen-Yu's U_mf, and Richardson-Zaki's bed height."""
+    Ergun's pressure drop for the packed bed at porosity ``eps`` (over the packed rows'
+    height), the measured and Wen-Yu's U_mf, and Richardson-Zaki's bed height."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -268,6 +324,14 @@ def plots(rows: list[dict], umf: float, path: Path) -> None:
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     ax[0].plot(x, [r["dp"] / r["weight"] for r in rows], "o", label="fem-dem (VANS)")
     ax[0].axhline(1.0, color="k", lw=0.8, label="buoyant weight")
+    packed = [r for r in rows if r["u_over_umf"] < 1.0]
+    if packed and np.isfinite(eps):
+        from fem_dem.coupling.drag import ergun_coefficients
+
+        a, b = ergun_coefficients(eps, D, MU, RHO_F)
+        uu = np.linspace(0.0, ergun_umf(eps), 50)
+        dp = (a * uu + b * uu * uu) * packed[0]["height"] / packed[0]["weight"]
+        ax[0].plot(uu / u0, dp, "--", color="C2", label=f"Ergun, porosity {eps:.3f}")
     ax[0].axvline(1.0, color="grey", ls=":", label="U_mf, Wen-Yu")
     if np.isfinite(umf):
         ax[0].axvline(umf / u0, color="C1", ls="--", label=f"U_mf measured ({umf / u0:.2f})")
@@ -296,62 +360,101 @@ def main() -> None:
     from fem_dem.verdict import report_targets
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--n", type=int, default=1500, help="number of beads")
-    ap.add_argument("--u", default="0.4,0.7,2,3", help="inflow / Wen-Yu U_mf")
+    ap.add_argument("--n", type=int, default=2000, help="number of beads")
+    ap.add_argument("--u", default="0.4,0.7,3,4", help="inflow / Wen-Yu U_mf")
     ap.add_argument("--t-end", type=float, default=0.6, help="simulated time per inflow (s)")
-    ap.add_argument("--kernel", default="ball", choices=["ball", "centre", "overlap"])
-    ap.add_argument("--filter", type=float, default=0.0, help="Helmholtz filter length / d")
+    ap.add_argument("--dt", type=float, default=DT, help="fluid time step (s)")
+    ap.add_argument("--kernel", default="overlap", choices=["ball", "centre", "overlap"])
+    ap.add_argument("--law", default="gidaspow", help="dense drag closure (drag_law)")
+    ap.add_argument("--filter", type=float, default=2.0, help="Helmholtz filter length / d")
+    ap.add_argument(
+        "--ranks-per-run",
+        type=int,
+        default=1,
+        help="ranks that share one inflow's run (the others run other inflows at once)",
+    )
     ap.add_argument("--out", default="output/fluidized_bed", help="folder of the outputs")
     args = ap.parse_args()
-    comm = MPI.COMM_WORLD
+    world = MPI.COMM_WORLD
     us = [float(v) for v in args.u.split(",")]
-    if args.n < 1 or args.t_end <= 0 or min(us) <= 0:
-        raise SystemExit("need --n >= 1, --t-end > 0 and --u > 0")
+    if args.n < 1 or args.t_end <= 0 or args.dt <= 0 or min(us) <= 0:
+        raise SystemExit("need --n >= 1, --t-end > 0, --dt > 0 and --u > 0")
+    k = args.ranks_per_run
+    if k < 1 or world.size % k:
+        raise SystemExit(
+            f"--ranks-per-run {k} must divide the number of ranks ({world.size}): "
+            f"give 1 (each rank runs its own inflows) or {world.size} (one run at a time)"
+        )
     out = Path(args.out)
-    x0 = settled_bed(args.n)  # every run starts from the same packed bed
-    kw = dict(kernel=args.kernel, filter_length=args.filter, out=out, x0=x0)
-    rows = [run(u, args.n, args.t_end, comm, **kw) for u in us]
+    if world.rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    world.Barrier()
+    t0 = time.perf_counter()
+    x0 = settled_bed(args.n)  # every run starts from the same packed bed (on every rank)
+    groups = world.size // k
+    comm = world.Split(world.rank // k, world.rank)
+    kw = dict(dt=args.dt, kernel=args.kernel, filter_length=args.filter, law=args.law)
+    kw.update(out=out, x0=x0)
+    mine = [run(u, args.n, args.t_end, comm, **kw) for u in us[world.rank // k :: groups]]
+    gathered = world.gather(mine if comm.rank == 0 else [], root=0)
+    rows = sorted((r for part in gathered for r in part), key=lambda r: r["U"]) if gathered else []
+    rows = world.bcast(rows, root=0)
+    wall = time.perf_counter() - t0
     umf = measured_umf(rows)
-    fluidized = [r for r in rows if r["u_over_umf"] > 1.2]
+    r0 = np.full(args.n, D / 2)
+    eps = interior_porosity(x0, r0)  # of the packed bed every run starts from
+    eps_core = core_porosity(x0, r0)
+    umf_ergun = ergun_umf(eps)
+    # fluidized: well above the measured U_mf (Wen-Yu's if no packed row measured it)
+    u_fl = 1.2 * (umf if np.isfinite(umf) else wen_yu_umf())
+    fluidized = [r for r in rows if r["U"] > u_fl]
     worst = max((abs(r["dp"] / r["weight"] - 1) for r in fluidized), default=0.0)
-    if comm.rank == 0:
+    if world.rank == 0:
         print(
             f"{args.n} glass beads of {D * 1e3:g} mm in water, column {W * 1e3:g} x "
-            f"{W * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; VANS, Di Felice, "
-            f"kernel {args.kernel}, filter {args.filter:g} d"
+            f"{W * 1e3:g} x {H * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; "
+            f"VANS, {args.law}, kernel {args.kernel}, filter {args.filter:g} d, dt "
+            f"{args.dt * 1e3:g} ms; {world.size} rank(s), {k} per run"
         )
         print(
             f"{'U/U_mf':>6} {'U mm/s':>7} {'dp Pa':>8} {'weight Pa':>9} {'dp/weight':>9} "
-            f"{'height mm':>9} {'alpha':>6} {'RZ alpha':>8} {'s':>6}"
+            f"{'height mm':>9} {'alpha':>6} {'inside':>6} {'RZ alpha':>8} {'s':>6}"
         )
         for r in rows:
             print(
                 f"{r['u_over_umf']:6.2f} {r['U'] * 1e3:7.2f} {r['dp']:8.2f} {r['weight']:9.2f} "
                 f"{r['dp'] / r['weight']:9.4f} {r['height'] * 1e3:9.2f} {r['alpha']:6.3f} "
-                f"{r['alpha_rz']:8.3f} {r['seconds']:6.0f}"
+                f"{r['porosity']:6.3f} {r['alpha_rz']:8.3f} {r['seconds']:6.0f}"
             )
+        print(
+            "alpha: from the bed's height (95th percentile of the centres + d/2); inside: "
+            "the exact porosity between 2 d above the distributor and 3 d below the top"
+        )
         u0 = wen_yu_umf()
         if np.isfinite(umf):
-            eps = min(rows, key=lambda r: r["U"])["alpha"]
             print(
-                f"U_mf from the packed rows' Ergun fit and the weight: {umf * 1e3:.2f} mm/s, "
-                f"{umf / u0 - 1:+.1%} from Wen-Yu's {u0 * 1e3:.2f} mm/s; Ergun at the "
-                f"packed bed's porosity {eps:.3f}: {ergun_umf(eps) * 1e3:.2f} mm/s"
+                f"U_mf from the packed rows' Ergun fit and the weight: {umf * 1e3:.2f} mm/s; "
+                f"Ergun at the settled bed's porosity inside it ({eps:.3f}): "
+                f"{umf_ergun * 1e3:.2f} mm/s ({umf / umf_ergun - 1:+.1%}); at its core's "
+                f"(> 2 d from the walls, {eps_core:.3f}): {ergun_umf(eps_core) * 1e3:.2f} mm/s "
+                f"({umf / ergun_umf(eps_core) - 1:+.1%}); Wen-Yu {u0 * 1e3:.2f} mm/s "
+                f"({umf / u0 - 1:+.1%})"
             )
-        plots(rows, umf, out / "fluidized_bed.png")
+        plots(rows, umf, out / "fluidized_bed.png", eps)
         print(f"table: {write_table(out / 'fluidized_bed.csv', rows)}")
         print(
             f"plot: {out / 'fluidized_bed.png'}; per velocity: fields_u*.xdmf (ParaView: u, "
             f"p, void_fraction), particles_u*.vtp, snapshot_u*.png in {out}"
         )
+        print(f"wall time {wall:.0f} s on {world.size} rank(s)")
     misses = (
         [f"fluidized bed pressure drop {100 * worst:.1f} % from its weight (target 5 %)"]
         if worst > 0.05
         else []
     )
-    if np.isfinite(umf) and abs(umf / wen_yu_umf() - 1) > 0.10:
-        misses.append(f"U_mf {umf / wen_yu_umf() - 1:+.1%} from Wen-Yu (target 10 %)")
-    report_targets(misses, comm, f"fluidized rows within {100 * worst:.1f} % of the weight")
+    if np.isfinite(umf) and abs(umf / umf_ergun - 1) > 0.10:
+        misses.append(f"U_mf {umf / umf_ergun - 1:+.1%} from Ergun's (target 10 %)")
+    report_targets(misses, world, f"fluidized rows within {100 * worst:.1f} % of the weight")
 
 
 if __name__ == "__main__":

@@ -45,3 +45,38 @@ def test_ergun_umf_balances_the_weight():
     ) * u * u / (eps**3 * fb.D)
     assert grad == pytest.approx((1 - eps) * (fb.RHO_P - fb.RHO_F) * fb.G, rel=1e-12)
     assert fb.wen_yu_umf() == pytest.approx(u, rel=0.5)
+
+
+def test_slab_porosity_is_exact_for_cut_spheres():
+    """A sphere inside the slab counts whole, one cut by a section through its centre
+    counts half, one outside not at all (the exact caps)."""
+    import numpy as np
+
+    r = np.full(3, fb.D / 2)
+    lo, hi = 5 * fb.D, 10 * fb.D
+    x = np.array([[7 * fb.D, 5e-3, 5e-3], [lo, 2e-3, 2e-3], [20 * fb.D, 5e-3, 5e-3]])
+    v = np.pi * fb.D**3 / 6
+    expected = 1 - 1.5 * v / (fb.W**2 * (hi - lo))
+    assert fb.slab_porosity(x, r, lo, hi) == pytest.approx(expected, rel=1e-12)
+
+
+def test_core_porosity_samples_the_core_only():
+    """Touching spheres on a lattice filling part of the core are sampled to their exact
+    volume (within the sampling error); spheres against a wall, outside the core, are
+    not; a bed too thin for a core slab gives NaN."""
+    import numpy as np
+
+    d = fb.D
+    g = np.meshgrid(np.arange(3, 17) * d, np.arange(2.5, 8) * d, np.arange(2.5, 8) * d)
+    core_balls = np.column_stack([a.ravel() for a in g])  # 14 x 6 x 6, inside the core
+    wall = np.column_stack([np.arange(3, 17) * d, np.full(14, 0.5 * d), np.full(14, 5 * d)])
+    top = np.tile([19.5 * d, 5 * d, 5 * d], (60, 1))  # markers of the top (radius 0)
+    x = np.vstack([core_balls, wall, top])
+    r = np.full(len(x), d / 2)
+    r[-60:] = 0.0
+    # the top is 20 d (95th percentile + d/2): the slab 2 d to 17 d, the core 6 d wide
+    core = (17 * d - 2 * d) * (fb.W - 4 * d) ** 2
+    expected = 1 - len(core_balls) * np.pi * d**3 / 6 / core
+    assert expected == pytest.approx(0.511, abs=1e-3)
+    assert fb.core_porosity(x, r) == pytest.approx(expected, abs=3e-3)
+    assert np.isnan(fb.core_porosity(x[:2] * [0.1, 1, 1], r[:2]))

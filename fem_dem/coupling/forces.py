@@ -244,7 +244,8 @@ class HydrodynamicForces:
         # overlap kernel: the one its closures see, and its pressure fraction, made alike)
         self._p1_void = self.sink == "averaged" and params.void_fraction_kernel != "ball"
         if self.sink in ("averaged", "vans"):
-            solver.enable_exchange("P1" if self._p1_void else "DG0")
+            # cell constants: the resistance and momentum per cell
+            solver.enable_exchange("P1" if self._p1_void else "DG0", cell_constant=True)
             # the balls' overlaps: exact in 2D, a quadrature of their own order in 3D
             self._ball_projector = (
                 projector
@@ -366,9 +367,10 @@ class HydrodynamicForces:
             ubar[:, a] = np.bincount(pid, weights=wn * np.nan_to_num(u[:, a]), minlength=len(idx))
         return ubar, ok, (pts, wn, pid, self.kernel_probe.cells)
 
-    def _spread_kernel(self, state, idx) -> BallKernel:
+    def _spread_kernel(self, state, idx, overlaps=None) -> BallKernel:
         """The weights of ``void_fraction_kernel`` for the particles ``idx`` (the probe
-        has located them: ``_classify``). Collective."""
+        has located them: ``_classify``). ``overlaps``: the overlap kernel's
+        ``projector.overlaps`` of all particles, if computed already. Collective."""
         kind = self.params.void_fraction_kernel
         if kind == "ball":
             return self._ball_kernel(state, idx)
@@ -381,8 +383,15 @@ class HydrodynamicForces:
             comm.Allreduce(own.astype(float), found, op=MPI.SUM)
             pid = np.flatnonzero(own)
             return BallKernel(idx, pid, cells[own], np.ones(len(pid)), found > 0)
-        offs, cells, vols = self.projector.overlaps(state, idx)
-        pid = np.repeat(np.arange(len(idx)), np.diff(offs))
+        if overlaps is None:
+            offs, cells, vols = self.projector.overlaps(state, idx)
+            pid = np.repeat(np.arange(len(idx)), np.diff(offs))
+        else:  # the rows of idx
+            offs, cells, vols = overlaps
+            lens = np.diff(offs)[idx]
+            rows = np.repeat(offs[idx] - np.cumsum(lens) + lens, lens) + np.arange(lens.sum())
+            cells, vols = cells[rows], vols[rows]
+            pid = np.repeat(np.arange(len(idx)), lens)
         loc = np.bincount(pid, weights=vols, minlength=len(idx))
         tot = np.empty_like(loc)
         comm.Allreduce(loc, tot, op=MPI.SUM)
@@ -455,7 +464,9 @@ class HydrodynamicForces:
         n = self.projector.loc.num_owned
         return self._cell_vectors(form) / self.projector.cell_volume[:n, None]
 
-    def _prepare_averaged(self, state, idx, alpha, new=None) -> tuple[np.ndarray, BallKernel]:
+    def _prepare_averaged(
+        self, state, idx, alpha, new=None, overlaps=None
+    ) -> tuple[np.ndarray, BallKernel]:
         """The averaged sink of the unresolved particles ``idx``: each one's void
         fraction (into ``alpha``), its lagged drag coefficient at the interstitial slip
         ``ubar/alpha - v`` (ubar: the kernel mean of u^n, superficial), and the exchange
@@ -467,7 +478,7 @@ class HydrodynamicForces:
         s, g = self.solver, self.gdim
         n_own = self.projector.loc.num_owned
         vol_c = self.projector.cell_volume[:n_own]
-        K = self._spread_kernel(state, idx)
+        K = self._spread_kernel(state, idx, overlaps)
         vol_i = state.volume[idx] * K.share
         phi = K.spread(vol_i, n_own)[:, 0] / vol_c
         if self._vans:  # the fluid's alpha carries the pressure term (-alpha grad p)
@@ -608,7 +619,15 @@ class HydrodynamicForces:
             self._warn_small_cells(state, ratio)
         pen = np.arange(state.n) if self.sink == "penalty" else np.flatnonzero(resolved)
         vols = P.volumes(state, None if len(pen) == state.n else pen)
-        vol_all = vols[0] if len(pen) == state.n else P.solid_volume(state)
+        overlaps = None  # the overlap kernel's overlaps of all particles, computed once
+        if self.sink in ("averaged", "vans") and self.params.void_fraction_kernel == "overlap":
+            overlaps = P.overlaps(state, np.arange(state.n))
+        if len(pen) == state.n:
+            vol_all = vols[0]
+        elif overlaps is not None:  # the solid volume per cell is their sum
+            vol_all = np.bincount(overlaps[1], weights=overlaps[2], minlength=P.loc.num_cells)
+        else:
+            vol_all = P.solid_volume(state)
         s.solid_fraction.x.array[:n_own] = np.minimum(vol_all[:n_own] / P.cell_volume[:n_own], 1.0)
         s.solid_fraction.x.scatter_forward()
         P.project(state, s.chi, s.u_s, volumes=vols)
@@ -638,7 +657,7 @@ class HydrodynamicForces:
             ex = beta_i
         kernel = None
         if self.sink in ("averaged", "vans"):
-            ex, kernel = self._prepare_averaged(state, np.flatnonzero(unres), alpha, new)
+            ex, kernel = self._prepare_averaged(state, np.flatnonzero(unres), alpha, new, overlaps)
         return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel)
 
     def compute(self, state, sink: ParticleSink) -> tuple[np.ndarray, np.ndarray, ForceReport]:

@@ -273,13 +273,18 @@ class FluidSolver:
         """The PETSc KSP of the transient step (None before the first step)."""
         return self._ksp
 
-    def enable_exchange(self, pressure_fraction: str = "DG0") -> Exchange:
+    def enable_exchange(
+        self, pressure_fraction: str = "DG0", cell_constant: bool = False
+    ) -> Exchange:
         """Add the drag-reaction sink ``beta_h u - m_p - phi_u grad p`` to the momentum
         equation (the fields start at zero, on no cell; ``phi_u`` is
         ``pressure_fraction``, cell-wise constant (``"DG0"``) or continuous piecewise
         linear (``"P1"``, whose support reaches the cells around its nodes: give those to
-        ``set_exchange_cells`` too)). May be called at any time, also after steps
-        of the fluid alone: the sink has forms of its own. Returns the ``Exchange``."""
+        ``set_exchange_cells`` too)). ``cell_constant``: the resistance and momentum
+        will be constant in each cell (the averaged sinks), so that quadrature of degree
+        2k is exact (4k for the point sink's polynomials). May be called at any time,
+        also after steps of the fluid alone: the sink has forms of its own. Returns the
+        ``Exchange``."""
         spaces = {"DG0": ("DG", 0), "P1": ("Lagrange", 1)}
         if pressure_fraction not in spaces:
             raise ValueError(f"pressure_fraction must be 'DG0' or 'P1', got {pressure_fraction!r}")
@@ -301,7 +306,11 @@ class FluidSolver:
                 fem.functionspace(msh, spaces[pressure_fraction]), name="pressure_fraction"
             )
             self.exchange = Exchange(
-                self.beta_h, self.m_p, self.exchange_resistance, 4 * k, self.pressure_fraction
+                self.beta_h,
+                self.m_p,
+                self.exchange_resistance,
+                (2 if cell_constant else 4) * k,
+                self.pressure_fraction,
             )
         return self.exchange
 
@@ -741,13 +750,18 @@ class FluidSolver:
         ksp = None
         x = self.solution.x.petsc_vec
         r0 = None
-        for it in range(1, max_it + 1):
+
+        def residual() -> float:  # F(x) into r, Dirichlet rows x - g; returns |r|
             with r.localForm() as loc:
                 loc.set(0.0)
             fpetsc.assemble_vector(r, Fc)
             fpetsc.apply_lifting(r, [Jc], bcs=[self.bcs], x0=[x], alpha=-1.0)
             r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
             fpetsc.set_bc(r, self.bcs, x, -1.0)
+            return r.norm()
+
+        res = residual()
+        for it in range(1, max_it + 1):
             A.zeroEntries()
             fpetsc.assemble_matrix(A, Jc, bcs=self.bcs)
             A.assemble()
@@ -770,6 +784,16 @@ class FluidSolver:
                 break
             if not convection:  # Stokes: linear, one solve is exact
                 break
+            # a full step that raises the residual (far from the solution, e.g. at
+            # high Reynolds numbers): halve it, at most 8 times (backtracking line
+            # search); where full steps lower it, Newton is unchanged
+            new, lam = residual(), 1.0
+            while not new < res and lam > 2**-8:
+                lam *= 0.5
+                x.axpy(-lam, dx)  # from x + 2 lam dx back to x + lam dx
+                self.solution.x.scatter_forward()
+                new = residual()
+            res = new
         else:
             raise RuntimeError(f"Newton did not converge in {max_it} iterations (|dx| = {nrm:.3e})")
         if ns is not None:
