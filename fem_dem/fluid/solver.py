@@ -750,18 +750,13 @@ class FluidSolver:
         ksp = None
         x = self.solution.x.petsc_vec
         r0 = None
-
-        def residual() -> float:  # F(x) into r, Dirichlet rows x - g; returns |r|
+        for it in range(1, max_it + 1):
             with r.localForm() as loc:
                 loc.set(0.0)
             fpetsc.assemble_vector(r, Fc)
             fpetsc.apply_lifting(r, [Jc], bcs=[self.bcs], x0=[x], alpha=-1.0)
             r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
             fpetsc.set_bc(r, self.bcs, x, -1.0)
-            return r.norm()
-
-        res = residual()
-        for it in range(1, max_it + 1):
             A.zeroEntries()
             fpetsc.assemble_matrix(A, Jc, bcs=self.bcs)
             A.assemble()
@@ -784,16 +779,6 @@ class FluidSolver:
                 break
             if not convection:  # Stokes: linear, one solve is exact
                 break
-            # a full step that raises the residual (far from the solution, e.g. at
-            # high Reynolds numbers): halve it, at most 8 times (backtracking line
-            # search); where full steps lower it, Newton is unchanged
-            new, lam = residual(), 1.0
-            while not new < res and lam > 2**-8:
-                lam *= 0.5
-                x.axpy(-lam, dx)  # from x + 2 lam dx back to x + lam dx
-                self.solution.x.scatter_forward()
-                new = residual()
-            res = new
         else:
             raise RuntimeError(f"Newton did not converge in {max_it} iterations (|dx| = {nrm:.3e})")
         if ns is not None:
