@@ -58,6 +58,12 @@ def setup(
     return s, state, hf, hf.prepare(state)
 
 
+def varying_pressure(x):
+    """A pressure whose gradient varies from cell to cell (a linear one would not tell
+    the adjoint of the void fraction's projection from the cell mean of grad p)."""
+    return 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1])
+
+
 def sink_integrals(s):
     """int f dx and int x x f dx over the domain, f the fluid's whole particle sink:
     sigma_B (u - u_s) (solver quadrature) + beta_h u - m_p (the exchange's rule)."""
@@ -159,9 +165,7 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
         smoothing=0.1 if kernel == "ball" else 0.0,
         drag_law=law,
         void_fraction_kernel=kernel,
-        pressure=(lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]))
-        if varying
-        else None,
+        pressure=varying_pressure if varying else None,
     )
     F, T, rep = hf.compute(state, sink)
     np.testing.assert_array_equal(rep.resolved, [True, False, False, False, True])
@@ -187,9 +191,8 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
 
 
 def vans_setup(comm, dim, d, centres, kernel, filt=0.0, model="A"):
-    """``setup`` for VANS with the kernel, filter and model given, Gidaspow, and a
-    pressure whose gradient varies from cell to cell (a linear one would not tell the
-    adjoint of the void fraction's projection from the cell mean of grad p)."""
+    """``setup`` for VANS with the kernel, filter and model given, Gidaspow, and the
+    ``varying_pressure``."""
     return setup(
         comm,
         dim,
@@ -198,7 +201,7 @@ def vans_setup(comm, dim, d, centres, kernel, filt=0.0, model="A"):
         sink="vans",
         smoothing=0.1 if kernel == "ball" else 0.0,
         solver=lambda *a, **k: VANSSolver(*a, model=model, **k),
-        pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+        pressure=varying_pressure,
         drag_law="gidaspow",
         void_fraction_kernel=kernel,
         void_fraction_filter=filt,
@@ -401,7 +404,7 @@ def test_averaged_forces_parallel_equal_serial(dim, kernel):
         kw.update(
             smoothing=0.0,
             void_fraction_kernel="overlap",
-            pressure=lambda x: 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1]),
+            pressure=varying_pressure,
         )
     par = setup(MPI.COMM_WORLD, dim, d, centres, **kw)
     ser = setup(MPI.COMM_SELF, dim, d, centres, **kw)
