@@ -30,12 +30,11 @@ run different inflows at once (``--ranks-per-run`` ranks share one run; this mes
 8.4k dofs is too small to split). The water enters at the superficial velocity U (the
 VANS inlet divides it by the void fraction there). The void fraction is smoothed by
 the Helmholtz filter over L_s = 2 d (``--filter``): without it the pressure oscillates
-from step to step and grows (the ``d(alpha)/dt`` term feeding on the beads' jitter),
-and beads are thrown out of the bed within 0.2-0.4 s (measured: at 3 and 2 U_mf with
-4 ms steps, at 0.7 U_mf with 2 ms; docs/method.md section 3). With it the 2 U_mf row stays steady at 2 and
-4 ms and the two agree within 2 % (pressure drop) and 1 % (height); the step is 4 ms.
-Outputs in
-``--out``: the table on screen and in fluidized_bed.csv, the plot fluidized_bed.png
+from step to step and grows (our reading: the ``d(alpha)/dt`` term feeding on the
+beads' jitter), and beads are thrown out of the bed within 0.2-0.4 s (measured: at 3
+and 2 U_mf with 4 ms steps, at 0.7 U_mf with 2 ms; docs/method.md section 3). With it
+the 2 U_mf row stays steady at 2 and 4 ms and the two agree within 2 % (pressure drop)
+and 1 % (height); the step is 4 ms. Outputs in ``--out``: the table on screen and in fluidized_bed.csv, the plot fluidized_bed.png
 (pressure drop over the weight and bed height against U / U_mf, with the weight, both
 U_mf and Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every
 0.05 s, for ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end,
