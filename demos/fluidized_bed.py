@@ -34,9 +34,10 @@ from step to step and grows (our reading: the ``d(alpha)/dt`` term feeding on th
 beads' jitter), and beads are thrown out of the bed within 0.2-0.4 s (measured: at 3
 and 2 U_mf with 4 ms steps, at 0.7 U_mf with 2 ms; docs/method.md section 3). With it
 the 2 U_mf row stays steady at 2 and 4 ms and the two agree within 2 % (pressure drop)
-and 1 % (height); the step is 4 ms. Outputs in ``--out``: the table on screen and in fluidized_bed.csv, the plot fluidized_bed.png
-(pressure drop over the weight and bed height against U / U_mf, with the weight, both
-U_mf and Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every
+and 1 % (height); the step is 4 ms. Outputs in ``--out``: the table on screen and in
+fluidized_bed.csv, the plot fluidized_bed.png (pressure drop over the weight, with
+Ergun's, and bed height against U / U_mf, with the weight, both U_mf and
+Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every
 0.05 s, for ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end,
 coloured by their vertical speed); the last line says whether the targets were met.
 """
