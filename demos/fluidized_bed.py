@@ -88,7 +88,8 @@ def core_porosity(x: np.ndarray, r: np.ndarray, samples: int = 400_000) -> float
     """The porosity of the bed's core: as ``interior_porosity``'s slab, but only farther
     than 2 d from the side walls, where the flat walls' looser layer (about 0.56 within
     half a diameter of them) has died out; sampled at ``samples`` random points (a fixed
-    seed: the same bed gives the same value)."""
+    seed: the same bed gives the same value). Spheres of one size (a point is solid when
+    its nearest centre is within that sphere's radius)."""
     from scipy.spatial import cKDTree
 
     top = float(np.percentile(x[:, 0], 95)) + D / 2
@@ -452,7 +453,9 @@ def main() -> None:
         if worst > 0.05
         else []
     )
-    if np.isfinite(umf) and abs(umf / umf_ergun - 1) > 0.10:
+    if not fluidized:
+        misses.append(f"no row above 1.2 U_mf ({u_fl * 1e3:.2f} mm/s): the weight is untested")
+    if np.isfinite(umf) and not abs(umf / umf_ergun - 1) <= 0.10:  # NaN: a bed too thin
         misses.append(f"U_mf {umf / umf_ergun - 1:+.1%} from Ergun's (target 10 %)")
     report_targets(misses, world, f"fluidized rows within {100 * worst:.1f} % of the weight")
 

@@ -132,7 +132,7 @@ class Exchange:
         momentum: the vector field m (DG k).
         resistance_mean: a non-negative cell-wise resistance (DG0), for the stabilization.
         degree: quadrature degree exact for ``beta u . v`` (4k; 2k for cell constants).
-        pressure_fraction: a DG0 solid fraction phi_u, or None (no such term).
+        pressure_fraction: a DG0 or P1 solid fraction phi_u, or None (no such term).
     """
 
     resistance: object

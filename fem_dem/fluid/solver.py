@@ -295,6 +295,9 @@ class FluidSolver:
                     f"the exchange is already enabled with another pressure_fraction "
                     f"space than {pressure_fraction!r}: one solver carries one kind"
                 )
+            # the quadrature must stay exact for every user (the point sink needs 4k)
+            need = (2 if cell_constant else 4) * self.degree
+            self.exchange.degree = max(self.exchange.degree, need)
         if self.exchange is None:
             msh, k = self.mesh, self.degree
             self.beta_h = fem.Function(fem.functionspace(msh, ("DG", 2 * k)), name="beta_h")

@@ -142,7 +142,7 @@ def test_mixed_forces_balance_the_sink(dim, smoothing, law):
 @pytest.mark.validation
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("law", ["schiller-naumann", "beetstra"])
-@pytest.mark.parametrize("kernel", ["ball", "overlap"])
+@pytest.mark.parametrize("kernel", ["ball", "overlap", "centre"])
 @pytest.mark.parametrize("varying", [False, True], ids=["linear-p", "varying-grad-p"])
 def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
     """The averaged sink (volume, drag and pressure-gradient force spread over a ball,
@@ -150,7 +150,7 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
     particles' whole forces
     (drag and pressure-gradient force) sum to the fluid's whole sink, phi_u grad p
     included, to round-off; the ball void fraction sees the neighbours. With the
-    overlap kernel phi_u is P1 (as the closures' void fraction) and the pressure-gradient
+    overlap and centre kernels phi_u is P1 (as the closures' void fraction) and the pressure-gradient
     force its adjoint: a pressure whose gradient varies from cell to cell tells that from
     the cell mean of grad p; the solver's exchange cells hold all of phi_u."""
     d = [0.3, 0.05, 0.05, 0.06, 0.3] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.35]
@@ -412,6 +412,18 @@ def test_averaged_forces_parallel_equal_serial(dim, kernel):
     Fs, _, rs = ser[2].compute(ser[1], ser[3])
     np.testing.assert_allclose(Fp, Fs, rtol=1e-9, atol=1e-12 * np.abs(Fs).max())
     np.testing.assert_allclose(rp.void_fraction, rs.void_fraction, rtol=1e-12)
+    # the fluid's side on 2 ranks: its whole sink (phi_u's ghosts included) balances the
+    # forces, and the exchange cells of each rank hold all of its phi_u
+    s = par[0]
+    sink_F, _ = sink_integrals(s)
+    scale = np.abs(Fp[:, :dim]).sum()
+    np.testing.assert_allclose(Fp[:, :dim].sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
+    pf = s.exchange.pressure_fraction
+    on_cells, whole = (
+        s.comm.allreduce(fem.assemble_scalar(fem.form(pf * m)), op=MPI.SUM)
+        for m in (s.exchange_measure(), ufl.dx(domain=s.mesh))
+    )
+    assert on_cells == pytest.approx(whole, rel=1e-12)
 
 
 @pytest.mark.mpi
