@@ -150,9 +150,10 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
     particles' whole forces
     (drag and pressure-gradient force) sum to the fluid's whole sink, phi_u grad p
     included, to round-off; the ball void fraction sees the neighbours. With the
-    overlap and centre kernels phi_u is P1 (as the closures' void fraction) and the pressure-gradient
-    force its adjoint: a pressure whose gradient varies from cell to cell tells that from
-    the cell mean of grad p; the solver's exchange cells hold all of phi_u."""
+    overlap and centre kernels phi_u is P1 (as the closures' void fraction) and the
+    pressure-gradient force its adjoint: a pressure whose gradient varies from cell to
+    cell tells that from the cell mean of grad p; the solver's exchange cells hold all
+    of phi_u."""
     d = [0.3, 0.05, 0.05, 0.06, 0.3] if dim == 2 else [0.35, 0.06, 0.06, 0.08, 0.35]
     centres = [[0.3, 0.3, 0.3], [0.71, 0.36, 0.64], [0.75, 0.38, 0.62], [0.8, 0.96, 0.2]]
     centres.append([0.62, 0.68, 0.7])
