@@ -452,3 +452,17 @@ def test_vans_forces_parallel_equal_serial(dim, kernel, filt, model):
     np.testing.assert_allclose(Fp, Fs, rtol=1e-9, atol=1e-12 * np.abs(Fs).max())
     np.testing.assert_allclose(rp.void_fraction, rs.void_fraction, rtol=1e-10)
     np.testing.assert_allclose(par[3].kernel.share, ser[3].kernel.share, rtol=1e-12)
+
+
+def test_exchange_quadrature_serves_every_user():
+    """The averaged sinks' cell constants are exact at degree 2k, the point sink's
+    polynomials need 4k: enabling the exchange again for a point sink raises the degree
+    (never lowers it), and a second pressure-fraction space is refused."""
+    tm = rectangle(MPI.COMM_WORLD, (0, 0), (1, 1), (4, 4))
+    s = FluidSolver(tm, {Tags.INLET: Outlet(), Tags.WALL: Wall(), Tags.OUTLET: Outlet()})
+    k = s.degree
+    assert s.enable_exchange("P1", cell_constant=True).degree == 2 * k
+    assert s.enable_exchange("P1").degree == 4 * k
+    assert s.enable_exchange("P1", cell_constant=True).degree == 4 * k
+    with pytest.raises(ValueError, match="another pressure_fraction space"):
+        s.enable_exchange("DG0")
