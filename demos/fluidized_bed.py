@@ -74,14 +74,20 @@ def slab_porosity(x: np.ndarray, r: np.ndarray, lo: float, hi: float) -> float:
     return float(1.0 - np.sum(below(hi) - below(lo)) / (W * W * (hi - lo)))
 
 
-def interior_porosity(x: np.ndarray, r: np.ndarray) -> float:
-    """The porosity inside the bed, away from its ends: between 2 d above the
+def interior_slab(x: np.ndarray) -> tuple[float, float] | None:
+    """The sections (lo, hi) of the bed's interior, away from its ends: 2 d above the
     distributor and 3 d below the bed's top (the 95th percentile of the centres plus a
     radius), where neither the flat distributor's ordered layer nor the loose surface
-    counts. NaN for a bed too thin for such a slab."""
+    counts. None for a bed too thin for such a slab (at most d thick)."""
     top = float(np.percentile(x[:, 0], 95)) + D / 2
     lo, hi = 2 * D, top - 3 * D
-    return slab_porosity(x, r, lo, hi) if hi > lo + D else float("nan")
+    return (lo, hi) if hi > lo + D else None
+
+
+def interior_porosity(x: np.ndarray, r: np.ndarray) -> float:
+    """The porosity inside the bed (``interior_slab``), exact; NaN for a bed too thin."""
+    slab = interior_slab(x)
+    return slab_porosity(x, r, *slab) if slab else float("nan")
 
 
 def core_porosity(x: np.ndarray, r: np.ndarray, samples: int = 400_000) -> float:
@@ -92,10 +98,10 @@ def core_porosity(x: np.ndarray, r: np.ndarray, samples: int = 400_000) -> float
     its nearest centre is within that sphere's radius)."""
     from scipy.spatial import cKDTree
 
-    top = float(np.percentile(x[:, 0], 95)) + D / 2
-    lo, hi = 2 * D, top - 3 * D
-    if hi <= lo + D:
+    slab = interior_slab(x)
+    if slab is None:
         return float("nan")
+    lo, hi = slab
     rng = np.random.default_rng(0)
     pts = np.column_stack(
         [rng.uniform(lo, hi, samples), *rng.uniform(2 * D, W - 2 * D, (2, samples))]

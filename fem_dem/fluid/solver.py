@@ -286,6 +286,7 @@ class FluidSolver:
         also after steps of the fluid alone: the sink has forms of its own. Returns the
         ``Exchange``."""
         spaces = {"DG0": ("DG", 0), "P1": ("Lagrange", 1)}
+        degree = (2 if cell_constant else 4) * self.degree  # exact for the fields' kind
         if pressure_fraction not in spaces:
             raise ValueError(f"pressure_fraction must be 'DG0' or 'P1', got {pressure_fraction!r}")
         if self.exchange is not None:
@@ -296,8 +297,7 @@ class FluidSolver:
                     f"space than {pressure_fraction!r}: one solver carries one kind"
                 )
             # the quadrature must stay exact for every user (the point sink needs 4k)
-            need = (2 if cell_constant else 4) * self.degree
-            self.exchange.degree = max(self.exchange.degree, need)
+            self.exchange.degree = max(self.exchange.degree, degree)
         if self.exchange is None:
             msh, k = self.mesh, self.degree
             self.beta_h = fem.Function(fem.functionspace(msh, ("DG", 2 * k)), name="beta_h")
@@ -312,7 +312,7 @@ class FluidSolver:
                 self.beta_h,
                 self.m_p,
                 self.exchange_resistance,
-                (2 if cell_constant else 4) * k,
+                degree,
                 self.pressure_fraction,
             )
         return self.exchange

@@ -64,6 +64,19 @@ def varying_pressure(x):
     return 2 * x[0] - x[1] + np.sin(7 * x[0]) * np.cos(5 * x[1])
 
 
+def pressure_fraction_on_exchange_cells(s) -> float:
+    """Asserts that the solver's exchange cells (what its step integrates) hold all of
+    its pressure fraction phi_u: its integral over them equals that over the mesh, which
+    is returned. Collective."""
+    pf = s.exchange.pressure_fraction
+    on_cells, whole = (
+        s.comm.allreduce(fem.assemble_scalar(fem.form(pf * m)), op=MPI.SUM)
+        for m in (s.exchange_measure(), ufl.dx(domain=s.mesh))
+    )
+    assert on_cells == pytest.approx(whole, rel=1e-12)
+    return whole
+
+
 def sink_integrals(s):
     """int f dx and int x x f dx over the domain, f the fluid's whole particle sink:
     sigma_B (u - u_s) (solver quadrature) + beta_h u - m_p (the exchange's rule)."""
@@ -176,13 +189,7 @@ def test_averaged_forces_balance_the_sink(dim, law, kernel, varying):
     un = slice(1, 4)
     assert np.abs(rep.exchange[un]).sum() > 1e-3 * scale
     # what the fluid step integrates (its exchange cells) is all of phi_u
-    pf = s.exchange.pressure_fraction
-    on_cells, whole = (
-        s.comm.allreduce(fem.assemble_scalar(fem.form(pf * m)), op=MPI.SUM)
-        for m in (s.exchange_measure(), ufl.dx(domain=s.mesh))
-    )
-    assert whole > 0
-    assert on_cells == pytest.approx(whole, rel=1e-12)
+    assert pressure_fraction_on_exchange_cells(s) > 0
     if not varying:
         # the pressure-gradient force is the mean of grad p = (2, -1): exactly -V (2, -1)
         gp = np.zeros(dim)
@@ -419,12 +426,7 @@ def test_averaged_forces_parallel_equal_serial(dim, kernel):
     sink_F, _ = sink_integrals(s)
     scale = np.abs(Fp[:, :dim]).sum()
     np.testing.assert_allclose(Fp[:, :dim].sum(axis=0), sink_F, rtol=0, atol=1e-10 * scale)
-    pf = s.exchange.pressure_fraction
-    on_cells, whole = (
-        s.comm.allreduce(fem.assemble_scalar(fem.form(pf * m)), op=MPI.SUM)
-        for m in (s.exchange_measure(), ufl.dx(domain=s.mesh))
-    )
-    assert on_cells == pytest.approx(whole, rel=1e-12)
+    pressure_fraction_on_exchange_cells(s)
 
 
 @pytest.mark.mpi
