@@ -7,39 +7,50 @@ let settle by the DEM alone from a loose lattice (``settled_bed``), and every ru
 from that packed bed (a bed still settling would make the packed rows' pressure drop a
 transient one). For each superficial velocity U the coupled VANS CFD-DEM runs (soft
 Hertz-Mindlin contacts with sub-steps, Gidaspow drag, the exact-overlap void fraction on
-cells of 2.5 d, Helmholtz-filtered) until the bed is steady, then the pressure drop
-across the column, the bed height and the porosity inside the bed are averaged over the
-last 40 % of the run.
+cells of 2.5 d, unfiltered, the liquid's continuity without the ``d(alpha)/dt`` term)
+until the bed is steady, then the pressure drop across the column and inside the bed,
+the bed height and the porosity inside the bed are averaged over the last 40 % of the
+run.
 
 - Above minimum fluidization the bed hangs in the liquid, so the pressure drop is its
   buoyant weight per unit area, ``N (rho_p - rho_f) V g / A`` (target: within 5 %).
 - Below it the bed is packed and the pressure drop follows Ergun at its porosity.
-- The minimum fluidization velocity: measured where the packed rows' pressure drop
-  (fitted as Ergun's ``a U + b U^2``) reaches the weight, against Ergun's at the
-  settled bed's porosity inside it (``interior_porosity``; target: within 10 %), at its
-  core's (``core_porosity``, away from the walls' looser layer) and Wen & Yu's (1966)
-  ``Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7``; and the bed's expansion against
-  Richardson-Zaki, ``U / U_t = alpha^n`` (n from Garside & Al-Dibouni).
+- The minimum fluidization velocity inside the bed: where the packed rows' pressure
+  gradient there (2 d above the distributor to 3 d below the top, fitted as Ergun's
+  ``a U + b U^2``) reaches the buoyant weight per volume there, the balance Ergun's
+  estimate is made of; against Ergun's at the settled bed's porosity inside it
+  (``interior_porosity``; target: within 10 %), at its core's (``core_porosity``, away
+  from the walls' looser layer) and Wen & Yu's (1966) ``Re_mf = sqrt(33.7^2 + 0.0408 Ar)
+  - 33.7``. The whole bed's (its pressure drop reaching its weight) is printed beside it:
+  it is higher, because the cells of 2.5 d smear the bed's top and the distributor's
+  ordered layer (docs/method.md section 3). The bed's expansion against Richardson-Zaki,
+  ``U / U_t = alpha^n`` (n from Garside & Al-Dibouni).
 
     tools/run mpirun -n 2 python3 demos/fluidized_bed.py [--n 2000] [--u 0.4,0.7,3,4]
         [--t-end 0.6] [--dt 0.004] [--law gidaspow] [--kernel ball|centre|overlap]
-        [--filter 2] [--ranks-per-run 1] [--out output/fluidized_bed]
+        [--filter 0] [--alpha-rate off|on] [--ranks-per-run 1] [--out output/fluidized_bed]
 
 ``--u`` is in units of the Wen-Yu minimum fluidization velocity (7.98 mm/s). The ranks
 run different inflows at once (``--ranks-per-run`` ranks share one run; this mesh of
 8.4k dofs is too small to split). The water enters at the superficial velocity U (the
-VANS inlet divides it by the void fraction there). The void fraction is smoothed by
-the Helmholtz filter over L_s = 2 d (``--filter``): without it the pressure oscillates
-from step to step and grows (our reading: the ``d(alpha)/dt`` term feeding on the
-beads' jitter), and beads are thrown out of the bed within 0.2-0.4 s (measured: at 3
-and 2 U_mf with 4 ms steps, at 0.7 U_mf with 2 ms; docs/method.md section 3). With it
-the 2 U_mf row stays steady at 2 and 4 ms and the two agree within 2 % (pressure drop)
-and 1 % (height); the step is 4 ms. Outputs in ``--out``: the table on screen and in
-fluidized_bed.csv, the plot fluidized_bed.png (pressure drop over the weight, with
-Ergun's, and bed height against U / U_mf, with the weight, both U_mf and
-Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every
-0.05 s, for ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end,
-coloured by their vertical speed); the last line says whether the targets were met.
+VANS inlet divides it by the void fraction there). With the ``d(alpha)/dt`` term
+(``--alpha-rate on``) the run is unstable unless the void fraction is smoothed by the
+Helmholtz filter over L_s = 2 d (``--filter 2``): the pressure oscillates from step to
+step and grows and beads are thrown out of the bed within 0.2-0.4 s (measured: at 3 and
+2 U_mf with 4 ms steps and no filter, at 0.4 and 0.7 U_mf with L_s = d, at 0.7 U_mf with
+2 ms); without the term the same runs are steady. The filter over 2 d biases the bed's
+interior porosity upwards (its exponential tail spreads the bed's top into it) and puts
+the interior pressure gradient of the frozen bed 11 % below Ergun's, so the demo runs
+without the term and unfiltered (docs/method.md section 3). ``--frozen`` solves instead
+the steady flow through the settled bed held fixed, at each ``--u``, and prints its
+pressure drop inside the bed and across it against Ergun's (at the exact porosity
+profile, and at the profile averaged over the cells' height), and the void fraction
+the beads see there against the exact one. Outputs in ``--out``: the table on screen and in
+fluidized_bed.csv, the plot fluidized_bed.png (pressure drop over the weight, whole and
+inside, with Ergun's, and bed height against U / U_mf, with the weight, the U_mf and
+Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every 0.05 s, for
+ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end, coloured by their
+vertical speed); the last line says whether the targets were met.
 """
 
 from __future__ import annotations
@@ -172,48 +183,22 @@ def settled_bed(n: int, dt: float = 2e-3, seed: int = 1) -> np.ndarray:
     raise RuntimeError("the bed did not come to rest within 2 s of settling")
 
 
-def run(
-    u_over_umf: float,
-    n: int,
-    t_end: float,
-    comm,
-    dt: float = DT,
-    stabilization=False,
-    kernel: str = "overlap",
-    filter_length: float = 0.0,
-    law: str = "gidaspow",
-    out: Path | None = None,
-    x0: np.ndarray | None = None,
-) -> dict:
-    from fem_dem.coupling import CouplingParameters, Simulation
-    from fem_dem.dem import DEM, ParticleState
+def column(comm, U: float, alpha_rate: bool = False, ramp_time: float = 0.05):
+    """The VANS liquid in the column: a uniform inflow U through the bottom (ramped over
+    ``ramp_time``), free-slip sides, Galerkin (slow flow through a bed: a cell Reynolds
+    number of about 70, held by the drag); and a function giving the mean pressure on a
+    section x = const (36 points, a half-spacing inside the sides)."""
     from fem_dem.fluid import FluidParameters, Inlet, Outlet, Symmetry, VANSSolver
     from fem_dem.fluid.probes import evaluate
     from fem_dem.mesh import Tags, box, retag_walls
 
-    U = u_over_umf * wen_yu_umf()
     planes = dict(zip(SIDES[1:], ((1, W), (2, 0.0), (2, W)), strict=True))  # one per side
     tm = retag_walls(box(comm, (0, 0, 0), (H, W, W), CELLS), planes)
-    bcs = {Tags.INLET: Inlet(U=U, profile="uniform", ramp_time=0.05), Tags.OUTLET: Outlet()}
+    inlet = Inlet(U=U, profile="uniform", ramp_time=ramp_time)
+    bcs = {Tags.INLET: inlet, Tags.OUTLET: Outlet()}
     bcs.update({t: Symmetry() for t in SIDES})
-    # slow flow through a bed (cell Reynolds number ~ 70, held by the drag): Galerkin
-    fluid = VANSSolver(tm, bcs, FluidParameters(rho=RHO_F, mu=MU, stabilization=stabilization))
-    x = (initial_bed(n) if x0 is None else x0).copy()
-    st = ParticleState(
-        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=3
-    )
-    n_sub = _substeps(dt)
-    dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
-    dem.add_box((0, 0, 0), (H, W, W))
-    cp = CouplingParameters(
-        drag_law=law,
-        unresolved_sink="vans",
-        smoothing_length=2 * D if kernel == "ball" else 0.0,
-        ball_order=4,
-        void_fraction_kernel=kernel,
-        void_fraction_filter=filter_length * D,
-    )
-    sim = Simulation(fluid, dem, dt, n_sub, coupling=cp)
+    params = FluidParameters(rho=RHO_F, mu=MU, stabilization=False)
+    fluid = VANSSolver(tm, bcs, params, alpha_rate=alpha_rate)
     g = (np.arange(6) + 0.5) / 6 * W
     yy, zz = np.meshgrid(g, g)
 
@@ -221,8 +206,57 @@ def run(
         pts = np.column_stack([np.full(yy.size, xs), yy.ravel(), zz.ravel()])
         return float(np.mean(evaluate(fluid.p, pts)))
 
+    return fluid, section
+
+
+def coupling(kernel: str = "overlap", filter_length: float = 0.0, law: str = "gidaspow"):
+    """The VANS coupling's parameters: ``law``'s drag, the ``kernel``'s void fraction (the
+    ball over 2 d), Helmholtz-filtered over ``filter_length`` d (0: none)."""
+    from fem_dem.coupling import CouplingParameters
+
+    return CouplingParameters(
+        drag_law=law,
+        unresolved_sink="vans",
+        smoothing_length=2 * D if kernel == "ball" else 0.0,
+        ball_order=4,
+        void_fraction_kernel=kernel,
+        void_fraction_filter=filter_length * D,
+    )
+
+
+def run(
+    u_over_umf: float,
+    n: int,
+    t_end: float,
+    comm,
+    dt: float = DT,
+    kernel: str = "overlap",
+    filter_length: float = 0.0,
+    law: str = "gidaspow",
+    out: Path | None = None,
+    x0: np.ndarray | None = None,
+    alpha_rate: bool = False,
+) -> dict:
+    """The coupled run at the inflow ``u_over_umf`` (Wen-Yu's U_mf) from the bed ``x0``
+    (``n`` beads; the loose lattice if None) to ``t_end``: the means over its last 40 %
+    (pressure drop across the column and gradient inside the bed, bed height, porosity
+    inside), with the outputs in ``out`` (None: none)."""
+    from fem_dem.coupling import Simulation
+    from fem_dem.dem import DEM, ParticleState
+
+    U = u_over_umf * wen_yu_umf()
+    fluid, section = column(comm, U, alpha_rate)
+    x = (initial_bed(n) if x0 is None else x0).copy()
+    st = ParticleState(
+        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=3
+    )
+    n_sub = _substeps(dt)
+    dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
+    dem.add_box((0, 0, 0), (H, W, W))
+    sim = Simulation(fluid, dem, dt, n_sub, coupling=coupling(kernel, filter_length, law))
+
     t0 = time.perf_counter()
-    dps, heights, porosities = [], [], []
+    dps, grads, heights, porosities = [], [], [], []
     fields = None
     tag = f"u{u_over_umf:g}"
     if out is not None:  # the liquid (u, p, void fraction) for ParaView, every 0.05 s
@@ -242,6 +276,9 @@ def run(
             dps.append(section(0.0) - section(H - 0.5 * D))
             heights.append(float(np.percentile(st.x[:, 0], 95)) + D / 2)
             porosities.append(interior_porosity(st.x, st.r))
+            slab = interior_slab(st.x)  # and the pressure gradient inside the bed
+            lo, hi = slab if slab else (np.nan, np.nan)
+            grads.append((section(lo) - section(hi)) / (hi - lo) if slab else np.nan)
     if fields is not None:
         fields.close()
         if comm.rank == 0:
@@ -252,6 +289,7 @@ def run(
     weight = n * (RHO_P - RHO_F) * np.pi * D**3 / 6 * G / W**2
     height = float(np.mean(heights))
     alpha = 1 - n * np.pi * D**3 / 6 / (height * W**2)
+    porosity = float(np.mean(porosities))
     return dict(
         u_over_umf=u_over_umf,
         U=U,
@@ -260,9 +298,86 @@ def run(
         weight=weight,
         height=height,
         alpha=alpha,
-        porosity=float(np.mean(porosities)),
+        porosity=porosity,
+        grad=float(np.mean(grads)),
+        grad_weight=(1 - porosity) * (RHO_P - RHO_F) * G,
         alpha_rz=richardson_zaki_alpha(U),
         max_speed=float(np.abs(st.v).max()),
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def ergun_profile(x: np.ndarray, r: np.ndarray, U: float, dz: float) -> float:
+    """Ergun's pressure drop across the bed at superficial velocity U, integrated over its
+    porosity profile: the exact porosity of slabs dz thick from the distributor up."""
+    from fem_dem.coupling.drag import ergun_coefficients
+
+    top = float(np.max(x[:, 0] + r))
+    dp = 0.0
+    for lo in np.arange(0.0, top, dz):
+        eps = slab_porosity(x, r, lo, lo + dz)
+        if eps < 1.0:
+            a, b = ergun_coefficients(eps, D, MU, RHO_F)
+            dp += (a * U + b * U * U) * dz
+    return dp
+
+
+def frozen(
+    u_over_umf: float,
+    x0: np.ndarray,
+    comm,
+    kernel: str = "overlap",
+    filter_length: float = 0.0,
+    law: str = "gidaspow",
+) -> dict:
+    """The steady flow through the bed ``x0`` held fixed at the inflow ``u_over_umf``
+    (Wen-Yu's U_mf), its drag coefficients iterated to a fixed point with the flow: the
+    pressure drop inside the bed (``interior_slab``) against Ergun's at the exact porosity
+    there, and across the column against Ergun's integrated over the exact porosity
+    profile (slabs of d / 4) and over that profile averaged over the cells' height (what
+    cells of 2.5 d can see); the mean void fraction the beads inside see against the
+    exact porosity there."""
+    from fem_dem.coupling import HydrodynamicForces, ParticleProbe, SolidProjector
+    from fem_dem.coupling.drag import ergun_coefficients
+    from fem_dem.dem import ParticleState
+
+    U = u_over_umf * wen_yu_umf()
+    fluid, section = column(comm, U, ramp_time=0.0)
+    n = len(x0)
+    st = ParticleState(
+        x=x0.copy(), v=np.zeros_like(x0), w=np.zeros_like(x0), r=np.full(n, D / 2),
+        rho=RHO_P, type=0, dim=3,
+    )  # fmt: skip
+    cp = coupling(kernel, filter_length, law)
+    projector = SolidProjector(fluid.mesh, order=cp.projection_order)
+    forces = HydrodynamicForces(fluid, projector, ParticleProbe(fluid), cp)
+    fluid.set_solution(lambda X: np.vstack([np.full(X.shape[1], U), 0 * X[0], 0 * X[0]]))
+    t0 = time.perf_counter()
+    dp_prev = np.inf
+    for it in range(30):
+        sink = forces.prepare(st)
+        if it == 0:
+            fluid.solve_steady(convection=False)  # from Stokes: Newton's basin is larger
+        fluid.solve_steady(convection=True)
+        dp = section(0.0) - section(H - 0.5 * D)
+        if abs(dp - dp_prev) <= 1e-6 * abs(dp):
+            break
+        dp_prev = dp
+    lo, hi = interior_slab(x0)
+    eps = slab_porosity(x0, st.r, lo, hi)
+    a, b = ergun_coefficients(eps, D, MU, RHO_F)
+    inside = (x0[:, 0] > lo) & (x0[:, 0] < hi)
+    return dict(
+        u_over_umf=u_over_umf,
+        U=U,
+        dp_inside=section(lo) - section(hi),
+        ergun_inside=(a * U + b * U * U) * (hi - lo),
+        dp=dp,
+        ergun_profile=ergun_profile(x0, st.r, U, D / 4),
+        ergun_cells=ergun_profile(x0, st.r, U, H / CELLS[0]),
+        porosity=eps,
+        void_seen=float(np.nanmean(sink.void_fraction[inside])),  # the same on every rank
+        iterations=it + 1,
         seconds=time.perf_counter() - t0,
     )
 
@@ -296,31 +411,37 @@ def ergun_umf(eps: float) -> float:
 
     a, b = ergun_coefficients(eps, D, MU, RHO_F)
     w = (1 - eps) * (RHO_P - RHO_F) * G
-    return float((-a + np.sqrt(a * a + 4 * b * w)) / (2 * b))
+    return float(2 * w / (a + np.sqrt(a * a + 4 * b * w)))  # the root of a U + b U^2 = w
 
 
-def measured_umf(rows: list[dict]) -> float:
+def measured_umf(rows: list[dict], dp_key: str = "dp", weight_key: str = "weight") -> float:
     """The minimum fluidization velocity of the runs: where the packed rows' pressure
-    drop, fitted as Ergun's ``a U + b U^2`` (least squares, through the origin), reaches
-    the bed's weight. NaN without a packed row (U below Wen-Yu's U_mf)."""
+    drop ``dp_key``, fitted as Ergun's ``a U + b U^2`` (least squares, through the
+    origin), reaches the bed's weight ``weight_key`` (the row keys: the whole bed's
+    pressure drop and weight per area, or ``"grad"`` and ``"grad_weight"``: the pressure
+    gradient inside the bed and its buoyant weight per volume there). NaN without a
+    packed row (U below Wen-Yu's U_mf)."""
     packed = [r for r in rows if r["u_over_umf"] < 1.0]
     if not packed:
         return float("nan")
     U = np.array([r["U"] for r in packed])
-    dp = np.array([r["dp"] for r in packed])
+    w = float(np.mean([r[weight_key] for r in packed]))
+    dp = np.array([r[dp_key] for r in packed])
     A = np.column_stack([U, U**2]) if len(packed) > 1 else U[:, None]
     coef = np.linalg.lstsq(A, dp, rcond=None)[0]
     a, b = coef[0], (coef[1] if len(coef) > 1 else 0.0)
     if b < 0 or a <= 0:  # no inertial part to be seen: the viscous line alone
         a, b = float(np.linalg.lstsq(U[:, None], dp, rcond=None)[0][0]), 0.0
-    w = packed[0]["weight"]
-    return float(w / a) if b == 0 else float((-a + np.sqrt(a * a + 4 * b * w)) / (2 * b))
+    return float(2 * w / (a + np.sqrt(a * a + 4 * b * w)))  # no cancellation as b -> 0
 
 
-def plots(rows: list[dict], umf: float, path: Path, eps: float = float("nan")) -> None:
-    """Pressure drop over the weight and bed height against U / U_mf, with the weight,
-    Ergun's pressure drop for the packed bed at porosity ``eps`` (over the packed rows'
-    height), the measured and Wen-Yu's U_mf, and Richardson-Zaki's bed height."""
+def plots(
+    rows: list[dict], umf: float, path: Path, eps: float = float("nan"), umf_bed=float("nan")
+) -> None:
+    """Pressure drop over the weight (the whole bed's, and inside it) and bed height
+    against U / U_mf, with the weight, Ergun's pressure drop for the packed bed at porosity
+    ``eps`` (over the packed rows' height), the measured U_mf (inside the bed, and of the
+    whole bed) and Wen-Yu's, and Richardson-Zaki's bed height."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -329,7 +450,9 @@ def plots(rows: list[dict], umf: float, path: Path, eps: float = float("nan")) -
     u0 = wen_yu_umf()
     x = np.array([r["u_over_umf"] for r in rows])
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(x, [r["dp"] / r["weight"] for r in rows], "o", label="fem-dem (VANS)")
+    whole = [r["dp"] / r["weight"] for r in rows]
+    ax[0].plot(x, whole, "o", label="fem-dem (VANS), whole bed")
+    ax[0].plot(x, [r["grad"] / r["grad_weight"] for r in rows], "x", label="inside the bed")
     ax[0].axhline(1.0, color="k", lw=0.8, label="buoyant weight")
     packed = [r for r in rows if r["u_over_umf"] < 1.0]
     if packed and np.isfinite(eps):
@@ -341,7 +464,9 @@ def plots(rows: list[dict], umf: float, path: Path, eps: float = float("nan")) -
         ax[0].plot(uu / u0, dp, "--", color="C2", label=f"Ergun, porosity {eps:.3f}")
     ax[0].axvline(1.0, color="grey", ls=":", label="U_mf, Wen-Yu")
     if np.isfinite(umf):
-        ax[0].axvline(umf / u0, color="C1", ls="--", label=f"U_mf measured ({umf / u0:.2f})")
+        ax[0].axvline(umf / u0, color="C1", ls="--", label=f"U_mf inside ({umf / u0:.2f})")
+    if np.isfinite(umf_bed):
+        ax[0].axvline(umf_bed / u0, color="C3", ls="-.", label=f"U_mf whole ({umf_bed / u0:.2f})")
     ax[0].set_xlabel("U / U_mf (Wen-Yu)")
     ax[0].set_ylabel("pressure drop / buoyant weight")
     ax[0].legend(fontsize=8)
@@ -363,6 +488,42 @@ def plots(rows: list[dict], umf: float, path: Path, eps: float = float("nan")) -
     plt.close(fig)
 
 
+def frozen_table(args, us, x0, world, comm, groups) -> None:
+    """``--frozen``: the steady flow through the settled bed ``x0`` held fixed at each
+    inflow (the ranks' groups share them out), printed against Ergun's."""
+    k = args.ranks_per_run
+    kw = dict(kernel=args.kernel, filter_length=args.filter, law=args.law)
+    mine = [frozen(u, x0, comm, **kw) for u in us[world.rank // k :: groups]]
+    gathered = world.gather(mine if comm.rank == 0 else [], root=0)
+    if world.rank != 0:
+        return
+    rows = sorted((r for part in gathered for r in part), key=lambda r: r["U"])
+    print(
+        f"the settled bed of {args.n} beads held fixed, steady VANS, {args.law}, kernel "
+        f"{args.kernel}, filter {args.filter:g} d; porosity inside {rows[0]['porosity']:.4f}"
+    )
+    print(
+        f"{'U/U_mf':>6} {'U mm/s':>7} {'inside Pa':>9} {'Ergun':>8} {'ratio':>6} "
+        f"{'whole Pa':>8} {'Ergun':>8} {'ratio':>6} {'cells':>8} {'ratio':>6} "
+        f"{'seen':>6} {'s':>5}"
+    )
+    for r in rows:
+        print(
+            f"{r['u_over_umf']:6.2f} {r['U'] * 1e3:7.2f} {r['dp_inside']:9.3f} "
+            f"{r['ergun_inside']:8.3f} {r['dp_inside'] / r['ergun_inside']:6.3f} "
+            f"{r['dp']:8.3f} {r['ergun_profile']:8.3f} {r['dp'] / r['ergun_profile']:6.3f} "
+            f"{r['ergun_cells']:8.3f} {r['dp'] / r['ergun_cells']:6.3f} "
+            f"{r['void_seen']:6.4f} {r['seconds']:5.0f}"
+        )
+    print(
+        "inside: between 2 d above the distributor and 3 d below the top, Ergun's at the "
+        "exact porosity there; whole: the column, Ergun's over the exact porosity profile "
+        "(slabs of d / 4) and over the profile averaged over the cells' height; seen: the "
+        "mean void fraction of the beads inside"
+    )
+    print(f"table: {write_table(Path(args.out) / 'frozen_bed.csv', rows)}")
+
+
 def main() -> None:
     from fem_dem.verdict import report_targets
 
@@ -373,12 +534,23 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=DT, help="fluid time step (s)")
     ap.add_argument("--kernel", default="overlap", choices=["ball", "centre", "overlap"])
     ap.add_argument("--law", default="gidaspow", help="dense drag closure (drag_law)")
-    ap.add_argument("--filter", type=float, default=2.0, help="Helmholtz filter length / d")
+    ap.add_argument("--filter", type=float, default=0.0, help="Helmholtz filter length / d")
+    ap.add_argument(
+        "--alpha-rate",
+        default="off",
+        choices=["on", "off"],
+        help="the d(alpha)/dt term of the liquid's continuity equation",
+    )
     ap.add_argument(
         "--ranks-per-run",
         type=int,
         default=1,
         help="ranks that share one inflow's run (the others run other inflows at once)",
+    )
+    ap.add_argument(
+        "--frozen",
+        action="store_true",
+        help="the steady flow through the settled bed held fixed, against Ergun's",
     )
     ap.add_argument("--out", default="output/fluidized_bed", help="folder of the outputs")
     args = ap.parse_args()
@@ -400,54 +572,73 @@ def main() -> None:
     x0 = settled_bed(args.n)  # every run starts from the same packed bed (on every rank)
     groups = world.size // k
     comm = world.Split(world.rank // k, world.rank)
+    if args.frozen:
+        return frozen_table(args, us, x0, world, comm, groups)
     kw = dict(dt=args.dt, kernel=args.kernel, filter_length=args.filter, law=args.law)
+    kw.update(alpha_rate=args.alpha_rate == "on")
     kw.update(out=out, x0=x0)
     mine = [run(u, args.n, args.t_end, comm, **kw) for u in us[world.rank // k :: groups]]
     gathered = world.gather(mine if comm.rank == 0 else [], root=0)
     rows = sorted((r for part in gathered for r in part), key=lambda r: r["U"]) if gathered else []
     rows = world.bcast(rows, root=0)
     wall = time.perf_counter() - t0
-    umf = measured_umf(rows)
+    # U_mf inside the bed, where the pressure gradient reaches the buoyant weight per
+    # volume (the balance Ergun's estimate is made of), and of the whole bed, where the
+    # pressure drop reaches the weight per area (the distributor's and the top's looser
+    # layers in it)
+    umf = measured_umf(rows, "grad", "grad_weight")
+    umf_bed = measured_umf(rows)
     r0 = np.full(args.n, D / 2)
     eps = interior_porosity(x0, r0)  # of the packed bed every run starts from
     eps_core = core_porosity(x0, r0)
     umf_ergun = ergun_umf(eps)
-    # fluidized: well above the measured U_mf (Wen-Yu's if no packed row measured it)
-    u_fl = 1.2 * (umf if np.isfinite(umf) else wen_yu_umf())
+    # fluidized: well above the whole bed's U_mf (Wen-Yu's if no packed row measured it)
+    u_fl = 1.2 * (umf_bed if np.isfinite(umf_bed) else wen_yu_umf())
     fluidized = [r for r in rows if r["U"] > u_fl]
     worst = max((abs(r["dp"] / r["weight"] - 1) for r in fluidized), default=0.0)
     if world.rank == 0:
         print(
             f"{args.n} glass beads of {D * 1e3:g} mm in water, column {W * 1e3:g} x "
             f"{W * 1e3:g} x {H * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; "
-            f"VANS, {args.law}, kernel {args.kernel}, filter {args.filter:g} d, dt "
-            f"{args.dt * 1e3:g} ms; {world.size} rank(s), {k} per run"
+            f"VANS, {args.law}, kernel {args.kernel}, filter {args.filter:g} d, d(alpha)/dt "
+            f"{args.alpha_rate}, dt {args.dt * 1e3:g} ms; {world.size} rank(s), {k} per run"
         )
         print(
             f"{'U/U_mf':>6} {'U mm/s':>7} {'dp Pa':>8} {'weight Pa':>9} {'dp/weight':>9} "
-            f"{'height mm':>9} {'alpha':>6} {'inside':>6} {'RZ alpha':>8} {'s':>6}"
+            f"{'inside':>6} {'height mm':>9} {'alpha':>6} {'inside':>6} {'RZ alpha':>8} "
+            f"{'s':>6}"
         )
         for r in rows:
             print(
                 f"{r['u_over_umf']:6.2f} {r['U'] * 1e3:7.2f} {r['dp']:8.2f} {r['weight']:9.2f} "
-                f"{r['dp'] / r['weight']:9.4f} {r['height'] * 1e3:9.2f} {r['alpha']:6.3f} "
-                f"{r['porosity']:6.3f} {r['alpha_rz']:8.3f} {r['seconds']:6.0f}"
+                f"{r['dp'] / r['weight']:9.4f} {r['grad'] / r['grad_weight']:6.3f} "
+                f"{r['height'] * 1e3:9.2f} {r['alpha']:6.3f} {r['porosity']:6.3f} "
+                f"{r['alpha_rz']:8.3f} {r['seconds']:6.0f}"
             )
         print(
-            "alpha: from the bed's height (95th percentile of the centres + d/2); inside: "
-            "the exact porosity between 2 d above the distributor and 3 d below the top"
+            "dp/weight inside: the pressure gradient over the buoyant weight per volume, "
+            "both between 2 d above the distributor and 3 d below the top; alpha: from the "
+            "bed's height (95th percentile of the centres + d/2); inside: the exact porosity "
+            "there"
         )
         u0 = wen_yu_umf()
         if np.isfinite(umf):
             print(
-                f"U_mf from the packed rows' Ergun fit and the weight: {umf * 1e3:.2f} mm/s; "
-                f"Ergun at the settled bed's porosity inside it ({eps:.3f}): "
-                f"{umf_ergun * 1e3:.2f} mm/s ({umf / umf_ergun - 1:+.1%}); at its core's "
-                f"(> 2 d from the walls, {eps_core:.3f}): {ergun_umf(eps_core) * 1e3:.2f} mm/s "
+                f"U_mf inside the bed (the packed rows' Ergun fit of the gradient reaching the "
+                f"weight per volume): {umf * 1e3:.2f} mm/s; Ergun at the settled bed's "
+                f"porosity inside it ({eps:.3f}): {umf_ergun * 1e3:.2f} mm/s "
+                f"({umf / umf_ergun - 1:+.1%}); at its core's (> 2 d from the walls, "
+                f"{eps_core:.3f}): {ergun_umf(eps_core) * 1e3:.2f} mm/s "
                 f"({umf / ergun_umf(eps_core) - 1:+.1%}); Wen-Yu {u0 * 1e3:.2f} mm/s "
                 f"({umf / u0 - 1:+.1%})"
             )
-        plots(rows, umf, out / "fluidized_bed.png", eps)
+        if np.isfinite(umf_bed):
+            print(
+                f"U_mf of the whole bed (its pressure drop reaching its weight, the looser "
+                f"layers at the distributor and the top included): {umf_bed * 1e3:.2f} mm/s "
+                f"({umf_bed / umf_ergun - 1:+.1%} from Ergun's)"
+            )
+        plots(rows, umf, out / "fluidized_bed.png", eps, umf_bed)
         print(f"table: {write_table(out / 'fluidized_bed.csv', rows)}")
         print(
             f"plot: {out / 'fluidized_bed.png'}; per velocity: fields_u*.xdmf (ParaView: u, "

@@ -35,6 +35,26 @@ def test_measured_umf_is_where_the_packed_fit_meets_the_weight():
     assert fb.measured_umf([row(2.0, dp=w)]) != fb.measured_umf([row(2.0, dp=w)])  # NaN
 
 
+def test_measured_umf_inside_the_bed_uses_the_gradient_and_its_weight():
+    """The interior U_mf reads the pressure gradient and the weight per volume, not the
+    whole bed's pressure drop: rows whose gradient follows a U + b U^2 and whose whole
+    pressure drop follows another curve give back the gradient's crossing of its weight
+    (the mean over the packed rows, whose porosity differs a little from run to run)."""
+    a, b = 3.0e5, 6.0e6
+
+    def row(x, gw):
+        u = x * fb.wen_yu_umf()
+        return dict(
+            u_over_umf=x, U=u, dp=7.0 * u, weight=1.0, grad=a * u + b * u * u, grad_weight=gw
+        )
+
+    rows = [row(0.4, 4.0e3), row(0.7, 4.2e3), row(3.0, 4.1e3)]
+    w = 4.1e3  # the packed rows' mean
+    expected = (-a + (a * a + 4 * b * w) ** 0.5) / (2 * b)
+    assert fb.measured_umf(rows, "grad", "grad_weight") == pytest.approx(expected, rel=1e-12)
+    assert fb.measured_umf(rows) == pytest.approx(1.0 / 7.0, rel=1e-12)
+
+
 def test_ergun_umf_balances_the_weight():
     """At Ergun's U_mf the Ergun pressure gradient equals the bed's buoyant weight per
     volume; Wen-Yu's (an Ergun-based correlation for eps_mf about 0.4) is near it."""
