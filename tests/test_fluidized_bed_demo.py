@@ -100,3 +100,24 @@ def test_core_porosity_samples_the_core_only():
     assert expected == pytest.approx(0.511, abs=1e-3)
     assert fb.core_porosity(x, r) == pytest.approx(expected, abs=3e-3)
     assert np.isnan(fb.core_porosity(x[:2] * [0.1, 1, 1], r[:2]))
+
+
+def test_ergun_profile_integrates_ergun_over_the_slabs():
+    """One slab over the whole bed gives Ergun's at the bed's exact porosity; thinner
+    slabs resolve the looser ends, and Ergun's convex resistance makes their sum larger
+    (the resolution effect the frozen-bed table shows)."""
+    import numpy as np
+
+    from fem_dem.coupling.drag import ergun_coefficients
+
+    d = fb.D
+    g = np.meshgrid(np.arange(8) * d + d / 2, np.arange(10) * d + d / 2, np.arange(10) * d + d / 2)
+    x = np.column_stack([a.ravel() for a in g])  # a cubic lattice, 8 layers of 10 x 10
+    r = np.full(len(x), d / 2)
+    U = 5e-3
+    top = 8 * d
+    eps = fb.slab_porosity(x, r, 0.0, top)
+    assert eps == pytest.approx(1 - np.pi / 6, rel=1e-12)
+    a, b = ergun_coefficients(eps, d, fb.MU, fb.RHO_F)
+    assert fb.ergun_profile(x, r, U, top) == pytest.approx((a * U + b * U * U) * top, rel=1e-12)
+    assert fb.ergun_profile(x, r, U, d / 4) > 1.05 * fb.ergun_profile(x, r, U, top)
