@@ -184,6 +184,22 @@ def test_damaged_newest_checkpoint_falls_back_to_the_older(reference, case_file,
     np.testing.assert_array_equal(final_particles(out), final_particles(reference))
 
 
+def test_projection_run_resumed_equals_the_uninterrupted_run(tmp_path):
+    """With the projection scheme, whose velocity preconditioner is kept from step to
+    step: a run stopped at a checkpoint and resumed takes the same steps as the
+    uninterrupted one, to the last digit (each checkpoint makes the running solver
+    forget its kept preconditioners, as the resumed one starts without them)."""
+    case_file = tmp_path / "projection.toml"
+    case_file.write_text(CASE + '\n[fluid]\nscheme = "projection"\n')
+    ref, out = tmp_path / "reference", tmp_path / "resumed"
+    assert main(["run", str(case_file), "--out", str(ref)]) == 0
+    assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.04"]) == 0
+    assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
+    assert "resumed at t = 0.040 s (step 20)" in (out / "run.log").read_text()
+    assert physics(rows(out)) == physics(rows(ref))  # every row, to the last digit
+    np.testing.assert_array_equal(final_particles(out), final_particles(ref))
+
+
 def test_resume_into_another_case_is_refused(reference, case_file, tmp_path, capsys):
     out = tmp_path / "other"
     assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.01"]) == 0

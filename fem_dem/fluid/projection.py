@@ -322,6 +322,13 @@ class ProjectionStep:
         if bcs:
             fpetsc.set_bc(b, bcs)
 
+    def restart(self) -> None:
+        """Forget what the solvers keep from step to step: the velocity preconditioner
+        (and the iteration count its reuse rule compares with) and the pressure matrix's
+        AMG set-up. The next step builds both afresh, as a step created anew does."""
+        self._u_fresh_its = None
+        self._k_state = None
+
     def _k_changed(self) -> bool:
         """Whether ``k`` (time step, BDF weight, resistance fields) changed since the
         pressure matrix was assembled. Collective."""

@@ -400,8 +400,9 @@ class FluidSolver:
     # ------------------------------------------------------------------ restarts
     def state_dict(self) -> dict:
         """This rank's part of the time-stepping state (to continue exactly; with the
-        projection scheme to its solvers' tolerance, as a restored run builds its
-        velocity preconditioner afresh).
+        projection scheme the restored solver builds its preconditioners afresh, so a
+        run continued from here takes the same steps only after ``restart_solvers``, as
+        ``Simulation.checkpoint`` does).
 
         The fields (newest, t^n, t^{n-1}) are there twice:
 
@@ -436,6 +437,15 @@ class FluidSolver:
             fluid_ndofs=self.W.dofmap.index_map.size_global,
         )
         return d
+
+    def restart_solvers(self) -> None:
+        """Forget what the linear solvers keep from step to step (the projection scheme's
+        velocity preconditioner and the pressure's AMG set-up; the coupled scheme keeps
+        nothing): the next step builds them afresh, as a solver restored from
+        ``state_dict`` does, so that a run continued after a checkpoint and one resumed
+        from it take the same steps to the last bit. No communication."""
+        if self._projection is not None:
+            self._projection.restart()
 
     def load_state_dict(self, d: dict) -> None:
         """Continue from ``state_dict()`` of the same case: its cell-wise fields (those of
