@@ -28,7 +28,8 @@ run.
 
     tools/run mpirun -n 2 python3 demos/fluidized_bed.py [--n 2000] [--u 0.4,0.7,3,4]
         [--t-end 0.6] [--dt 0.004] [--law gidaspow] [--kernel ball|centre|overlap]
-        [--filter 0] [--alpha-rate off|on] [--ranks-per-run 1] [--out output/fluidized_bed]
+        [--filter 0] [--alpha-rate off|on] [--frozen] [--ranks-per-run 1]
+        [--out output/fluidized_bed]
 
 ``--u`` is in units of the Wen-Yu minimum fluidization velocity (7.98 mm/s). The ranks
 run different inflows at once (``--ranks-per-run`` ranks share one run; this mesh of
@@ -38,7 +39,8 @@ VANS inlet divides it by the void fraction there). With the ``d(alpha)/dt`` term
 Helmholtz filter over L_s = 2 d (``--filter 2``): the pressure oscillates from step to
 step and grows and beads are thrown out of the bed within 0.2-0.4 s (measured: at 3 and
 2 U_mf with 4 ms steps and no filter, at 0.4 and 0.7 U_mf with L_s = d, at 0.7 U_mf with
-2 ms); without the term the same runs are steady. The filter over 2 d biases the bed's
+2 ms); without the term the unfiltered runs measured are steady (0.7 U_mf to 0.4 s, and
+the four inflows of the table to 0.6 s, with 4 ms steps). The filter over 2 d biases the bed's
 interior porosity upwards (its exponential tail spreads the bed's top into it) and puts
 the interior pressure gradient of the frozen bed 11 % below Ergun's, so the demo runs
 without the term and unfiltered (docs/method.md section 3). ``--frozen`` solves instead
@@ -50,7 +52,8 @@ fluidized_bed.csv, the plot fluidized_bed.png (pressure drop over the weight, wh
 inside, with Ergun's, and bed height against U / U_mf, with the weight, the U_mf and
 Richardson-Zaki), and per velocity fields_u*.xdmf (u, p, void fraction every 0.05 s, for
 ParaView), particles_u*.vtp and snapshot_u*.png (the beads at the end, coloured by their
-vertical speed); the last line says whether the targets were met.
+vertical speed); the last line says whether the targets were met (``--frozen``: its
+table, frozen_bed.csv, and no targets).
 """
 
 from __future__ import annotations
@@ -341,6 +344,10 @@ def frozen(
     from fem_dem.coupling.drag import ergun_coefficients
     from fem_dem.dem import ParticleState
 
+    slab = interior_slab(x0)
+    if slab is None:
+        raise SystemExit("--frozen: the bed is too thin for an interior slab; give more --n")
+    lo, hi = slab
     U = u_over_umf * wen_yu_umf()
     fluid, section = column(comm, U, ramp_time=0.0)
     n = len(x0)
@@ -363,7 +370,9 @@ def frozen(
         if abs(dp - dp_prev) <= 1e-6 * abs(dp):
             break
         dp_prev = dp
-    lo, hi = interior_slab(x0)
+    else:
+        if comm.rank == 0:
+            print(f"warning: U = {U * 1e3:.2f} mm/s: no fixed point within 30 iterations")
     eps = slab_porosity(x0, st.r, lo, hi)
     a, b = ergun_coefficients(eps, D, MU, RHO_F)
     inside = (x0[:, 0] > lo) & (x0[:, 0] < hi)
@@ -605,7 +614,7 @@ def main() -> None:
         )
         print(
             f"{'U/U_mf':>6} {'U mm/s':>7} {'dp Pa':>8} {'weight Pa':>9} {'dp/weight':>9} "
-            f"{'inside':>6} {'height mm':>9} {'alpha':>6} {'inside':>6} {'RZ alpha':>8} "
+            f"{'grad/w':>6} {'height mm':>9} {'alpha':>6} {'inside':>6} {'RZ alpha':>8} "
             f"{'s':>6}"
         )
         for r in rows:
@@ -616,7 +625,7 @@ def main() -> None:
                 f"{r['alpha_rz']:8.3f} {r['seconds']:6.0f}"
             )
         print(
-            "dp/weight inside: the pressure gradient over the buoyant weight per volume, "
+            "grad/w: the pressure gradient over the buoyant weight per volume, "
             "both between 2 d above the distributor and 3 d below the top; alpha: from the "
             "bed's height (95th percentile of the centres + d/2); inside: the exact porosity "
             "there"
@@ -652,7 +661,9 @@ def main() -> None:
     )
     if not fluidized:
         misses.append(f"no row above 1.2 U_mf ({u_fl * 1e3:.2f} mm/s): the weight is untested")
-    if np.isfinite(umf) and not abs(umf / umf_ergun - 1) <= 0.10:  # NaN: a bed too thin
+    if not np.isfinite(umf):
+        misses.append("U_mf not measured: no packed row (--u below 1), or a bed too thin")
+    elif not abs(umf / umf_ergun - 1) <= 0.10:
         misses.append(f"U_mf {umf / umf_ergun - 1:+.1%} from Ergun's (target 10 %)")
     report_targets(misses, world, f"fluidized rows within {100 * worst:.1f} % of the weight")
 

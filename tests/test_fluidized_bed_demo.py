@@ -48,7 +48,7 @@ def test_measured_umf_inside_the_bed_uses_the_gradient_and_its_weight():
             u_over_umf=x, U=u, dp=7.0 * u, weight=1.0, grad=a * u + b * u * u, grad_weight=gw
         )
 
-    rows = [row(0.4, 4.0e3), row(0.7, 4.2e3), row(3.0, 4.1e3)]
+    rows = [row(0.4, 4.0e3), row(0.7, 4.2e3), row(3.0, 9.0e3)]  # the fluidized row unused
     w = 4.1e3  # the packed rows' mean
     expected = (-a + (a * a + 4 * b * w) ** 0.5) / (2 * b)
     assert fb.measured_umf(rows, "grad", "grad_weight") == pytest.approx(expected, rel=1e-12)
@@ -104,8 +104,9 @@ def test_core_porosity_samples_the_core_only():
 
 def test_ergun_profile_integrates_ergun_over_the_slabs():
     """One slab over the whole bed gives Ergun's at the bed's exact porosity; thinner
-    slabs resolve the looser ends, and Ergun's convex resistance makes their sum larger
-    (the resolution effect the frozen-bed table shows)."""
+    slabs resolve the porosity's swing within each lattice layer (about 0.28 to 0.67),
+    and Ergun's convex resistance makes their sum larger (the resolution effect the
+    frozen-bed table shows at the bed's ends)."""
     import numpy as np
 
     from fem_dem.coupling.drag import ergun_coefficients

@@ -64,7 +64,10 @@ class CouplingParameters:
         void_fraction_filter: VANS only: 0, or the length L_s (m) of a Helmholtz filter
             ``phi_s - L_s^2 lap phi_s = phi`` (P1, natural boundary condition: the solid
             volume is kept) applied to the spread solid fraction before it becomes the
-            fluid's void fraction; about 2 d smooths a fluidized bed's void fraction.
+            fluid's void fraction; about 2 d smooths a fluidized bed's void fraction
+            enough to keep the ``d(alpha)/dt`` term stable, but its exponential tail
+            spreads a bed's top into its interior (on the fluidized-bed demo's 18 d bed,
+            the interior gradient 11 % below Ergun's: docs/method.md section 3).
         projection_order: quadrature order of the particle volume in the 3D solid
             fraction (2D overlaps are exact; at least 2 in 3D).
         min_void_fraction: lower bound of the local void fraction a dense closure sees

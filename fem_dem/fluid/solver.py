@@ -506,6 +506,7 @@ class FluidSolver:
         self.n_steps = int(d["fluid_n_steps"])
         dtp = float(d["fluid_dt_prev"])
         self._dt_prev = None if np.isnan(dtp) else dtp
+        self.restart_solvers()  # a solver that has stepped before starts afresh too
 
     # ------------------------------------------------------------- assembling
     def _pressure_nullspace(self, A):
