@@ -1,9 +1,16 @@
 """Unresolved settling: one particle in a closed water-filled box, coupled two ways
-(Brinkman method, drag law + drag reaction as point forces), against the drag-law ODE.
+(Brinkman method, drag law + drag reaction as point forces; or VANS), against the
+drag-law ODE.
 
     tools/run python3 demos/settling_unresolved.py            # the table of the note
     tools/run python3 demos/settling_unresolved.py --quick    # 2D only, seconds
     tools/run python3 demos/settling_unresolved.py --smoothing  # the Ls rows only
+    tools/run python3 demos/settling_unresolved.py --method vans  # the same in VANS
+
+``--method vans``: the VANS liquid and coupling, the particle spread over the cells by
+its exact overlaps (``void_fraction_kernel="overlap"``; at these d/h, the cell that
+holds it), its drag's reaction the semi-implicit exchange of that cell; the point-force
+rows only (``--smoothing`` is the Brinkman method's ball of the drag).
 
 For each case (dimension, particle density, diameter d, cells per box side) it prints
 d/h, the drag-law terminal velocity v_t, the coupled speed relative to the ODE's at
@@ -80,9 +87,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2D cases only")
     ap.add_argument("--smoothing", action="store_true", help="the smoothing-length cases only")
-    ap.add_argument("--out", default="output/settling_unresolved.csv")
+    ap.add_argument("--method", default="brinkman", choices=["brinkman", "vans"])
+    ap.add_argument("--out", default=None, help="default output/settling_unresolved[_vans].csv")
     args = ap.parse_args()
-    cases = CASES_2D if args.quick else CASES_2D + CASES_3D + CASES_SMOOTH
+    vans = args.method == "vans"
+    if vans and args.smoothing:
+        raise SystemExit("--smoothing is the Brinkman method's ball of the drag: not with vans")
+    out = args.out or f"output/settling_unresolved{'_vans' if vans else ''}.csv"
+    cases = CASES_2D if args.quick else CASES_2D + CASES_3D + ([] if vans else CASES_SMOOTH)
     if args.smoothing:
         cases = CASES_SMOOTH
     comm = MPI.COMM_WORLD
@@ -90,7 +102,8 @@ def main() -> None:
     head = f"{'dim':>3} {'rho_p':>6} {'d mm':>6} {'n':>3} {'Ls mm':>5} {'d/h':>7} {'v_t m/s':>9}"
     head += f" {'4 tau':>8} {'8 tau':>8} {'16 tau':>8} {'pass':>5} {'time s':>7}"
     if comm.rank == 0:
-        print("one particle settling in a closed water box: coupled speed / ODE speed - 1")
+        how = "VANS" if vans else "Brinkman method, point forces"
+        print(f"one particle settling in a closed water box ({how}): coupled / ODE speed - 1")
         print(head)
         print("-" * len(head))
     for dim, rho, d, n, L, Ls in cases:
@@ -102,7 +115,11 @@ def main() -> None:
             n_cells=n,
             box_size=L,
             n_tau=16,
-            coupling=CouplingParameters(smoothing_length=Ls),
+            coupling=(
+                CouplingParameters(unresolved_sink="vans", void_fraction_kernel="overlap")
+                if vans
+                else CouplingParameters(smoothing_length=Ls)
+            ),
             comm=comm,
         )
         el = time.perf_counter() - t0
@@ -125,7 +142,7 @@ def main() -> None:
                 flush=True,
             )
     if comm.rank == 0:
-        out = write_table(args.out, rows)
+        out = write_table(out, rows)
         print("pass: speed at 8 tau within 2 % of v_t; (in brackets): informative, d/h beyond")
         print("the regime of 2 % (the known self-induced excess)")
         print(f"wrote {out}")

@@ -29,7 +29,7 @@ from fem_dem.coupling import Simulation
 from fem_dem.coupling.drag import check_law, drag_coefficient
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.dem import DEM, Material, ParticleState
-from fem_dem.fluid import FluidParameters, FluidSolver, Wall
+from fem_dem.fluid import FluidParameters, FluidSolver, VANSSolver, Wall
 from fem_dem.mesh import Tags, box, rectangle
 
 __all__ = ["SettlingResult", "drag_law_ode", "run_settling", "terminal_velocity"]
@@ -114,7 +114,8 @@ def run_settling(
 ) -> SettlingResult:
     """Release one particle at rest at the centre of a closed box of side ``box_size``
     (``n_cells`` per side) and couple for ``n_tau`` response times. These defaults are
-    ``fem-dem settle``'s; ``coupling``: CouplingParameters (None: the defaults).
+    ``fem-dem settle``'s; ``coupling``: CouplingParameters (None: the defaults; with
+    ``unresolved_sink="vans"`` the liquid is a ``VANSSolver``).
 
     Bad values raise ValueError/TypeError naming the argument before anything is
     built, and so does a run long enough for the particle to reach the floor (the box
@@ -181,7 +182,9 @@ def run_settling(
     else:
         tm = box(comm, (0, 0, 0), (L, L, L), (n_cells,) * 3)
     walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
-    fluid = FluidSolver(tm, walls, FluidParameters(rho=rho_f, mu=mu))
+    # the VANS coupling (unresolved_sink = "vans") needs the VANS liquid
+    solver = VANSSolver if coupling.unresolved_sink == "vans" else FluidSolver
+    fluid = solver(tm, walls, FluidParameters(rho=rho_f, mu=mu))
     state = ParticleState(
         x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim
     )

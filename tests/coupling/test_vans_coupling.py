@@ -217,3 +217,18 @@ def test_vans_settling_two_ranks_equal_serial():
     _, v_par, *_ = settle_vans(2, n_tau=2.0, comm=MPI.COMM_WORLD)
     _, v_ser, *_ = settle_vans(2, n_tau=2.0, comm=MPI.COMM_SELF)
     np.testing.assert_allclose(v_par, v_ser, rtol=1e-8)
+
+
+@pytest.mark.validation
+def test_vans_settling_self_induced_excess_stays_small():
+    """The settling disk at d/h = 0.028 (2D, 16 cells over 80 mm), where the Brinkman
+    method's point forces give +12 % over the terminal velocity at 8 response times: in
+    VANS, whose exchange spreads the reaction over the cell and is implicit in u, the
+    excess is +1.0 % (demos/settling_unresolved.py --method vans); within 2 %."""
+    from fem_dem.cases.settling import run_settling
+
+    cp = CouplingParameters(unresolved_sink="vans", void_fraction_kernel="overlap")
+    r = run_settling(dim=2, d=2e-4, rho_p=2500.0, n_cells=16, box_size=0.08, n_tau=8, coupling=cp)
+    assert r.d_over_h == pytest.approx(0.0283, abs=1e-4)
+    v8 = float(np.interp(8 * r.tau, r.t, r.v))
+    assert v8 == pytest.approx(r.v_terminal, rel=0.02)
