@@ -158,6 +158,15 @@ def _material():
     return Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)
 
 
+def beads(x: np.ndarray):
+    """The beads at the centres ``x`` (a copy), at rest: the DEM's state."""
+    from fem_dem.dem import ParticleState
+
+    x = np.array(x, dtype=float)
+    z = np.zeros_like(x)
+    return ParticleState(x=x, v=z, w=z.copy(), r=np.full(len(x), D / 2), rho=RHO_P, type=0, dim=3)
+
+
 def _substeps(dt: float) -> int:
     from fem_dem.dem import rayleigh_time
 
@@ -168,12 +177,9 @@ def settled_bed(n: int, dt: float = 2e-3, seed: int = 1) -> np.ndarray:
     """The loose lattice of ``initial_bed`` let settle in the column under its buoyant
     weight by the DEM alone (the same contacts and sub-steps, no liquid), until every
     bead is at rest (below 1 mm/s), so that each run starts from the same packed bed."""
-    from fem_dem.dem import DEM, ParticleState
+    from fem_dem.dem import DEM
 
-    x = initial_bed(n, seed)
-    st = ParticleState(
-        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=3
-    )
+    st = beads(initial_bed(n, seed))
     n_sub = _substeps(dt)
     dem = DEM(
         st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft", fluid_density=RHO_F
@@ -245,14 +251,11 @@ def run(
     (pressure drop across the column and gradient inside the bed, bed height, porosity
     inside), with the outputs in ``out`` (None: none)."""
     from fem_dem.coupling import Simulation
-    from fem_dem.dem import DEM, ParticleState
+    from fem_dem.dem import DEM
 
     U = u_over_umf * wen_yu_umf()
     fluid, section = column(comm, U, alpha_rate)
-    x = (initial_bed(n) if x0 is None else x0).copy()
-    st = ParticleState(
-        x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=np.full(n, D / 2), rho=RHO_P, type=0, dim=3
-    )
+    st = beads(initial_bed(n) if x0 is None else x0)
     n_sub = _substeps(dt)
     dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
     dem.add_box((0, 0, 0), (H, W, W))
@@ -278,10 +281,14 @@ def run(
             # from the distributor (the inlet) to above the bed: the whole bed's drag
             dps.append(section(0.0) - section(H - 0.5 * D))
             heights.append(float(np.percentile(st.x[:, 0], 95)) + D / 2)
-            porosities.append(interior_porosity(st.x, st.r))
-            slab = interior_slab(st.x)  # and the pressure gradient inside the bed
-            lo, hi = slab if slab else (np.nan, np.nan)
-            grads.append((section(lo) - section(hi)) / (hi - lo) if slab else np.nan)
+            slab = interior_slab(st.x)  # its porosity and the pressure gradient there
+            if slab is None:  # a bed too thin for an interior
+                porosities.append(np.nan)
+                grads.append(np.nan)
+            else:
+                lo, hi = slab
+                porosities.append(slab_porosity(st.x, st.r, lo, hi))
+                grads.append((section(lo) - section(hi)) / (hi - lo))
     if fields is not None:
         fields.close()
         if comm.rank == 0:
@@ -310,18 +317,24 @@ def run(
     )
 
 
+def ergun_gradient(eps: float, U):
+    """Ergun's pressure gradient (Pa/m) at porosity ``eps`` and superficial velocity U
+    (a number or an array)."""
+    from fem_dem.coupling.drag import ergun_coefficients
+
+    a, b = ergun_coefficients(eps, D, MU, RHO_F)
+    return a * U + b * U * U
+
+
 def ergun_profile(x: np.ndarray, r: np.ndarray, U: float, dz: float) -> float:
     """Ergun's pressure drop across the bed at superficial velocity U, integrated over its
     porosity profile: the exact porosity of slabs dz thick from the distributor up."""
-    from fem_dem.coupling.drag import ergun_coefficients
-
     top = float(np.max(x[:, 0] + r))
     dp = 0.0
     for lo in np.arange(0.0, top, dz):
         eps = slab_porosity(x, r, lo, lo + dz)
         if eps < 1.0:
-            a, b = ergun_coefficients(eps, D, MU, RHO_F)
-            dp += (a * U + b * U * U) * dz
+            dp += ergun_gradient(eps, U) * dz
     return dp
 
 
@@ -341,8 +354,6 @@ def frozen(
     cells of 2.5 d can see); the mean void fraction the beads inside see against the
     exact porosity there."""
     from fem_dem.coupling import HydrodynamicForces, ParticleProbe, SolidProjector
-    from fem_dem.coupling.drag import ergun_coefficients
-    from fem_dem.dem import ParticleState
 
     slab = interior_slab(x0)
     if slab is None:
@@ -350,11 +361,7 @@ def frozen(
     lo, hi = slab
     U = u_over_umf * wen_yu_umf()
     fluid, section = column(comm, U, ramp_time=0.0)
-    n = len(x0)
-    st = ParticleState(
-        x=x0.copy(), v=np.zeros_like(x0), w=np.zeros_like(x0), r=np.full(n, D / 2),
-        rho=RHO_P, type=0, dim=3,
-    )  # fmt: skip
+    st = beads(x0)
     cp = coupling(kernel, filter_length, law)
     projector = SolidProjector(fluid.mesh, order=cp.projection_order)
     forces = HydrodynamicForces(fluid, projector, ParticleProbe(fluid), cp)
@@ -374,13 +381,12 @@ def frozen(
         if comm.rank == 0:
             print(f"warning: U = {U * 1e3:.2f} mm/s: no fixed point within 30 iterations")
     eps = slab_porosity(x0, st.r, lo, hi)
-    a, b = ergun_coefficients(eps, D, MU, RHO_F)
     inside = (x0[:, 0] > lo) & (x0[:, 0] < hi)
     return dict(
         u_over_umf=u_over_umf,
         U=U,
         dp_inside=section(lo) - section(hi),
-        ergun_inside=(a * U + b * U * U) * (hi - lo),
+        ergun_inside=ergun_gradient(eps, U) * (hi - lo),
         dp=dp,
         ergun_profile=ergun_profile(x0, st.r, U, D / 4),
         ergun_cells=ergun_profile(x0, st.r, U, H / CELLS[0]),
@@ -465,11 +471,8 @@ def plots(
     ax[0].axhline(1.0, color="k", lw=0.8, label="buoyant weight")
     packed = [r for r in rows if r["u_over_umf"] < 1.0]
     if packed and np.isfinite(eps):
-        from fem_dem.coupling.drag import ergun_coefficients
-
-        a, b = ergun_coefficients(eps, D, MU, RHO_F)
         uu = np.linspace(0.0, ergun_umf(eps), 50)
-        dp = (a * uu + b * uu * uu) * packed[0]["height"] / packed[0]["weight"]
+        dp = ergun_gradient(eps, uu) * packed[0]["height"] / packed[0]["weight"]
         ax[0].plot(uu / u0, dp, "--", color="C2", label=f"Ergun, porosity {eps:.3f}")
     ax[0].axvline(1.0, color="grey", ls=":", label="U_mf, Wen-Yu")
     if np.isfinite(umf):
@@ -497,16 +500,25 @@ def plots(
     plt.close(fig)
 
 
-def frozen_table(args, us, x0, world, comm, groups) -> None:
+def share_out(task, us, world, k: int) -> list[dict]:
+    """``task(u, comm)`` for every inflow ``u``, the ranks in groups of ``k`` (one
+    communicator each) taking them in turn: the rows of all, sorted by U, on every rank.
+    Collective."""
+    groups = world.size // k
+    comm = world.Split(world.rank // k, world.rank)
+    mine = [task(u, comm) for u in us[world.rank // k :: groups]]
+    gathered = world.gather(mine if comm.rank == 0 else [], root=0)
+    rows = sorted((r for part in gathered for r in part), key=lambda r: r["U"]) if gathered else []
+    return world.bcast(rows, root=0)
+
+
+def frozen_table(args, us, x0, world) -> None:
     """``--frozen``: the steady flow through the settled bed ``x0`` held fixed at each
     inflow (the ranks' groups share them out), printed against Ergun's."""
-    k = args.ranks_per_run
     kw = dict(kernel=args.kernel, filter_length=args.filter, law=args.law)
-    mine = [frozen(u, x0, comm, **kw) for u in us[world.rank // k :: groups]]
-    gathered = world.gather(mine if comm.rank == 0 else [], root=0)
+    rows = share_out(lambda u, comm: frozen(u, x0, comm, **kw), us, world, args.ranks_per_run)
     if world.rank != 0:
         return
-    rows = sorted((r for part in gathered for r in part), key=lambda r: r["U"])
     print(
         f"the settled bed of {args.n} beads held fixed, steady VANS, {args.law}, kernel "
         f"{args.kernel}, filter {args.filter:g} d; porosity inside {rows[0]['porosity']:.4f}"
@@ -579,17 +591,12 @@ def main() -> None:
     world.Barrier()
     t0 = time.perf_counter()
     x0 = settled_bed(args.n)  # every run starts from the same packed bed (on every rank)
-    groups = world.size // k
-    comm = world.Split(world.rank // k, world.rank)
     if args.frozen:
-        return frozen_table(args, us, x0, world, comm, groups)
+        return frozen_table(args, us, x0, world)
     kw = dict(dt=args.dt, kernel=args.kernel, filter_length=args.filter, law=args.law)
     kw.update(alpha_rate=args.alpha_rate == "on")
     kw.update(out=out, x0=x0)
-    mine = [run(u, args.n, args.t_end, comm, **kw) for u in us[world.rank // k :: groups]]
-    gathered = world.gather(mine if comm.rank == 0 else [], root=0)
-    rows = sorted((r for part in gathered for r in part), key=lambda r: r["U"]) if gathered else []
-    rows = world.bcast(rows, root=0)
+    rows = share_out(lambda u, comm: run(u, args.n, args.t_end, comm, **kw), us, world, k)
     wall = time.perf_counter() - t0
     # U_mf inside the bed, where the pressure gradient reaches the buoyant weight per
     # volume (the balance Ergun's estimate is made of), and of the whole bed, where the
