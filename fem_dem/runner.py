@@ -390,6 +390,93 @@ def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
     return out
 
 
+def _area_below(ys: np.ndarray, area: np.ndarray, c: float) -> np.ndarray:
+    """The area of each triangle (vertex heights ``ys`` (n, 3), areas ``area``) below
+    the line y = c: exact (piecewise quadratic in c)."""
+    y0, y1, y2 = np.sort(ys, axis=1).T
+    out = np.where(c >= y2, area, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lower = area * (c - y0) ** 2 / ((y2 - y0) * (y1 - y0))
+        upper = area - area * (y2 - c) ** 2 / ((y2 - y0) * (y2 - y1))
+    out = np.where((c > y0) & (c <= y1) & (y1 > y0), lower, out)
+    return np.where((c > y1) & (c < y2), upper, out)
+
+
+def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
+    """An upper bound on the pressure drop between the filter's two sections, from the
+    resistance field ``sigma = chi^eta mu/K + mu/K_f + beta`` (the Brinkman penalty, the
+    filter's Darcy term and the unresolved particles' drag coefficient; in VANS the
+    particles' terms on the superficial flux q = alpha u, ``beta / alpha^2`` in model A;
+    cell means) as it stands: the channel between the sections cut into
+    ``columns`` horizontal strips, each carrying a uniform flux ``U_j`` along x, with a
+    common pressure drop and the inflow's total flux (docs/method.md 7).
+
+    The Darcy flow through a resistance field dissipates the least of all
+    divergence-free fields with its flux; strips of uniform flux are such fields, and
+    the best of them gives ``dp = U H / sum_j (dy_j / r_j)``, ``r_j`` the strip's mean of
+    ``int sigma dx``. For a uniform filter it is Darcy's law exactly; the deposit's
+    bound is the difference with and without the particles' penalty. The liquid going
+    round or between the disks is what the real flow does better than the strips
+    (besides the free liquid's own viscous and inertial losses, which it ignores).
+
+    Returns ``{"dp_bound", "dp_bound_clean", "dp_deposit_bound"}`` (Pa), the same on
+    every rank; {} in 3D, without a filter or without one uniform inlet. Collective."""
+    f = case.filter
+    msh = fluid.mesh
+    inlets = [b for b in case.boundary.values() if b.type == "inlet"]
+    if msh.geometry.dim != 2 or not f.enabled or len(inlets) != 1:
+        return {}
+    if inlets[0].profile != "uniform":
+        return {}
+    info = cs.mesh_info(case)
+    y_lo, y_hi = float(info.lo[1]), float(info.hi[1])
+    x0, x1 = f.x - f.probe_distance, f.x + f.thickness + cs.behind(f)
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local
+    msh.topology.create_connectivity(tdim, 0)
+    from dolfinx.mesh import entities_to_geometry
+
+    g = entities_to_geometry(msh, tdim, np.arange(n, dtype=np.int32))
+    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles
+    area = 0.5 * np.abs(
+        (xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
+        - (xy[:, 2, 0] - xy[:, 0, 0]) * (xy[:, 1, 1] - xy[:, 0, 1])
+    )
+    mid = xy.mean(axis=1)
+    between = (mid[:, 0] > x0) & (mid[:, 0] < x1)
+    p = fluid.params
+
+    def cellwise(fn):  # a DG0 Function's value in each owned cell
+        return fn.x.array[fn.function_space.dofmap.list[:n, 0]]
+
+    sig_f = cellwise(fluid.filter_indicator) * p.mu / p.K_f
+    sig = sig_f + np.clip(cellwise(fluid.chi), 0.0, 1.0) ** p.eta * p.mu / p.K
+    # the unresolved particles' drag, beta_h u (its cell mean, frozen at this state: the
+    # steady flow solves the linear problem with it); in VANS on the interstitial
+    # velocity u = q / alpha and against alpha grad p, so on the flux q it is beta / alpha^2
+    sig = sig - sig_f + cellwise(fluid.exchange_resistance)
+    alpha = getattr(fluid, "alpha", None)
+    if alpha is not None:  # VANS: the filter's law holds on q already (VANSSolver)
+        a = alpha.x.array[alpha.function_space.dofmap.list[:n]].mean(axis=1)  # P1 cell mean
+        sig = sig / (a**2 if fluid.model == "A" else a)
+    sig = sig + sig_f
+    edges = np.linspace(y_lo, y_hi, columns + 1)
+    ys, a = xy[between][:, :, 1], area[between]
+    below = np.array([_area_below(ys, a, c) for c in edges])  # (columns + 1, cells)
+    strip = np.diff(below, axis=0)  # each cell's area in each strip
+    loc = np.stack([strip @ sig[between], strip @ sig_f[between]])
+    tot = np.empty_like(loc)
+    fluid.comm.Allreduce(loc, tot, op=MPI.SUM)
+    dy = np.diff(edges)
+    U = float(inlets[0].velocity)
+    out = {}
+    for key, s_int in (("dp_bound", tot[0]), ("dp_bound_clean", tot[1])):
+        r = s_int / dy  # the strip's mean of int sigma dx (Pa s / m)
+        out[key] = float(U * (y_hi - y_lo) / np.sum(dy / r)) if np.all(r > 0) else math.inf
+    out["dp_deposit_bound"] = out["dp_bound"] - out["dp_bound_clean"]
+    return out
+
+
 # ----------------------------------------------------------------------- writers
 def write_vtp(path: Path, state) -> None:
     """The particles as VTK PolyData (ASCII), written to a temporary file and renamed."""
@@ -1247,6 +1334,9 @@ class Run:
             sim.checkpoint(self.out / "checkpoint")
         if getattr(self, "series", None) is not None:
             self.series.close()
+        bound = {}
+        if self.case.filter.enabled:
+            bound = darcy_column_bound(sim.fluid, self.case)  # collective
         if self.rank0:
             if self.case.output.plots and (self.out / "timeseries.csv").exists():
                 try:
@@ -1260,6 +1350,9 @@ class Run:
                     diag = series_summary(self.out / "timeseries.csv", self.case)
                 except Exception as e:  # the summary is written whatever happens
                     self.log(f"warning: no diagnostics in the summary ({e})", err=True)
+            if bound:
+                diag["dp_darcy_bound_clean"] = bound["dp_bound_clean"]
+                diag["dp_deposit_darcy_bound"] = bound["dp_deposit_bound"]
             summary = {
                 "status": self.status,
                 "exit_code": code,
@@ -1310,6 +1403,17 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
                     txt += f", {d['dp_deposit'] / d['dp_filter_clean']:+.2%}"
             txt += ")"
         lines.append(txt)
+    if d.get("dp_deposit_darcy_bound") is not None:
+        b = d["dp_deposit_darcy_bound"]
+        ratio = (
+            f" (the share is {d['dp_deposit'] / b:.2f} of it)"
+            if d.get("dp_deposit") and b > 0
+            else ""
+        )
+        lines.append(
+            f"  the deposit's Darcy bound        {fmt(b, unit=' Pa')}{ratio}: its penalty "
+            "in strips of uniform flux"
+        )
     if "dp_inlet_outlet" in m:
         lines.append(f"  pressure drop, inlet - outlet    {fmt(m['dp_inlet_outlet'], unit=' Pa')}")
     if "deposited" in f:

@@ -4,14 +4,18 @@ known from geometry."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.dem import DEM, Material, ParticleState
 from fem_dem.runner import deposit_metrics, deposit_region
 
 R, H, XF = 1e-3, 0.04, 0.15  # radius, channel height, filter face
+CASES = Path(__file__).resolve().parents[1] / "demos" / "filter_clogging"
 
 
 def square_block(rows, cols, x_face=XF, y0=0.0):
@@ -88,3 +92,96 @@ def test_deposit_metrics_count_spread_and_what_is_not_deposited(tmp_path):
     assert 0.2 < m["deposit_porosity"] < 1 - np.pi / 4 + 1e-3
     assert m["deposit_porosity_3d"] > m["deposit_porosity"]
     assert deposit_metrics(case, dem, porosity=False)["deposit_porosity"] == ""
+
+
+# ----------------------------------------------------------- the deposit's Darcy bound
+def _blocked_channel(tmp_path, height_fraction, h=1e-3, comm=None):
+    """The filter channel on a coarse mesh, the liquid alone in Stokes flow (linear: the
+    regime of Darcy's minimum-dissipation principle), with and without a penalized block
+    (chi = 1) 5 mm thick against the filter face over the lower ``height_fraction`` of the
+    channel. Returns the measured share of the block, the bound, and the clean values."""
+    from fem_dem.runner import Run, darcy_column_bound
+
+    case, problems = cs.load(
+        CASES / "brinkman_4ml.toml",
+        [
+            f"mesh.h_filter={h!r}",
+            "mesh.fine_width=0.01",
+            "injection.enabled=false",
+            "output.snapshots=false",
+        ],
+    )
+    assert not problems, problems
+    run = Run(case, tmp_path, comm=comm or MPI.COMM_WORLD, quiet=True)
+    sim = run.build()
+    fl = sim.fluid
+    lo, hi = run.probes["dp_filter"]
+
+    def share_of_stokes():
+        fl.solution.x.array[:] = 0.0
+        fl.solve_steady(convection=False)
+        p = fl.p
+        return lo.mean(p) - hi.mean(p)
+
+    clean = share_of_stokes()
+    clean_bound = darcy_column_bound(fl, case)
+    V = fl.chi.function_space
+    msh = fl.mesh
+    n = msh.topology.index_map(2).size_local + msh.topology.index_map(2).num_ghosts
+    from dolfinx.mesh import compute_midpoints
+
+    mid = compute_midpoints(msh, 2, np.arange(n, dtype=np.int32))
+    block = (mid[:, 0] > XF - 5e-3) & (mid[:, 0] < XF) & (mid[:, 1] < height_fraction * H)
+    fl.chi.x.array[V.dofmap.list[:n, 0]] = block.astype(float)
+    with_block = share_of_stokes()
+    bound = darcy_column_bound(fl, case)
+    return with_block - clean, bound, clean, clean_bound
+
+
+def test_darcy_bound_is_exact_for_a_layer_across_the_channel(tmp_path):
+    """A penalized layer over the whole height: the flow through it is one-dimensional,
+    so the strips of uniform flux are the flow itself, and the bound is the layer's
+    pressure drop, mu U L / K = 1106 Pa. The clean filter's bound is Darcy's law
+    mu U t / K_f = 4425 Pa, and the Stokes flow's drop across it agrees. On the case's
+    0.5 mm cells the layer's share is 0.997 of its bound (on 1 mm cells 0.985: the layer
+    is the cells whose midpoints lie in it, and its jagged upstream edge lets the flow
+    shift between strips, which the bound forbids)."""
+    share, bound, clean, cb = _blocked_channel(tmp_path, 1.0, h=5e-4)
+    assert cb["dp_bound_clean"] == pytest.approx(4425.0, rel=1e-9)
+    assert clean == pytest.approx(4425.0, rel=1e-2)
+    b = bound["dp_deposit_bound"]
+    print(f"layer: clean {clean:.2f} Pa, share {share:.1f} Pa, bound {b:.1f} Pa")
+    assert b == pytest.approx(1e-3 * 0.885 * 5e-3 / 4e-9, rel=1e-2)
+    assert b * (1 - 1e-2) < share <= b
+
+
+def test_darcy_bound_holds_when_the_liquid_goes_round(tmp_path):
+    """A penalized block over the lower half of the height: the liquid passes over it,
+    and the block's share stays below the bound (strips of uniform flux cannot turn);
+    the filter (4425 Pa against the block's few hundred) keeps the flux nearly even,
+    so the share is still most of the bound: measured 0.869. The floor asserted, 1 - L/Y
+    = 0.75 for the block's thickness L = 5 mm and height Y = 20 mm, is an estimate, not a
+    bound: the liquid can leave the block sideways only within about one thickness of
+    its free top edge; below that it crosses the whole block."""
+    share, bound, _, _ = _blocked_channel(tmp_path, 0.5)
+    b = bound["dp_deposit_bound"]
+    print(f"half block: share {share:.1f} Pa, bound {b:.1f} Pa ({share / b:.3f})")
+    assert (1 - 5e-3 / 20e-3) * b < share < b
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_darcy_bound_on_two_ranks_equals_one(mpi_tmp_path):
+    """The half-height block on 2 ranks: the bound (the strips' sums gathered over the
+    ranks) and the measured share equal the serial ones (rank 0, COMM_SELF)."""
+    from .conftest import on_rank0
+
+    two = _blocked_channel(mpi_tmp_path / "two", 0.5)
+
+    def check():
+        one = _blocked_channel(mpi_tmp_path / "one", 0.5, comm=MPI.COMM_SELF)
+        assert two[0] == pytest.approx(one[0], rel=1e-8)
+        for k in ("dp_bound", "dp_bound_clean", "dp_deposit_bound"):
+            assert two[1][k] == pytest.approx(one[1][k], rel=1e-12)
+
+    on_rank0(check)

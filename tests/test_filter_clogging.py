@@ -60,6 +60,25 @@ def test_same_case_and_seed_give_the_same_answer_and_no_bead_passes(tmp_path):
 
 
 @pytest.mark.slow
+def test_brinkman_deposit_share_is_most_of_its_darcy_bound(tmp_path):
+    """The Brinkman 4 mL case to 0.7 s (the deposit at rest from about 0.6 s): the
+    deposit's share of the pressure drop (mean over 0.6-0.7 s less the clean filter's)
+    against its Darcy bound (runner.darcy_column_bound: the deposit's penalty in strips
+    of uniform flux, an upper bound by Darcy's minimum-dissipation principle). The
+    share must not exceed the bound (up to the free liquid's own losses, which the
+    clean value takes out), and must be most of it: the study's full runs give 0.82 to
+    0.96. Below one half the liquid would be passing the particles' penalty, not going
+    round the deposit's edges: a leak through the particles."""
+    s = run("brinkman_4ml", tmp_path, ["time.t_end=0.7", "output.mean_window=0.1"])
+    d = s["diagnostics"]
+    ratio = d["dp_deposit"] / d["dp_deposit_darcy_bound"]
+    print(f"share {d['dp_deposit']:.1f} Pa, Darcy bound {d['dp_deposit_darcy_bound']:.1f} Pa")
+    assert d["dp_darcy_bound_clean"] == pytest.approx(4425.0, rel=1e-9)
+    assert int(s["final"]["deposited"]) == 41
+    assert 0.5 < ratio <= 1.0
+
+
+@pytest.mark.slow
 def test_vans_case_runs_past_the_outlet_backflow(tmp_path):
     """The VANS 4 mL case to 0.6 s: the deposit seals the filter's whole height from
     about 0.51 s, and the jets behind it reach the outlet. With the plain traction

@@ -46,6 +46,12 @@ D = 2e-3  # bead diameter (m), as in the case files
 # the mesh study: h_filter of the 4 mL Brinkman case (d/h = 2.7, 4, 6; ratio 1.5), with
 # dt = 2 h (the case's CFL of 1.8 at the filter kept: dt and h refined together)
 MESH_H = (0.75e-3, 0.5e-3, 1e-3 / 3)
+# the mesh study compares the meshes over one window, 1.0-1.5 s, with the deposit at rest
+# (from about 0.6 s): the finest mesh runs to 1.5 s only (7.5 steps of 1 s per step of the
+# 0.5 mm case, 2.25 times its dofs). On the two coarser meshes the means over 1.0-1.5 s and
+# over 4.5-5 s differ by 0.07 and 4.6 Pa of 4861 Pa, the deposit's spread not at all.
+MESH_T_END = 1.5
+MESH_WINDOW = (1.0, 1.5)
 
 
 def case_list(args) -> list[tuple[str, Path, list[str]]]:
@@ -72,7 +78,8 @@ def case_list(args) -> list[tuple[str, Path, list[str]]]:
                 (
                     f"brinkman_4ml_h{h * 1e6:.0f}um",
                     HERE / "brinkman_4ml.toml",
-                    [f"mesh.h_filter={h!r}", f"time.dt={2 * h!r}"],
+                    [f"mesh.h_filter={h!r}", f"time.dt={2 * h!r}"]
+                    + ([f"time.t_end={MESH_T_END!r}"] if h < 0.5e-3 else []),
                 )
             )
     return cases
@@ -113,6 +120,36 @@ def run_case(name, case, sets, args) -> int:
         cmd = ["mpirun", "-n", str(args.ranks), *cmd]
     print(f"study: {name}: {' '.join(cmd)}", flush=True)
     return subprocess.call(cmd, cwd=ROOT)
+
+
+def darcy_bound_of(out: Path) -> float | None:
+    """The deposit's Darcy bound (``runner.darcy_column_bound``) of a run that
+    finished before the summary carried it: from the state of its last checkpoint (the
+    run's end), written into its summary's diagnostics."""
+    from fem_dem import case as cs
+    from fem_dem.runner import Run, darcy_column_bound, restore_newest_valid
+
+    s = out / "summary.json"
+    d = json.loads(s.read_text())
+    diag = d.setdefault("diagnostics", {})
+    if "dp_deposit_darcy_bound" in diag:
+        return diag["dp_deposit_darcy_bound"]
+    if not (out / "checkpoint").exists():
+        return None
+    case, problems = cs.load(out / "case.toml", [])
+    if problems:
+        return None
+    run = Run(case, out, quiet=True)
+    sim = run.build()
+    t = restore_newest_valid(sim, out / "checkpoint", print)
+    if abs(t - d["t"]) > 1e-6:
+        return None  # the checkpoint is not the run's end
+    sim.forces.prepare(sim.dem.state, None)  # the particles' penalty, as a step makes it
+    b = darcy_column_bound(sim.fluid, case)
+    diag["dp_darcy_bound_clean"] = b["dp_bound_clean"]
+    diag["dp_deposit_darcy_bound"] = b["dp_deposit_bound"]
+    s.write_text(json.dumps(d, indent=1, default=str))
+    return b["dp_deposit_bound"]
 
 
 # ------------------------------------------------------------------------ the table
@@ -157,6 +194,14 @@ def row_of(name: str, out: Path) -> dict | None:
         "ranks": d["ranks"],
         "status": d["status"],
     }
+    # the deposit's share against its Darcy bound (an upper bound: the resistance field
+    # in strips of uniform flux; runner.darcy_column_bound)
+    bound = diag.get("dp_deposit_darcy_bound")
+    if bound is None and d["status"] == "finished":
+        bound = darcy_bound_of(out)
+    r["dp_deposit_bound_Pa"] = bound
+    if bound and r["dp_deposit_Pa"] is not None:
+        r["dp_deposit_over_bound"] = r["dp_deposit_Pa"] / bound
     # the deposit's pressure drop against Kozeny-Carman (viscous) and Ergun (viscous and
     # inertial) for a uniform layer of the same beads, porosity (3D equivalent) and solid
     # volume spread over the channel height
@@ -188,6 +233,7 @@ COLUMNS = [
     ("t_s", "t s", "{:.2f}"),
     ("dp_Pa", "dp Pa", "{:.0f}"),
     ("dp_deposit_Pa", "deposit dp Pa", "{:.0f}"),
+    ("dp_deposit_over_bound", "dp/Darcy bound", "{:.2f}"),
     ("dp_deposit_over_kc", "dp/KC layer", "{:.2f}"),
     ("dp_deposit_over_ergun", "dp/Ergun layer", "{:.2f}"),
     ("deposit_x_mm", "x mm", "{:.1f}"),
@@ -284,43 +330,87 @@ def plots(rows: list[dict], out: Path) -> None:
     plt.close("all")
 
 
+def window_of(out: Path, row: dict, t0: float, t1: float) -> dict | None:
+    """The mesh study's quantities of one run over the window (t0, t1]: the mean pressure
+    drop, its deposit share, the deposit's spread and count at t1, and the clean filter's
+    pressure drop (before the first injection: deterministic, unlike the deposit)."""
+    data = np.genfromtxt(out / row["case"] / "timeseries.csv", delimiter=",", names=True)
+    t = data["t"]
+    if t[-1] < t1 - 1e-9:
+        return None
+    inside = (t > t0 + 1e-9) & (t <= t1 + 1e-9)
+    last = np.nonzero(t <= t1 + 1e-9)[0][-1]
+    dp = float(np.mean(data["dp_filter"][inside]))
+    clean = row["dp_clean_Pa"]
+    return {
+        "h_filter_mm": row["h_filter_mm"],
+        "dp_clean_Pa": clean,
+        "dp_Pa": dp,
+        "dp_deposit_Pa": dp - clean if clean is not None else None,
+        "deposit_x_mm": float(data["deposit_x"][last]) * 1e3,
+        "deposit_y_mm": float(data["deposit_y"][last]) * 1e3,
+        "deposited": int(data["deposited"][last]),
+    }
+
+
+def observed_order(f1: float, f2: float, f3: float, ratio: float = 1.5) -> tuple[float, str]:
+    """Richardson's observed order from three meshes (coarse, medium, fine) refined by a
+    constant ratio, and a word on it: an order needs differences of one sign that shrink."""
+    e1, e2 = f1 - f2, f2 - f3
+    if e2 == 0 or e1 == 0 or (e1 > 0) != (e2 > 0):
+        return math.nan, "differences change sign: not in the asymptotic range (or noise)"
+    q = e1 / e2
+    p = math.log(q) / math.log(ratio)
+    return p, "converging" if q > 1 else "differences grow: not converging"
+
+
 def mesh_study(rows: list[dict], out: Path) -> list[str]:
-    """Pressure drop and deposit spread against h, and the observed order from the
-    three meshes (a constant ratio of 1.5)."""
+    """Pressure drop and deposit spread against h over the window MESH_WINDOW, and the
+    observed order from the three meshes (a constant ratio of 1.5)."""
     rs = sorted(
         (r for r in rows if r["case"].startswith("brinkman_4ml") and r["contacts"] == "nonsmooth"),
         key=lambda r: -r["h_filter_mm"],
     )
-    hs = [r["h_filter_mm"] for r in rs]
-    if not all(any(abs(h - hh * 1e3) < 1e-6 for h in hs) for hh in MESH_H):
+    rs = [r for r in rs if any(abs(r["h_filter_mm"] - hh * 1e3) < 1e-6 for hh in MESH_H)]
+    if len(rs) != len(MESH_H):
         return []
-    lines = ["mesh study (4 mL, Brinkman): h mm, dp Pa, deposit dp Pa, x mm, y mm"]
-    for r in rs:
+    t0, t1 = MESH_WINDOW
+    ws = [window_of(out, r, t0, t1) for r in rs]
+    if any(w is None for w in ws):
+        return [f"mesh study: not every mesh has run to {t1:g} s yet"]
+    lines = [
+        f"mesh study (4 mL, Brinkman; means over {t0:g}-{t1:g} s, the deposit at t = {t1:g} s):",
+        "  h mm    clean dp Pa   dp Pa     deposit dp Pa   x mm   y mm   deposited",
+    ]
+    for w in ws:
         lines.append(
-            f"  {r['h_filter_mm']:.3f}  {fmt(r['dp_Pa'], '{:.1f}')}  "
-            f"{fmt(r['dp_deposit_Pa'], '{:.1f}')}  "
-            f"{fmt(r['deposit_x_mm'], '{:.1f}')}  {fmt(r['deposit_y_mm'], '{:.1f}')}"
+            f"  {w['h_filter_mm']:.3f}   {fmt(w['dp_clean_Pa'], '{:9.2f}')}   "
+            f"{w['dp_Pa']:8.2f}   {fmt(w['dp_deposit_Pa'], '{:8.2f}')}        "
+            f"{w['deposit_x_mm']:5.1f}  {w['deposit_y_mm']:5.1f}  {w['deposited']}"
         )
-    for key in ("dp_Pa", "dp_deposit_Pa", "deposit_x_mm"):
-        f1, f2, f3 = (r[key] for r in rs)  # coarse, medium, fine
-        if None in (f1, f2, f3) or f2 == f3:
+    for key in ("dp_clean_Pa", "dp_Pa", "dp_deposit_Pa", "deposit_x_mm", "deposit_y_mm"):
+        f = [w[key] for w in ws]
+        if None in f:
             continue
-        q = (f1 - f2) / (f2 - f3)
-        order = math.log(q) / math.log(1.5) if q > 0 else math.nan
+        p, word = observed_order(*f)
         lines.append(
-            f"  observed order of {key}: {order:.2f} (differences {f1 - f2:+.3g}, {f2 - f3:+.3g})"
+            f"  observed order of {key}: {fmt(p, '{:.2f}')} "
+            f"(differences {f[0] - f[1]:+.3g}, {f[1] - f[2]:+.3g}; {word})"
         )
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    hs = [w["h_filter_mm"] for w in ws]
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(hs, [r["dp_Pa"] for r in rs], "o-")
-    ax[0].set_ylabel("pressure drop (Pa)")
-    ax[1].plot(hs, [r["deposit_x_mm"] for r in rs], "o-", label="x")
-    ax[1].plot(hs, [r["deposit_y_mm"] for r in rs], "s-", label="y")
-    ax[1].set_ylabel("deposit spread (mm)")
+    ax[0].plot(hs, [w["dp_Pa"] for w in ws], "o-", label=f"with the deposit ({t0:g}-{t1:g} s)")
+    ax[0].plot(hs, [w["dp_clean_Pa"] for w in ws], "s--", label="clean filter")
+    ax[0].set_ylabel("pressure drop, filter + deposit (Pa)")
+    ax[0].legend()
+    ax[1].plot(hs, [w["deposit_x_mm"] for w in ws], "o-", label="x")
+    ax[1].plot(hs, [w["deposit_y_mm"] for w in ws], "s-", label="y")
+    ax[1].set_ylabel(f"deposit spread at {t1:g} s (mm)")
     ax[1].legend()
     for a in ax:
         a.set_xlabel("h at the filter (mm)")

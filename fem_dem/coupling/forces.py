@@ -445,13 +445,49 @@ class HydrodynamicForces:
             self._p1.x.array[:] = vec.array / self._lumped
         return self._p1.x.array
 
+    def _filter_band(self):
+        """The filter zone as the slab ``(x0, x1)`` its cells span along x (the same on
+        every rank), and each owned cell's midpoint x; (None, None) without a filter.
+        Collective."""
+        if not hasattr(self, "_band"):
+            s = self.solver
+            msh = s.mesh
+            tdim = msh.topology.dim
+            n = self.projector.loc.num_owned
+            ind = s.filter_indicator
+            in_band = ind.x.array[ind.function_space.dofmap.list[:n, 0]] > 0.5
+            from dolfinx.mesh import compute_midpoints, entities_to_geometry
+
+            cells = np.arange(n, dtype=np.int32)
+            xv = np.zeros(0)
+            if in_band.any():  # (entities_to_geometry of no cell divides by zero)
+                xv = msh.geometry.x[entities_to_geometry(msh, tdim, cells[in_band])][..., 0]
+            lo = s.comm.allreduce(float(xv.min()) if xv.size else np.inf, op=MPI.MIN)
+            hi = s.comm.allreduce(float(xv.max()) if xv.size else -np.inf, op=MPI.MAX)
+            mid = compute_midpoints(msh, tdim, cells)[:, 0]
+            self._band = ((lo, hi), mid) if lo < hi else (None, None)
+        return self._band
+
     def _ball_kernel(self, state, idx) -> BallKernel:
         """The balls of radius L around the particles ``idx`` on the owned cells (exact
-        overlaps in 2D, the projector's quadrature in 3D). Collective."""
+        overlaps in 2D, the projector's quadrature in 3D). With a filter, a ball stops at
+        it: the cells of the filter zone and those beyond it, seen from the particle's
+        centre, are left out (the filter is a solid for the particles: spread into it,
+        their volume would be a void fraction below 1 inside the filter, where its Darcy
+        term then acts on the interstitial velocity and resists more than Darcy's law),
+        as the mesh's boundary cuts the ball at a wall. Collective."""
         balls = _Subset(state, idx)
         balls.r = np.full(len(idx), self.smoothing_length)
         offs, cells, vols = self._ball_projector.overlaps(balls, np.arange(len(idx)))
         pid = np.repeat(np.arange(len(idx)), np.diff(offs))
+        band, mid = self._filter_band()
+        if band is not None and len(cells):
+            x0, x1 = band
+            xc, xm = state.x[np.asarray(idx)[pid], 0], mid[cells]
+            beyond = np.where(  # the filter's cells, and those across it
+                xc <= x0, xm > x0, np.where(xc >= x1, xm < x1, (xm > x0) & (xm < x1))
+            )
+            pid, cells, vols = pid[~beyond], cells[~beyond], vols[~beyond]
         loc = np.bincount(pid, weights=vols, minlength=len(idx))
         tot = np.empty_like(loc)
         self.solver.comm.Allreduce(loc, tot, op=MPI.SUM)

@@ -20,6 +20,7 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.fluid.solver import FluidSolver
+from forms.navier_stokes import brinkman_resistance, darcy_resistance
 from forms.vans import vans_residual
 
 __all__ = ["VANSSolver"]
@@ -80,6 +81,15 @@ class VANSSolver(FluidSolver):
             ufl.as_vector([self.alpha] * gdim), self.V.element.interpolation_points()
         )
         self.mass_source = mass_source
+        # The filter's Darcy law holds on the superficial flux q = alpha u, whatever void
+        # fraction the particles' kernel leaves at the filter's face: grad p = -mu/K_f q.
+        # Against model A's -alpha grad p that is the force alpha^2 mu/K_f u per unit
+        # volume (model B, -grad p: alpha mu/K_f u); alpha = 1 gives forms.navier_stokes's.
+        w = self.alpha**2 if model == "A" else self.alpha
+        self.sigma = brinkman_resistance(
+            self.chi, self.eta, self.mu, self.K
+        ) + w * darcy_resistance(self.filter_indicator, self.mu, self.K_f)
+        self.resistance = self.sigma + self.exchange_resistance
 
     def set_void_fraction(self, alpha) -> None:
         """The void fraction of the next step: P1 dof values (local, with ghosts), a
