@@ -402,25 +402,93 @@ def _area_below(ys: np.ndarray, area: np.ndarray, c: float) -> np.ndarray:
     return np.where((c > y1) & (c < y2), upper, out)
 
 
+def _cell_means(fluid, expr, n: int) -> np.ndarray:
+    """The exact mean of the UFL scalar ``expr`` over each owned cell (n,), in the cells'
+    order. Collective (the forms are compiled on every rank)."""
+    import ufl
+    from dolfinx import fem
+
+    V0 = fluid.chi.function_space
+    v = ufl.TestFunction(V0)
+    num = fem.assemble_vector(fem.form(expr * v * ufl.dx)).array
+    vol = fem.assemble_vector(fem.form(v * ufl.dx)).array
+    dofs = V0.dofmap.list[:n, 0]
+    return num[dofs] / vol[dofs]
+
+
+def _strip_resistances(fluid, case: cs.Case, columns: int):
+    """Each strip's ``int sigma dx`` summed over this rank's cells between the two
+    sections (with and without the particles' terms), and the strip edges."""
+    from dolfinx.mesh import CellType, entities_to_geometry
+
+    f = case.filter
+    msh = fluid.mesh
+    info = cs.mesh_info(case)
+    y_lo, y_hi = float(info.lo[1]), float(info.hi[1])
+    x0, x1 = f.x - f.probe_distance, f.x + f.thickness + cs.behind(f)
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local
+    g = entities_to_geometry(msh, tdim, np.arange(n, dtype=np.int32))
+    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles
+    area = 0.5 * np.abs(
+        (xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
+        - (xy[:, 2, 0] - xy[:, 0, 0]) * (xy[:, 1, 1] - xy[:, 0, 1])
+    )
+    assert msh.topology.cell_type == CellType.triangle  # checked by the caller
+    between = (xy.mean(axis=1)[:, 0] > x0) & (xy.mean(axis=1)[:, 0] < x1)
+    p = fluid.params
+
+    def cellwise(fn):  # a DG0 Function's value in each owned cell
+        return fn.x.array[fn.function_space.dofmap.list[:n, 0]]
+
+    sig_f = cellwise(fluid.filter_indicator) * p.mu / p.K_f
+    # the penalty, and the unresolved particles' drag beta_h u (its cell mean, frozen at
+    # this state: the steady flow solves the linear problem with it)
+    sig_p = np.clip(cellwise(fluid.chi), 0.0, 1.0) ** p.eta * p.mu / p.K
+    sig_x = cellwise(fluid.exchange_resistance)
+    alpha = getattr(fluid, "alpha", None)
+    if alpha is not None:
+        # VANS: on the interstitial velocity u = q / alpha and against alpha grad p
+        # (model A; grad p in model B), so on the flux q divided by alpha^2 (alpha); the
+        # filter's law holds on q already (VANSSolver)
+        w = _cell_means(fluid, 1.0 / alpha**2 if fluid.model == "A" else 1.0 / alpha, n)
+        sig_p, sig_x = sig_p * w, sig_x * w
+    elif fluid.exchange is not None and getattr(fluid, "pressure_fraction", None) is not None:
+        # the averaged sink's (1 - phi) grad p: the drag on the flux over 1 - phi
+        sig_x = sig_x * _cell_means(fluid, 1.0 / (1.0 - fluid.pressure_fraction), n)
+    sig = sig_f + sig_p + sig_x
+    edges = np.linspace(y_lo, y_hi, columns + 1)
+    ys, a = xy[between][:, :, 1], area[between]
+    below = np.array([_area_below(ys, a, c) for c in edges])  # (columns + 1, cells)
+    strip = np.diff(below, axis=0)  # each cell's area in each strip
+    return np.stack([strip @ sig[between], strip @ sig_f[between]]), edges
+
+
 def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
-    """An upper bound on the pressure drop between the filter's two sections, from the
-    resistance field ``sigma = chi^eta mu/K + mu/K_f + beta`` (the Brinkman penalty, the
-    filter's Darcy term and the unresolved particles' drag coefficient; in VANS the
-    particles' terms on the superficial flux q = alpha u, ``beta / alpha^2`` in model A;
-    cell means) as it stands: the channel between the sections cut into
+    """An upper bound on the Darcy part of the pressure drop between the filter's two
+    sections, from the resistance field as it stands: ``sigma = chi^eta mu/K + mu/K_f +
+    beta`` (the Brinkman penalty, the filter's Darcy term, the unresolved particles' drag
+    coefficient; on the superficial flux: in VANS the particles' terms times the cell
+    mean of ``1/alpha^2``, model A, or ``1/alpha``, model B; with the averaged sink the
+    drag times that of ``1/(1 - phi)``), the channel between the sections cut into
     ``columns`` horizontal strips, each carrying a uniform flux ``U_j`` along x, with a
     common pressure drop and the inflow's total flux (docs/method.md 7).
 
     The Darcy flow through a resistance field dissipates the least of all
     divergence-free fields with its flux; strips of uniform flux are such fields, and
     the best of them gives ``dp = U H / sum_j (dy_j / r_j)``, ``r_j`` the strip's mean of
-    ``int sigma dx``. For a uniform filter it is Darcy's law exactly; the deposit's
-    bound is the difference with and without the particles' penalty. The liquid going
-    round or between the disks is what the real flow does better than the strips
-    (besides the free liquid's own viscous and inertial losses, which it ignores).
+    ``int sigma dx`` (0 if a strip has no resistance at all). For a uniform filter it is
+    Darcy's law exactly; the deposit's bound is the difference with and without the
+    particles' terms. The liquid going round or between the particles is what the real
+    flow does better than the strips; the free liquid's own viscous and inertial losses
+    the bound ignores (the clean filter's value takes them out, as far as the deposit
+    does not change them).
 
     Returns ``{"dp_bound", "dp_bound_clean", "dp_deposit_bound"}`` (Pa), the same on
-    every rank; {} in 3D, without a filter or without one uniform inlet. Collective."""
+    every rank; {} in 3D, on other cells than affine triangles, without a filter or
+    without one uniform inlet, or if a rank failed to compute its part. Collective."""
+    from dolfinx.mesh import CellType
+
     f = case.filter
     msh = fluid.mesh
     inlets = [b for b in case.boundary.values() if b.type == "inlet"]
@@ -428,51 +496,25 @@ def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
         return {}
     if inlets[0].profile != "uniform":
         return {}
-    info = cs.mesh_info(case)
-    y_lo, y_hi = float(info.lo[1]), float(info.hi[1])
-    x0, x1 = f.x - f.probe_distance, f.x + f.thickness + cs.behind(f)
-    tdim = msh.topology.dim
-    n = msh.topology.index_map(tdim).size_local
-    msh.topology.create_connectivity(tdim, 0)
-    from dolfinx.mesh import entities_to_geometry
-
-    g = entities_to_geometry(msh, tdim, np.arange(n, dtype=np.int32))
-    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles
-    area = 0.5 * np.abs(
-        (xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
-        - (xy[:, 2, 0] - xy[:, 0, 0]) * (xy[:, 1, 1] - xy[:, 0, 1])
-    )
-    mid = xy.mean(axis=1)
-    between = (mid[:, 0] > x0) & (mid[:, 0] < x1)
-    p = fluid.params
-
-    def cellwise(fn):  # a DG0 Function's value in each owned cell
-        return fn.x.array[fn.function_space.dofmap.list[:n, 0]]
-
-    sig_f = cellwise(fluid.filter_indicator) * p.mu / p.K_f
-    sig = sig_f + np.clip(cellwise(fluid.chi), 0.0, 1.0) ** p.eta * p.mu / p.K
-    # the unresolved particles' drag, beta_h u (its cell mean, frozen at this state: the
-    # steady flow solves the linear problem with it); in VANS on the interstitial
-    # velocity u = q / alpha and against alpha grad p, so on the flux q it is beta / alpha^2
-    sig = sig - sig_f + cellwise(fluid.exchange_resistance)
-    alpha = getattr(fluid, "alpha", None)
-    if alpha is not None:  # VANS: the filter's law holds on q already (VANSSolver)
-        a = alpha.x.array[alpha.function_space.dofmap.list[:n]].mean(axis=1)  # P1 cell mean
-        sig = sig / (a**2 if fluid.model == "A" else a)
-    sig = sig + sig_f
-    edges = np.linspace(y_lo, y_hi, columns + 1)
-    ys, a = xy[between][:, :, 1], area[between]
-    below = np.array([_area_below(ys, a, c) for c in edges])  # (columns + 1, cells)
-    strip = np.diff(below, axis=0)  # each cell's area in each strip
-    loc = np.stack([strip @ sig[between], strip @ sig_f[between]])
+    if msh.topology.cell_type != CellType.triangle or msh.geometry.cmap.degree != 1:
+        return {}
+    try:
+        loc, edges = _strip_resistances(fluid, case, columns)
+        ok = bool(np.all(np.isfinite(loc)))
+    except Exception:  # every rank learns it below: no rank is left in the Allreduce
+        loc, edges, ok = np.zeros((2, columns)), None, False
+    if not fluid.comm.allreduce(ok, op=MPI.LAND):
+        return {}
     tot = np.empty_like(loc)
     fluid.comm.Allreduce(loc, tot, op=MPI.SUM)
     dy = np.diff(edges)
+    H = float(edges[-1] - edges[0])
     U = float(inlets[0].velocity)
     out = {}
     for key, s_int in (("dp_bound", tot[0]), ("dp_bound_clean", tot[1])):
         r = s_int / dy  # the strip's mean of int sigma dx (Pa s / m)
-        out[key] = float(U * (y_hi - y_lo) / np.sum(dy / r)) if np.all(r > 0) else math.inf
+        # a strip without resistance carries the flow at no cost: the bound is 0
+        out[key] = float(U * H / np.sum(dy / r)) if np.all(r > 0) else 0.0
     out["dp_deposit_bound"] = out["dp_bound"] - out["dp_bound_clean"]
     return out
 
@@ -1335,8 +1377,8 @@ class Run:
         if getattr(self, "series", None) is not None:
             self.series.close()
         bound = {}
-        if self.case.filter.enabled:
-            bound = darcy_column_bound(sim.fluid, self.case)  # collective
+        if checkpoint and self.case.filter.enabled:  # not after a failure: the state may
+            bound = darcy_column_bound(sim.fluid, self.case)  # be broken; collective
         if self.rank0:
             if self.case.output.plots and (self.out / "timeseries.csv").exists():
                 try:
@@ -1411,8 +1453,8 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
             else ""
         )
         lines.append(
-            f"  the deposit's Darcy bound        {fmt(b, unit=' Pa')}{ratio}: its penalty "
-            "in strips of uniform flux"
+            f"  the deposit's Darcy bound        {fmt(b, unit=' Pa')}{ratio}: its "
+            "resistance in strips of uniform flux"
         )
     if "dp_inlet_outlet" in m:
         lines.append(f"  pressure drop, inlet - outlet    {fmt(m['dp_inlet_outlet'], unit=' Pa')}")

@@ -347,6 +347,9 @@ def window_of(out: Path, row: dict, t0: float, t1: float) -> dict | None:
         "dp_clean_Pa": clean,
         "dp_Pa": dp,
         "dp_deposit_Pa": dp - clean if clean is not None else None,
+        "dp_deposit_over_bound": (dp - clean) / row["dp_deposit_bound_Pa"]
+        if clean is not None and row.get("dp_deposit_bound_Pa")
+        else None,
         "deposit_x_mm": float(data["deposit_x"][last]) * 1e3,
         "deposit_y_mm": float(data["deposit_y"][last]) * 1e3,
         "deposited": int(data["deposited"][last]),
@@ -380,15 +383,18 @@ def mesh_study(rows: list[dict], out: Path) -> list[str]:
         return [f"mesh study: not every mesh has run to {t1:g} s yet"]
     lines = [
         f"mesh study (4 mL, Brinkman; means over {t0:g}-{t1:g} s, the deposit at t = {t1:g} s):",
-        "  h mm    clean dp Pa   dp Pa     deposit dp Pa   x mm   y mm   deposited",
+        "  h mm    clean dp Pa   dp Pa     deposit dp Pa   over Darcy bound   x mm   y mm"
+        "   deposited",
     ]
     for w in ws:
         lines.append(
             f"  {w['h_filter_mm']:.3f}   {fmt(w['dp_clean_Pa'], '{:9.2f}')}   "
             f"{w['dp_Pa']:8.2f}   {fmt(w['dp_deposit_Pa'], '{:8.2f}')}        "
+            f"{fmt(w['dp_deposit_over_bound'], '{:6.3f}')}             "
             f"{w['deposit_x_mm']:5.1f}  {w['deposit_y_mm']:5.1f}  {w['deposited']}"
         )
-    for key in ("dp_clean_Pa", "dp_Pa", "dp_deposit_Pa", "deposit_x_mm", "deposit_y_mm"):
+    # (no order for the spread: the deposit's arrangement is chaotic, in steps of a disk)
+    for key in ("dp_clean_Pa", "dp_Pa", "dp_deposit_Pa", "dp_deposit_over_bound"):
         f = [w[key] for w in ws]
         if None in f:
             continue

@@ -392,7 +392,8 @@ class HydrodynamicForces:
             rows = np.repeat(offs[idx] - np.cumsum(lens) + lens, lens) + np.arange(lens.sum())
             cells, vols = cells[rows], vols[rows]
             pid = np.repeat(np.arange(len(idx)), lens)
-        loc = np.bincount(pid, weights=vols, minlength=len(idx))
+        # (float even with no entries on this rank: bincount of nothing is int64)
+        loc = np.bincount(pid, weights=vols, minlength=len(idx)).astype(float)
         tot = np.empty_like(loc)
         comm.Allreduce(loc, tot, op=MPI.SUM)
         inside = tot > 0
@@ -446,9 +447,9 @@ class HydrodynamicForces:
         return self._p1.x.array
 
     def _filter_band(self):
-        """The filter zone as the slab ``(x0, x1)`` its cells span along x (the same on
-        every rank), and each owned cell's midpoint x; (None, None) without a filter.
-        Collective."""
+        """The filter zone: whether each owned cell is in it, the slab ``(m0, m1)`` its
+        cells' midpoints span along x (the same on every rank), and each owned cell's
+        midpoint x; None without a filter. Collective."""
         if not hasattr(self, "_band"):
             s = self.solver
             msh = s.mesh
@@ -456,41 +457,43 @@ class HydrodynamicForces:
             n = self.projector.loc.num_owned
             ind = s.filter_indicator
             in_band = ind.x.array[ind.function_space.dofmap.list[:n, 0]] > 0.5
-            from dolfinx.mesh import compute_midpoints, entities_to_geometry
+            from dolfinx.mesh import compute_midpoints
 
-            cells = np.arange(n, dtype=np.int32)
-            xv = np.zeros(0)
-            if in_band.any():  # (entities_to_geometry of no cell divides by zero)
-                xv = msh.geometry.x[entities_to_geometry(msh, tdim, cells[in_band])][..., 0]
-            lo = s.comm.allreduce(float(xv.min()) if xv.size else np.inf, op=MPI.MIN)
-            hi = s.comm.allreduce(float(xv.max()) if xv.size else -np.inf, op=MPI.MAX)
-            mid = compute_midpoints(msh, tdim, cells)[:, 0]
-            self._band = ((lo, hi), mid) if lo < hi else (None, None)
+            mid = compute_midpoints(msh, tdim, np.arange(n, dtype=np.int32))[:, 0]
+            m = mid[in_band]
+            lo = s.comm.allreduce(float(m.min()) if m.size else np.inf, op=MPI.MIN)
+            hi = s.comm.allreduce(float(m.max()) if m.size else -np.inf, op=MPI.MAX)
+            self._band = (in_band, (lo, hi), mid) if lo <= hi else None
         return self._band
 
     def _ball_kernel(self, state, idx) -> BallKernel:
         """The balls of radius L around the particles ``idx`` on the owned cells (exact
         overlaps in 2D, the projector's quadrature in 3D). With a filter, a ball stops at
-        it: the cells of the filter zone and those beyond it, seen from the particle's
-        centre, are left out (the filter is a solid for the particles: spread into it,
-        their volume would be a void fraction below 1 inside the filter, where its Darcy
-        term then acts on the interstitial velocity and resists more than Darcy's law),
-        as the mesh's boundary cuts the ball at a wall. Collective."""
+        it: the cells of the filter zone, and those beyond it seen from the particle's
+        centre (midpoints past the zone's far side), are left out (the filter is a solid
+        for the particles: spread into it, their volume would be a void fraction below 1
+        inside the filter, where its Darcy term acts on the interstitial velocity), as the
+        mesh's boundary cuts the ball at a wall. A ball with nothing left (a particle in
+        the filter zone) keeps its uncut cells. Collective."""
         balls = _Subset(state, idx)
         balls.r = np.full(len(idx), self.smoothing_length)
         offs, cells, vols = self._ball_projector.overlaps(balls, np.arange(len(idx)))
         pid = np.repeat(np.arange(len(idx)), np.diff(offs))
-        band, mid = self._filter_band()
-        if band is not None and len(cells):
-            x0, x1 = band
+        band = self._filter_band()
+        comm = self.solver.comm
+        if band is not None:
+            in_band, (m0, m1), mid = band
             xc, xm = state.x[np.asarray(idx)[pid], 0], mid[cells]
-            beyond = np.where(  # the filter's cells, and those across it
-                xc <= x0, xm > x0, np.where(xc >= x1, xm < x1, (xm > x0) & (xm < x1))
-            )
-            pid, cells, vols = pid[~beyond], cells[~beyond], vols[~beyond]
-        loc = np.bincount(pid, weights=vols, minlength=len(idx))
+            cut = in_band[cells] | ((xc < m0) & (xm > m1)) | ((xc > m1) & (xm < m0))
+            mine = np.bincount(pid[~cut], weights=vols[~cut], minlength=len(idx)).astype(float)
+            left = np.empty(len(idx))
+            comm.Allreduce(mine, left, op=MPI.SUM)
+            cut &= (left > 0)[pid]  # (an empty ball keeps its cells)
+            pid, cells, vols = pid[~cut], cells[~cut], vols[~cut]
+        # (float even with no entries on this rank: bincount of nothing is int64)
+        loc = np.bincount(pid, weights=vols, minlength=len(idx)).astype(float)
         tot = np.empty_like(loc)
-        self.solver.comm.Allreduce(loc, tot, op=MPI.SUM)
+        comm.Allreduce(loc, tot, op=MPI.SUM)
         inside = tot > 0
         w = vols / np.where(inside, tot, 1.0)[pid]
         return BallKernel(np.asarray(idx), pid, cells, w, inside)

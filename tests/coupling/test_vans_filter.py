@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.dem import ParticleState
@@ -73,3 +74,11 @@ def test_the_filter_is_darcy_on_the_superficial_flux_whatever_the_void_fraction(
     darcy = 1e-3 * 0.885 * T / 1e-10
     assert drops[1.0] == pytest.approx(darcy, rel=1e-2)
     assert drops[0.7] == pytest.approx(darcy, rel=1e-2)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_the_smoothing_ball_stops_at_the_filter_on_two_ranks(mpi_tmp_path):
+    """The same column of disks on 2 ranks: the balls cut at the filter on every rank
+    (each rank holds part of each ball), the volume all in front of the filter."""
+    test_the_smoothing_ball_stops_at_the_filter(mpi_tmp_path)
