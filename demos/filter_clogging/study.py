@@ -15,7 +15,10 @@ and writes ``OUT/study.csv``, ``OUT/study.md`` and the plots ``OUT/pressure_drop
 (pressure drop and its deposit share against the solid volume, both methods),
 ``OUT/deposit.png`` (deposit spread against the solid volume), ``OUT/pressure_time.png``
 (pressure drop against time, every case) and, with ``--mesh``, ``OUT/mesh.png`` (pressure
-drop and deposit spread against h, with the observed order).
+drop and deposit spread against h over the window 1.0-1.5 s, the finest mesh run to
+1.5 s only, with the observed orders). The table's "dp/Darcy bound" is the deposit's
+share over the bound its resistance field allows (``runner.darcy_column_bound``); runs
+older than that bound get it from their last checkpoint, written into their summary.
 
 The peer (optional): ``--peer DIR`` runs an OpenFOAM DPMFoam set-up of the same 4 mL case
 (a ``run.sh`` in DIR that leaves a ``results.txt`` in ``$OF_FILTER_WORK``, such as the one
