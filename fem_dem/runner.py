@@ -419,7 +419,7 @@ def _cell_means(fluid, expr, n: int) -> np.ndarray:
 def _strip_resistances(fluid, case: cs.Case, columns: int):
     """Each strip's ``int sigma dx`` summed over this rank's cells between the two
     sections (with and without the particles' terms), and the strip edges."""
-    from dolfinx.mesh import CellType, entities_to_geometry
+    from dolfinx.mesh import entities_to_geometry
 
     f = case.filter
     msh = fluid.mesh
@@ -429,13 +429,13 @@ def _strip_resistances(fluid, case: cs.Case, columns: int):
     tdim = msh.topology.dim
     n = msh.topology.index_map(tdim).size_local
     g = entities_to_geometry(msh, tdim, np.arange(n, dtype=np.int32))
-    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles
+    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles (the caller checks)
     area = 0.5 * np.abs(
         (xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
         - (xy[:, 2, 0] - xy[:, 0, 0]) * (xy[:, 1, 1] - xy[:, 0, 1])
     )
-    assert msh.topology.cell_type == CellType.triangle  # checked by the caller
-    between = (xy.mean(axis=1)[:, 0] > x0) & (xy.mean(axis=1)[:, 0] < x1)
+    xm = xy[:, :, 0].mean(axis=1)
+    between = (xm > x0) & (xm < x1)
     p = fluid.params
 
     def cellwise(fn):  # a DG0 Function's value in each owned cell

@@ -200,9 +200,10 @@ class FluidSolver:
             c(p.eta),
             c(p.K_f),
         )
-        self.sigma = brinkman_resistance(self.chi, self.eta, self.mu, self.K) + darcy_resistance(
-            self.filter_indicator, self.mu, self.K_f
-        )
+        # the particles' penalty and the filter's Darcy term (VANSSolver weights the latter)
+        self.sigma_penalty = brinkman_resistance(self.chi, self.eta, self.mu, self.K)
+        self.sigma_filter = darcy_resistance(self.filter_indicator, self.mu, self.K_f)
+        self.sigma = self.sigma_penalty + self.sigma_filter
         # what the u-block sees (preconditioners)
         self.resistance = self.sigma + self.exchange_resistance
         self.t_const = c(0.0)

@@ -20,7 +20,6 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.fluid.solver import FluidSolver
-from forms.navier_stokes import brinkman_resistance, darcy_resistance
 from forms.vans import vans_residual
 
 __all__ = ["VANSSolver"]
@@ -86,9 +85,7 @@ class VANSSolver(FluidSolver):
         # Against model A's -alpha grad p that is the force alpha^2 mu/K_f u per unit
         # volume (model B, -grad p: alpha mu/K_f u); alpha = 1 gives forms.navier_stokes's.
         w = self.alpha**2 if model == "A" else self.alpha
-        self.sigma = brinkman_resistance(
-            self.chi, self.eta, self.mu, self.K
-        ) + w * darcy_resistance(self.filter_indicator, self.mu, self.K_f)
+        self.sigma = self.sigma_penalty + w * self.sigma_filter
         self.resistance = self.sigma + self.exchange_resistance
 
     def set_void_fraction(self, alpha) -> None:
