@@ -291,7 +291,7 @@ class ContactsSection:
     model: str = K(
         _DEM_DEFAULTS["model"],
         "hertz (Hertz-Mindlin), linear (spring-dashpot) or nonsmooth (hard, perfectly "
-        "inelastic, one DEM step per fluid step)",
+        "inelastic, one DEM step per fluid step unless substeps says more)",
         choices=CONTACT_MODELS,
     )
     substeps: int = K(

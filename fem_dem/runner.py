@@ -1405,6 +1405,7 @@ class Run:
                 "t": sim.t,
                 "steps": sim.fluid.n_steps,
                 "dem_steps": sim.dem.timings.steps,
+                "contact_retries": sim.dem.timings.contact_retries,
                 "substeps": self.n_sub,
                 "ranks": self.comm.size,
                 "wall_time_s": time.perf_counter() - t_wall0,

@@ -37,6 +37,9 @@ LAWS_2D = ("bead_row", "per_disk")
 # on a Hertz contact gains energy from about 0.8 and blows up to NaN from about 1;
 # rayleigh_fraction, 0.2 by default, is where the warning starts)
 RAYLEIGH_LIMIT = 1.0
+# non-smooth contacts: the most diameters a particle may move in one DEM step (the contact
+# search reaches that far; beyond it a step is refused rather than searched O(N^2))
+REACH_LIMIT = 10.0
 
 
 @dataclass
@@ -48,6 +51,7 @@ class Timings:
     integration: float = 0.0
     steps: int = 0
     rebuilds: int = 0
+    contact_retries: int = 0  # non-smooth steps solved again with a larger reach
     nonsmooth_iterations: list = field(default_factory=list)
 
 
@@ -71,6 +75,14 @@ def _drift(x, v, dt):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _max_speed(v):
+    out = 0.0
+    for i in range(v.shape[0]):
+        out = max(out, v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+    return np.sqrt(out)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _body_forces(F, T, m, g, f_ext, t_ext):
     for i in range(F.shape[0]):
         for c in range(3):
@@ -90,7 +102,8 @@ class DEM:
             time (``rayleigh_fraction``, default 0.2): a warning says when it is not,
             and above ``RAYLEIGH_LIMIT`` (1) Rayleigh times it is an error.
         skin: neighbour-list skin (m), default 0.2 of the smallest diameter; for
-            non-smooth contacts, pairs closer than it are constraints.
+            non-smooth contacts, pairs closer than it, and every pair whose gap the
+            step's motion can close, are constraints (the list grows for fast particles).
         contact: "soft" (Hertz-Mindlin / linear) or "nonsmooth".
         model: "hertz" or "linear" (soft contacts); ``k_linear`` (N/m) for "linear".
         omega, tol, max_iterations: non-smooth solver relaxation, gap tolerance as a
@@ -351,10 +364,13 @@ class DEM:
         return frac
 
     # ------------------------------------------------------------- stepping
-    def _rebuild(self) -> None:
+    def _rebuild(self, skin: float | None = None) -> None:
+        """New candidate pairs: every pair with a gap below ``list_skin``, the larger of
+        ``self.skin`` and ``skin``."""
         s = self.state
         t0 = time.perf_counter()
-        pi, pj, keys = build_pairs(s.x, s.r, self.skin, s.dim)
+        self.list_skin = self.skin if skin is None else max(self.skin, float(skin))
+        pi, pj, keys = build_pairs(s.x, s.r, self.list_skin, s.dim)
         self.hist = transfer_history(self.keys, self.hist, keys)
         self.f_pair = transfer_history(self.keys, self.f_pair, keys)
         self.pi, self.pj, self.keys = pi, pj, keys
@@ -362,12 +378,18 @@ class DEM:
         self.timings.neighbors += time.perf_counter() - t0
         self.timings.rebuilds += 1
 
-    def _maybe_rebuild(self) -> None:
+    def _maybe_rebuild(self, reach: float = 0.0) -> None:
+        """Rebuild the pairs unless they still hold every pair that can touch by the end
+        of the step: a pair left out had a gap of at least ``list_skin`` when they were
+        built, so it stays open while no particle has moved, since then and within the
+        step (``reach``, the farthest it can go), more than half of it."""
         t0 = time.perf_counter()
         moved = max_displacement(self.state.x, self.x_ref)
         self.timings.neighbors += time.perf_counter() - t0
-        if moved > 0.5 * self.skin:
-            self._rebuild()
+        if moved + reach > 0.5 * self.list_skin:
+            # the list then holds every pair the margin can activate (skin + 2 reach); at a
+            # steady reach the next rebuild comes once a particle has moved half the skin
+            self._rebuild(self.skin + 2.0 * reach)
 
     def _compute_forces(self) -> None:
         s = self.state
@@ -441,32 +463,11 @@ class DEM:
         s = self.state
         dmin = 2.0 * s.r.min()
         for _ in range(n):
-            self._maybe_rebuild()
             t0 = time.perf_counter()
             _body_forces(self.F, self.T, self.m_buoyant, self.gravity, s.f_ext, s.t_ext)
             _kick(s.v, s.w, self.F, self.T, self.m, self.I, self.dt, s.dim)
             self.timings.integration += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            it, res = nonsmooth_velocities(
-                s.x,
-                s.v,
-                s.r,
-                self.m,
-                self.pi,
-                self.pj,
-                self.f_pair[:, 0],
-                self.wall_p,
-                self.wall_n,
-                self.f_wall,
-                self.dt,
-                self.omega,
-                self.tol * dmin,
-                self.max_iterations,
-                self.skin,
-            )
-            if s.dim == 2:
-                s.v[:, 2] = 0.0
-            self.timings.contacts += time.perf_counter() - t0
+            it, res = self._solve_contacts(dmin)
             self.last_nonsmooth = (it, res)
             self.timings.nonsmooth_iterations.append(it)
             if res >= self.tol * dmin and not self._warned_cap:
@@ -482,6 +483,69 @@ class DEM:
             self.timings.integration += time.perf_counter() - t0
             self.t += self.dt
             self.timings.steps += 1
+
+    def _solve_contacts(self, dmin: float) -> tuple[int, float]:
+        """The contact velocities of one non-smooth step (in place in ``state.v``).
+
+        The constraints are every listed pair and wall whose gap is below the skin plus
+        twice the step's reach, the farthest a particle goes in the step, so a particle
+        faster than skin / dt does not run into a neighbour or through a wall unseen
+        (and pop out the next step). The reach is first taken from the predicted
+        velocities; if the contacts make a particle faster than that by more than half
+        the skin (an overlap pushed out, one squeezed between two), the step is solved
+        again with the larger reach."""
+        s = self.state
+        t0 = time.perf_counter()
+        v_pred = s.v.copy()
+        reach = self.dt * _max_speed(v_pred)
+        for _ in range(4):
+            if not np.isfinite(reach):
+                raise FloatingPointError(
+                    f"a particle's velocity is not finite at t = {self.t:.6g} s (before the "
+                    "contacts): check the forces on the particles (f_ext) and the time step"
+                )
+            if reach > REACH_LIMIT * 2.0 * s.r.max():
+                raise ValueError(
+                    f"a particle would move {reach / (2.0 * s.r.max()):.3g} diameters in one "
+                    f"DEM step at t = {self.t:.6g} s (speed {reach / self.dt:.3g} m/s, dt "
+                    f"{self.dt:.3g} s), more than {REACH_LIMIT}: the contacts would have to "
+                    "search too far; lower dt (or add DEM sub-steps) or check the forces"
+                )
+            self._maybe_rebuild(reach)
+            f_pair, f_wall = self.f_pair.copy(), self.f_wall.copy()  # this list's warm start
+            it, res = nonsmooth_velocities(
+                s.x,
+                s.v,
+                s.r,
+                self.m,
+                self.pi,
+                self.pj,
+                self.f_pair[:, 0],
+                self.wall_p,
+                self.wall_n,
+                self.f_wall,
+                self.dt,
+                self.omega,
+                self.tol * dmin,
+                self.max_iterations,
+                self.skin + 2.0 * reach,
+            )
+            if s.dim == 2:
+                s.v[:, 2] = 0.0
+            # safe if no particle went more than half a skin beyond the reach (the margin
+            # holds every pair it can close) and the list still holds all such pairs
+            reach_end = self.dt * _max_speed(s.v)
+            moved = max_displacement(s.x, self.x_ref)
+            if reach_end <= reach + 0.5 * self.skin and moved + reach_end <= 0.5 * self.list_skin:
+                break
+            # solve again from the prediction, with the pairs the faster motion can close
+            s.v[:] = v_pred
+            self.f_pair[:] = f_pair
+            self.f_wall[:] = f_wall
+            reach = 1.25 * reach_end
+            self.timings.contact_retries += 1
+        self.timings.contacts += time.perf_counter() - t0
+        return it, res
 
     def set_external(self, force: np.ndarray, torque: np.ndarray) -> None:
         """Set the held external force and torque (N, 3), e.g. the hydrodynamic ones.
@@ -524,6 +588,8 @@ class DEM:
             dem_dt=self.dt,
             dem_next_id=self._next_id,
             dem_initial=self._initial,
+            dem_list_skin=self.list_skin,
+            dem_skin=self.skin,
         )
         return out
 
@@ -551,6 +617,11 @@ class DEM:
         self.m_buoyant = self.m - self.fluid_density * s.volume
         for k in self._DEM_ARRAYS:
             setattr(self, k, np.ascontiguousarray(d[f"dem_{k}"]))
+        if "dem_skin" in d:  # an injection run's skin is set by its first add()
+            self.skin = float(d["dem_skin"])
+        elif self._default_skin and s.n:
+            self.skin = 0.2 * 2.0 * float(s.r.min())
+        self.list_skin = float(d["dem_list_skin"]) if "dem_list_skin" in d else self.skin
         self.t = float(d["dem_t"])
         self.timings.steps = int(d["dem_steps"])
         if "dem_next_id" in d:

@@ -14,7 +14,10 @@ open gap where f_c > 0 (docs/method.md stops on penetration alone; a force still
 open contact would make the particle rebound, which a perfectly inelastic contact must
 not). Walls are
 pairs with an infinite mass. The time step is limited by the flow, not by a contact
-stiffness.
+stiffness. The constraints are all pairs (and walls) whose gap is below the margin the
+engine passes: the skin plus twice the farthest any particle can move in the step. So a
+particle that crosses several skins per step still stops at first touch, instead of
+running into its neighbour or through a wall unseen and popping out the next step.
 """
 
 from __future__ import annotations
@@ -36,7 +39,8 @@ def nonsmooth_velocities(
         pi, pj: candidate pairs; f_pair: their forces (P,), warm start in, result out.
         wall_p, wall_n: walls; f_wall: (N, W) forces, warm start in, result out.
         dt: time step; omega: relaxation; tol_abs: gap tolerance (m);
-        max_it: iteration cap; margin: only pairs with gap < margin are constraints.
+        max_it: iteration cap; margin: only pairs with gap < margin are constraints
+            (at least every gap the step's motion can close).
 
     Returns:
         (iterations, residual): the complementarity residual (m).
@@ -85,13 +89,12 @@ def nonsmooth_velocities(
             if wact[i, q] and f_wall[i, q] != 0.0:
                 for c in range(3):  # the wall normal points into the domain: push along it
                     v[i, c] += dt / m[i] * f_wall[i, q] * wall_n[q, c]
+    ak = np.flatnonzero(act)  # the sweeps visit the active pairs only
     it = 0
     res = 0.0
     for sweep in range(1, max_it + 1):
         it = sweep
-        for k in range(P):
-            if not act[k]:
-                continue
+        for k in ak:
             i, j = pi[k], pj[k]
             vr = 0.0
             for c in range(3):
@@ -123,14 +126,13 @@ def nonsmooth_velocities(
         # |min(g, f dt^2/m*)| -- penetration where f = 0, any gap where f > 0 (a force
         # that pushes a contact open would make a spurious rebound)
         res = 0.0
-        for k in range(P):
-            if act[k]:
-                i, j = pi[k], pj[k]
-                vr = 0.0
-                for c in range(3):
-                    vr += (v[j, c] - v[i, c]) * nrm[k, c]
-                ms = m[i] * m[j] / (m[i] + m[j])
-                res = max(res, abs(min(gap[k] + dt * vr, f_pair[k] * dt * dt / ms)))
+        for k in ak:
+            i, j = pi[k], pj[k]
+            vr = 0.0
+            for c in range(3):
+                vr += (v[j, c] - v[i, c]) * nrm[k, c]
+            ms = m[i] * m[j] / (m[i] + m[j])
+            res = max(res, abs(min(gap[k] + dt * vr, f_pair[k] * dt * dt / ms)))
         for i in range(n):
             for q in range(nw):
                 if wact[i, q]:
