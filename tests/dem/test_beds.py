@@ -264,7 +264,6 @@ def test_nonsmooth_restart_during_fast_motion_is_exact():
     np.testing.assert_array_equal(again.state.v, ref.state.v)
 
 
-
 def test_nonsmooth_squeezed_particle_stops_at_the_wall():
     """Two spheres at v0 close in head-on on a third at rest between them, just off
     their axis: the contacts squeeze it out sideways, from rest (no predicted reach)
