@@ -74,6 +74,11 @@ def _drift(x, v, dt):
             x[i, c] += dt * v[i, c]
 
 
+def _skin_of(r: np.ndarray) -> float:
+    """The default neighbour-list skin: 0.2 of the smallest diameter (inf if no particle)."""
+    return 0.2 * 2.0 * float(r.min(initial=np.inf))
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _max_speed(v):
     out = 0.0
@@ -206,7 +211,7 @@ class DEM:
         self.dt = float(dt)
         self.fluid_density = float(fluid_density)
         self._default_skin = skin is None  # 0.2 of the smallest diameter, set by add() too
-        self.skin = float(skin) if skin is not None else 0.2 * 2.0 * state.r.min(initial=np.inf)
+        self.skin = float(skin) if skin is not None else _skin_of(state.r)
         if not np.isfinite(self.skin):
             self.skin = 0.0  # no particle yet: the first add() sets it
         self.omega, self.tol, self.max_iterations = omega, tol, max_iterations
@@ -378,11 +383,12 @@ class DEM:
         self.timings.neighbors += time.perf_counter() - t0
         self.timings.rebuilds += 1
 
-    def _maybe_rebuild(self, reach: float = 0.0) -> None:
+    def _maybe_rebuild(self, reach: float = 0.0) -> float:
         """Rebuild the pairs unless they still hold every pair that can touch by the end
         of the step: a pair left out had a gap of at least ``list_skin`` when they were
         built, so it stays open while no particle has moved, since then and within the
-        step (``reach``, the farthest it can go), more than half of it."""
+        step (``reach``, the farthest it can go), more than half of it. Returns the
+        largest displacement since the (new) list's build."""
         t0 = time.perf_counter()
         moved = max_displacement(self.state.x, self.x_ref)
         self.timings.neighbors += time.perf_counter() - t0
@@ -390,6 +396,8 @@ class DEM:
             # the list then holds every pair the margin can activate (skin + 2 reach); at a
             # steady reach the next rebuild comes once a particle has moved half the skin
             self._rebuild(self.skin + 2.0 * reach)
+            return 0.0
+        return moved
 
     def _compute_forces(self) -> None:
         s = self.state
@@ -511,7 +519,7 @@ class DEM:
                     f"{self.dt:.3g} s), more than {REACH_LIMIT}: the contacts would have to "
                     "search too far; lower dt (or add DEM sub-steps) or check the forces"
                 )
-            self._maybe_rebuild(reach)
+            moved = self._maybe_rebuild(reach)
             f_pair, f_wall = self.f_pair.copy(), self.f_wall.copy()  # this list's warm start
             it, res = nonsmooth_velocities(
                 s.x,
@@ -535,7 +543,6 @@ class DEM:
             # safe if no particle went more than half a skin beyond the reach (the margin
             # holds every pair it can close) and the list still holds all such pairs
             reach_end = self.dt * _max_speed(s.v)
-            moved = max_displacement(s.x, self.x_ref)
             if reach_end <= reach + 0.5 * self.skin and moved + reach_end <= 0.5 * self.list_skin:
                 break
             # solve again from the prediction, with the pairs the faster motion can close
@@ -620,7 +627,7 @@ class DEM:
         if "dem_skin" in d:  # an injection run's skin is set by its first add()
             self.skin = float(d["dem_skin"])
         elif self._default_skin and s.n:
-            self.skin = 0.2 * 2.0 * float(s.r.min())
+            self.skin = _skin_of(s.r)
         self.list_skin = float(d["dem_list_skin"]) if "dem_list_skin" in d else self.skin
         self.t = float(d["dem_t"])
         self.timings.steps = int(d["dem_steps"])
@@ -697,7 +704,7 @@ class DEM:
             )
         n1 = s.n + new.n
         if self._default_skin:  # 0.2 of the smallest diameter, the new ones included
-            self.skin = 0.2 * 2.0 * float(min(s.r.min(initial=np.inf), new.r.min()))
+            self.skin = _skin_of(np.concatenate([s.r, new.r]))
         first = max(self._next_id, int(s.id.max(initial=-1)) + 1)
         ids = np.arange(first, first + new.n, dtype=np.int64)
         self._next_id = first + new.n
