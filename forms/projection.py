@@ -2,9 +2,9 @@
 
 One BDF step of the Navier-Stokes-Brinkman-Darcy equations (``forms.navier_stokes``) is
 split into three linear problems (Guermond, Minev & Shen 2006, "An overview of
-projection methods for incompressible flows", CMAME 195, section 3.3, the standard
-incremental form), with the resistance kept in the correction so that a penalized zone
-stays penalized:
+projection methods for incompressible flows", CMAME 195, the rotational incremental
+form), with the resistance kept in the correction so that a penalized zone stays
+penalized:
 
 1. velocity: each component ``u*_k`` (P2, scalar) from the momentum equation with the
    previous pressure ``p^n``, convection by the extrapolated ``b`` and the resistance
@@ -14,20 +14,25 @@ stays penalized:
            + sigma (u* - u_s) + (beta u* - m) = -grad p^n + f
 
    The components decouple (no grad-div term: the correction makes the velocity
-   solenoidal), so all of them share one scalar matrix.
-2. pressure increment ``phi`` (P1), zero on traction boundaries::
+   solenoidal), so all of them share one scalar matrix. On an outlet the natural
+   condition is ``mu grad(u*) n = g + p_est n``, with ``p_est`` the pressure the
+   traction implies for the extrapolated velocity (``outlet_pressure``).
+2. pressure increment ``phi`` (P1)::
 
        -div(k grad phi) = -div u*,    k = 1 / (rho a0/dt + sigma + beta),
 
    from ``(rho a0/dt + sigma + beta)(u - u*) + grad phi = 0`` and ``div u = 0``; in a
    zone of large resistance ``k`` is small, and the correction moves little liquid
-   through it, as the full equations do. Then ``p^{n+1} = p^n + phi``.
+   through it, as the full equations do. On outlets ``phi = p_out - p^n``, ``p_out``
+   from the traction condition (``outlet_pressure`` of the end-of-step velocity).
+   Then ``p^{n+1} = p^n + phi - mu div u*`` (the rotational form).
 3. correction: ``u^{n+1} = u* - k grad phi``, L2-projected onto P2 (a mass-matrix
    solve per component, with the velocity's Dirichlet values).
 
 At a steady state ``phi = 0``, ``u^{n+1} = u*`` and the scheme's fixed point is the
-Galerkin (SUPG-stabilized) discretization of the steady equations. The splitting error
-is O(dt) in the pressure and O(dt^2) in the velocity (L2), the BDF2 rate.
+Galerkin (SUPG-stabilized) discretization of the steady equations. Measured: second
+order in time in the velocity and the pressure (L2), with Dirichlet boundaries and
+with a time-dependent outlet traction (``tests/fluid/test_projection.py``).
 
 Pure functions: they build UFL forms and never assemble.
 """
@@ -40,6 +45,7 @@ from forms.navier_stokes import stabilization_parameters
 
 __all__ = [
     "correction_coefficient",
+    "outlet_pressure",
     "correction_forms",
     "pressure_forms",
     "supg_parameter",
@@ -143,6 +149,24 @@ def correction_coefficient(bdf, rho, sigma, beta=None):
     if beta is not None:
         r = r + beta
     return 1.0 / r
+
+
+def outlet_pressure(u, n, mu, traction=None):
+    """The pressure a traction boundary ``mu grad(u) n - p n = g`` implies, from the
+    tangential derivatives of ``u`` only::
+
+        p = mu n.grad(u) n - g.n = -mu div_G(u) - g.n,    div_G(u) = tr(grad(u) (I - n n))
+
+    (``n.grad(u) n = div u - div_G(u)``, and ``div u = 0``). The normal derivative itself
+    would not do: the velocity step's natural condition sets it from the pressure the
+    step was given, and the outlet pressure would only repeat that one. The tangential
+    derivatives come from the velocity's trace, which the step computes."""
+    gdim = len(n)
+    P = ufl.Identity(gdim) - ufl.outer(n, n)
+    p = -mu * ufl.tr(ufl.dot(ufl.grad(u), P))
+    if traction is not None:
+        p = p - ufl.dot(traction, n)
+    return p
 
 
 def pressure_forms(phi, q, u_star, kcoef, dx):

@@ -78,11 +78,16 @@ def run_dfg(
     order: int = 2,
     stabilization: bool = False,
     comm: MPI.Comm = MPI.COMM_WORLD,
+    scheme: str | None = None,
+    dt: float = 0.05,
 ) -> DFGResult:
     """Mesh and solve DFG 2D-1 (steady Newton), return c_D, c_L, dp and costs.
 
     Re = 20 needs no stabilization (cell Reynolds numbers < 2 near the cylinder);
     ``stabilization=True`` shows that the consistent terms do not change the answer.
+    ``scheme`` "coupled" or "projection": the steady state by time stepping from rest
+    with that transient scheme (``FluidSolver.march_to_steady``, steps of ``dt``; the
+    result's ``newton_iterations`` is then the number of steps) instead of Newton.
     """
     t0 = time.perf_counter()
     tm = dfg_channel(comm, h_cylinder=h_cylinder, h_max=h_max, order=order)
@@ -93,8 +98,11 @@ def run_dfg(
         Tags.CYLINDER: Wall(),
         Tags.OUTLET: Outlet(),
     }
-    s = FluidSolver(tm, bcs, FluidParameters(rho=RHO, mu=MU, stabilization=stabilization))
-    its = s.solve_steady()
+    params = FluidParameters(rho=RHO, mu=MU, stabilization=stabilization)
+    if scheme is not None:
+        params.scheme = scheme
+    s = FluidSolver(tm, bcs, params)
+    its = s.solve_steady() if scheme is None else s.march_to_steady(dt)
     F = reaction_forces(s, Tags.CYLINDER)
     scale = 2.0 / (RHO * U_MEAN**2 * DIAMETER)
     pvals = evaluate(s.solution.sub(1).collapse(), np.array([[0.15, 0.2], [0.25, 0.2]]))[:, 0]

@@ -36,6 +36,7 @@ from fem_dem.fluid.linear_solvers import has_hypre
 from forms.projection import (
     correction_coefficient,
     correction_forms,
+    outlet_pressure,
     pressure_forms,
     supg_parameter,
     velocity_forms,
@@ -185,6 +186,15 @@ class ProjectionStep:
         ds = ufl.Measure("ds", domain=s.mesh, subdomain_data=s.tmesh.facet_tags)
         x = ufl.SpatialCoordinate(s.mesh)
         tractions = [(g(x, s.t_const), ds(tag)) for tag, g in s._tractions]
+        # on outlets the step's natural condition takes the pressure its traction implies
+        # at t^{n+1}, from the extrapolated velocity, instead of p^n (which is in the
+        # volume term): mu grad(u*) n = g + p_est n, with O(dt^2) error
+        n = ufl.FacetNormal(s.mesh)
+        traction = dict(s._tractions)
+        for tag in self._outlet_tags():
+            g = traction[tag](x, s.t_const) if tag in traction else None
+            p_est = outlet_pressure(b, n, s.mu, g)
+            tractions.append(((p_est - p_n) * n, ds(tag)))
         # the coupled scheme's coefficients (rho, mu, sigma, u_s, f, h, the switch)
         coeffs = dict(
             s._residual_coefficients(),
@@ -247,21 +257,27 @@ class ProjectionStep:
         self.bcs_p, self.p_out = [], None
         if s.comm.allreduce(len(s.natural_facets)) == 0:
             return
-        from fem_dem.fluid.boundary import Outlet
-
-        tags = [t for t, c in s._conditions.items() if isinstance(c, Outlet)]
+        tags = self._outlet_tags()
         traction = dict(s._tractions)
         x = ufl.SpatialCoordinate(s.mesh)
         n = ufl.FacetNormal(s.mesh)
         p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
-        a = sum(p * q * ds(t) for t in tags)
-        normal = s.mu * ufl.dot(ufl.dot(ufl.grad(self.u_star), n), n)
+        p_n = ufl.split(s.solution_n)[1]
+        P = ufl.Identity(self.gdim) - ufl.outer(n, n)
+
+        def grad_t(f):
+            return ufl.dot(P, ufl.grad(f))
+
+        # p_out from the end-of-step velocity u* - k grad phi, phi = p_out - p^n on the
+        # outlet: the tangential correction's -mu div_G(k grad_G phi) taken implicitly
+        # (a tangential diffusion; explicit, it is stable only for mu dt / (rho h^2) < ~0.2)
+        mk = s.mu * self.kcoef
+        a = sum((p * q + mk * ufl.inner(grad_t(p), grad_t(q))) * ds(t) for t in tags)
         L = 0
         for t in tags:
-            target = normal
-            if t in traction:
-                target = target - ufl.dot(traction[t](x, s.t_const), n)
-            L += target * q * ds(t)
+            g = traction[t](x, s.t_const) if t in traction else None
+            L += outlet_pressure(self.u_star, n, s.mu, g) * q * ds(t)
+            L += mk * ufl.inner(grad_t(p_n), grad_t(q)) * ds(t)
         self.out_dofs = fem.locate_dofs_topological(Q, fdim, s.natural_facets)
         nloc = Q.dofmap.index_map.size_local + Q.dofmap.index_map.num_ghosts
         inner = np.setdiff1d(np.arange(nloc, dtype=np.int32), self.out_dofs)
@@ -274,6 +290,12 @@ class ProjectionStep:
         self.p_out = fem.Function(Q)
         self.phi_out = fem.Function(Q)
         self.bcs_p = [fem.dirichletbc(self.phi_out, self.out_dofs)]
+
+    def _outlet_tags(self):
+        """The boundary tags with an ``Outlet`` (traction) condition."""
+        from fem_dem.fluid.boundary import Outlet
+
+        return [t for t, c in self.s._conditions.items() if isinstance(c, Outlet)]
 
     def _outlet_pressure(self):
         """``phi_out = p_out - p^n`` on the outlet dofs (after the velocity step)."""
@@ -418,9 +440,15 @@ class ProjectionStep:
         for k in range(self.gdim):
             us[:, k] = self.comp[k].x.array
         # 2. pressure increment (its outlet values from the traction condition)
+        k_changed = self._k_changed()
         if self.p_out is not None:
+            if k_changed:
+                self.M_out.zeroEntries()
+                fpetsc.assemble_matrix(self.M_out, self.a_out, bcs=self._inner_bc)
+                self.M_out.assemble()
+                self.ksp_out.setOperators(self.M_out)
             self._outlet_pressure()
-        if self._k_changed():
+        if k_changed:
             self.P.zeroEntries()
             fpetsc.assemble_matrix(self.P, self.a_p, bcs=self.bcs_p)
             self.P.assemble()

@@ -803,3 +803,41 @@ class FluidSolver:
         ksp.destroy()
         A.destroy()
         return it
+
+    def march_to_steady(self, dt: float, rtol: float = 1e-9, max_steps: int = 2000) -> int:
+        """Steady state by time stepping with the transient scheme (``params.scheme``).
+
+        Steps of ``dt`` until the change of the solution over one step, per unit time,
+        is below ``rtol`` times the solution (Euclidean norms of the dof vector), and
+        returns the number of steps. The state reached is the scheme's steady
+        discretization: for the coupled scheme the one ``solve_steady`` solves (SUPG and
+        grad-div); for the projection scheme the SUPG-stabilized one without grad-div,
+        with its outlet condition. Raises RuntimeError, with the last change, if
+        ``max_steps`` are not enough (a smaller ``dt`` converges more surely: the
+        projection scheme's steady iteration did not converge at CFL 4 and 8 on a
+        manufactured solution where it converges at CFL 1.6). Collective.
+        """
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"march_to_steady: dt must be positive and finite, got {dt!r}")
+        if not (np.isfinite(rtol) and rtol > 0):
+            raise ValueError(f"march_to_steady: rtol must be positive, got {rtol!r}")
+        if int(max_steps) != max_steps or max_steps < 1:
+            raise ValueError(
+                f"march_to_steady: max_steps must be a positive integer, got {max_steps!r}"
+            )
+        x = self.solution.x.petsc_vec
+        old = x.duplicate()
+        change = np.inf
+        for n in range(1, int(max_steps) + 1):
+            x.copy(old)
+            self.step(dt)
+            old.axpy(-1.0, x)
+            change = old.norm() / dt
+            if change <= rtol * max(x.norm(), 1e-300):
+                old.destroy()
+                return n
+        old.destroy()
+        raise RuntimeError(
+            f"march_to_steady: no steady state in {max_steps} steps of {dt:g} s (last change "
+            f"{change:.3e} per s against {rtol:g} of the solution): lower dt or raise max_steps"
+        )

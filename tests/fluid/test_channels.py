@@ -56,8 +56,9 @@ def test_poiseuille_transient_from_rest():
     assert max(e) < 1e-8
 
 
-def brinkman_channel_errors(N, ell=0.2, mu=1.0, G=1.0):
-    """Uniform chi = 1: u(y) = G/sigma (1 - cosh((y - H/2)/ell) / cosh(H/(2 ell)))."""
+def brinkman_channel_errors(N, ell=0.2, mu=1.0, G=1.0, scheme=None, dt=0.05):
+    """Uniform chi = 1: u(y) = G/sigma (1 - cosh((y - H/2)/ell) / cosh(H/(2 ell))). By
+    Newton, or with ``scheme`` by time stepping to the steady state from rest."""
     K = ell**2  # sigma = mu/K, ell = sqrt(mu/sigma)
     sigma = mu / K
 
@@ -71,9 +72,15 @@ def brinkman_channel_errors(N, ell=0.2, mu=1.0, G=1.0):
 
     tm = rectangle(MPI.COMM_WORLD, (0, 0), (L, H), (2 * N, N))
     bcs = {Tags.INLET: Inlet(profile=profile), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
-    s = FluidSolver(tm, bcs, FluidParameters(rho=1.0, mu=mu, K=K, eta=2.0))
+    params = FluidParameters(rho=1.0, mu=mu, K=K, eta=2.0)
+    if scheme is not None:
+        params.scheme = scheme
+    s = FluidSolver(tm, bcs, params)
     s.chi.x.array[:] = 1.0
-    s.solve_steady()
+    if scheme is None:
+        s.solve_steady()
+    else:
+        s.march_to_steady(dt)
     x = ufl.SpatialCoordinate(s.mesh)
     u_ex = ufl.as_vector(
         [G / sigma * (1 - ufl.cosh((x[1] - H / 2) / ell) / np.cosh(H / 2 / ell)), 0.0]
@@ -82,9 +89,12 @@ def brinkman_channel_errors(N, ell=0.2, mu=1.0, G=1.0):
 
 
 @pytest.mark.validation
-def test_brinkman_channel_cosh_profile():
+@pytest.mark.parametrize("scheme", [None, "projection"], ids=["newton", "projection"])
+def test_brinkman_channel_cosh_profile(scheme):
+    """By Newton, and by the projection scheme's steps to the steady state (the resistance
+    in its velocity step and its correction)."""
     Ns = [4, 8, 16, 32]
-    E = np.array([brinkman_channel_errors(N) for N in Ns])
+    E = np.array([brinkman_channel_errors(N, scheme=scheme) for N in Ns])
     h = 1.0 / np.array(Ns)
     r = [convergence_rates(E[:, k], h) for k in range(3)]
     print("Brinkman channel errors", E, "rates", r)

@@ -1,6 +1,7 @@
-"""The projection (incremental pressure-correction) scheme: BDF2 in time, the filter's
-Darcy law and a penalized block at the filter case's time steps, the same answer on 1
-and 2 ranks."""
+"""The projection (incremental pressure-correction) scheme: BDF2 in time (Dirichlet and
+traction outlets), Taylor-Hood's spatial rates and DFG 2D-1 at its steady state, the
+filter's Darcy law and a penalized block at the filter case's time steps, the same
+answer on 1 and 2 ranks."""
 
 from __future__ import annotations
 
@@ -10,12 +11,13 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
+from fem_dem.cases.dfg import run_dfg
 from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
-from fem_dem.fluid.verification import convergence_rates
-from fem_dem.mesh import Tags, rectangle, retag_walls
+from fem_dem.fluid.verification import convergence_rates, errors, mms_steady
+from fem_dem.mesh import Tags, box, rectangle, retag_walls
 
-from .test_mms import transient_errors
+from .test_mms import MU, assert_rates, steady_errors, transient_errors
 
 
 def dirichlet_mms_errors(dt, scheme):
@@ -39,6 +41,95 @@ def test_projection_bdf2_temporal_rate():
     assert np.all(rp >= 1.8)
     ref = dirichlet_mms_errors(dts[-1], "coupled")
     assert E[-1, 0] < 2.5 * ref[0] and E[-1, 1] < 2.5 * ref[1]
+
+
+@pytest.mark.mms
+def test_projection_traction_outlet_bdf2_rate():
+    """The MMS of the coupled scheme's BDF2 test: the exact traction on the outlet, where
+    the manufactured pressure varies in time. The outlet pressure comes from the traction
+    (its tangential form, with the end-of-step correction implicit) and the velocity
+    step's outlet condition from the extrapolated velocity: second order in u and p
+    (measured 1.89, 1.93 and 2.19, 2.08 from dt = 0.05 to 0.0125; u 1.3 times the coupled
+    scheme's error at the smallest step, p 0.44 times). The earlier outlet pressure
+    (``mu n.grad(u*) n - g.n``) only repeated the step's own ``p^n``: a floor of 1e-3 in u,
+    1.7e-2 in p, falling with neither dt nor h."""
+    dts = np.array([0.05, 0.025, 0.0125])
+    E = np.array([transient_errors(dt, scheme="projection") for dt in dts])
+    ru, rp = convergence_rates(E[:, 0], dts), convergence_rates(E[:, 2], dts)
+    print("projection, traction outlet: u L2", E[:, 0], ru, "p L2", E[:, 2], rp)
+    assert np.all(ru >= 1.8) and np.all(rp >= 1.8)
+    ref = transient_errors(dts[-1], scheme="coupled")
+    assert E[-1, 0] < 2.0 * ref[0] and E[-1, 2] < 2.0 * ref[2]
+
+
+def test_projection_traction_outlet_stable_at_large_viscous_steps():
+    """The outlet pressure's tangential correction is implicit: at mu dt / (rho h^2) = 5
+    (32 x 32 cells, dt = 0.05), where the explicit one blew up (it is stable only below
+    about 0.2), the errors are the coupled scheme's within 1.5x (measured u 1.19x, p 0.48x;
+    20 at 64 x 64 cells gave the same errors)."""
+    e = transient_errors(0.05, N=32, scheme="projection")
+    ref = transient_errors(0.05, N=32, scheme="coupled")
+    print("projection", e, "coupled", ref)
+    assert e[0] < 1.5 * ref[0] and e[2] < 1.5 * ref[2]
+
+
+def projection_steady_errors(dim, N, dt=0.2):
+    """(u L2, u H1, p L2) of the steady NS-Brinkman MMS (``test_mms.steady_errors``'
+    case) reached by the projection scheme's steps from rest."""
+    case = mms_steady(dim)
+    if dim == 2:
+        tm = rectangle(MPI.COMM_WORLD, (0, 0), (1, 1), (N, N))
+    else:
+        tm = box(MPI.COMM_WORLD, (0, 0, 0), (1, 1, 1), (N, N, N))
+    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme="projection")
+    s = FluidSolver(tm, case.conditions(MU), params)
+    s.source = case.source(s, convection=True)
+    s.chi.interpolate(case.chi)
+    s.u_s.interpolate(case.u_s)
+    n = s.march_to_steady(dt)
+    x = ufl.SpatialCoordinate(s.mesh)
+    e = np.array(errors(s, case.u_ufl(x), case.p_ufl(x)))
+    print(f"projection steady MMS {dim}D N={N}: {n} steps, errors {e}")
+    return e
+
+
+@pytest.mark.mms
+def test_projection_steady_state_spatial_rates_2d():
+    """The projection scheme's steady state (SUPG without grad-div, its outlet pressure
+    from the traction) has Taylor-Hood's rates: measured 3.09, 3.07 (u L2), 2.05, 2.03
+    (u H1), 2.26, 2.05 (p L2) on 8, 16, 32 cells, the errors within 7 % of Newton's
+    coupled ones at 8 and 16 cells (100-470 steps of 0.2, CFL 1.6 at N = 8). Before the
+    outlet pressure came from the tangential derivatives it converged to u L2 errors of
+    0.065 and 0.024: first order."""
+    Ns = [8, 16, 32]
+    E = np.array([projection_steady_errors(2, N) for N in Ns])
+    assert_rates(Ns, E, (2.8, 1.8, 1.8))
+    ref = steady_errors(2, Ns[-1], True)
+    assert np.all(E[-1] < 1.25 * ref), (E[-1], ref)
+
+
+@pytest.mark.mms
+@pytest.mark.slow
+def test_projection_steady_state_spatial_rates_3d():
+    """As in 2D on 3, 5, 8 cells per side (measured 3.05, 3.14; 1.91, 2.04; 2.28, 2.20;
+    76 s)."""
+    Ns = [3, 5, 8]
+    E = np.array([projection_steady_errors(3, N) for N in Ns])
+    assert_rates(Ns, E, (2.8, 1.8, 1.8))
+
+
+@pytest.mark.validation
+def test_projection_dfg_2d1():
+    """DFG 2D-1 (Re = 20) by the projection scheme's steps from rest (dt = 0.05, 532
+    steps): c_D within 5e-3 of the reference as Newton's (measured 1.7e-4 against
+    Newton's 9.0e-5 on this mesh, c_L 2.6e-3 against 4.3e-3, dp 3.9e-3 against 4.0e-3),
+    and within 1e-4 of Newton's c_D."""
+    r = run_dfg(h_cylinder=0.005, h_max=0.04, stabilization=True, scheme="projection")
+    n = run_dfg(h_cylinder=0.005, h_max=0.04, stabilization=True)
+    e = r.errors()
+    print(f"projection DFG 2D-1: c_D={r.c_D:.6f} c_L={r.c_L:.6f} dp={r.dp:.6f} {e}")
+    assert e["c_D"] < 5e-3 and e["c_L"] < 2e-2 and e["dp"] < 1e-2
+    assert r.c_D == pytest.approx(n.c_D, rel=1e-4)
 
 
 def test_projection_filter_darcy_at_large_steps():

@@ -156,3 +156,28 @@ def test_a_particle_that_left_is_named_with_the_time(tm):
 
 def test_past_the_outlet_is_not_an_error(tm):
     check_particles_in_fluid(tm.mesh, disks([[0.041, 0.005, 0]]), t=0.1, outlet_x=0.04)
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"dt": 0.0}, "dt must be positive"),
+        ({"dt": float("nan")}, "dt must be positive"),
+        ({"dt": 1e-3, "rtol": -1.0}, "rtol must be positive"),
+        ({"dt": 1e-3, "max_steps": 0}, "max_steps must be a positive integer"),
+        ({"dt": 1e-3, "max_steps": 2.5}, "max_steps must be a positive integer"),
+    ],
+)
+def test_bad_march_to_steady_arguments_are_refused(tm, kw, match):
+    s = FluidSolver(tm, full(), FluidParameters())
+    with pytest.raises(ValueError, match=match):
+        s.march_to_steady(**kw)
+    assert s.t == 0.0  # refused before any step
+
+
+def test_march_to_steady_names_a_state_not_reached(tm):
+    """Two steps from rest into a 0.01 m/s inflow are no steady state: the error says the
+    last change and what to do."""
+    s = FluidSolver(tm, full(), FluidParameters(scheme="projection"))
+    with pytest.raises(RuntimeError, match="no steady state in 2 steps.*lower dt or raise"):
+        s.march_to_steady(1e-3, max_steps=2)
