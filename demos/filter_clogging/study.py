@@ -499,10 +499,10 @@ def main(argv=None) -> int:
     if peer_file is not None and peer_file.exists():
         p = peer_lines(peer_file)
         if p:
-            ours = [r for r in rows if r["case"] == "brinkman_4ml"]
+            ours = [r for r in rows if r["case"] in ("brinkman_4ml", "vans_4ml")]
             print(
                 "\nthe peer (OpenFOAM DPMFoam, point particles, 4 mL) beside fem-dem's 4 mL "
-                "Brinkman case:"
+                "cases:"
             )
             print(
                 f"  peer:    {p.get('wall_per_sim_s')} s wall per simulated s, deposit dp "
@@ -511,7 +511,8 @@ def main(argv=None) -> int:
             )
             for r in ours:
                 print(
-                    f"  fem-dem: {fmt(r['wall_per_sim_s'], '{:.0f}')} s wall per simulated s on "
+                    f"  fem-dem, {r['case'].split('_')[0]}: "
+                    f"{fmt(r['wall_per_sim_s'], '{:.0f}')} s wall per simulated s on "
                     f"{r['ranks']} ranks, deposit dp {fmt(r['dp_deposit_Pa'], '{:.0f}')} Pa, "
                     f"x spread {fmt(r['deposit_x_mm'], '{:.1f}')} mm, "
                     f"y spread {fmt(r['deposit_y_mm'], '{:.1f}')} mm"
