@@ -29,10 +29,13 @@ penalized:
 3. correction: ``u^{n+1} = u* - k grad phi``, L2-projected onto P2 (a mass-matrix
    solve per component, with the velocity's Dirichlet values).
 
-At a steady state ``phi = 0``, ``u^{n+1} = u*`` and the scheme's fixed point is the
-Galerkin (SUPG-stabilized) discretization of the steady equations. Measured: second
-order in time in the velocity and the pressure (L2), with Dirichlet boundaries and
-with a time-dependent outlet traction (``tests/fluid/test_projection.py``).
+At a steady state (``u^{n+1} = u^n``, ``p^{n+1} = p^n``) ``phi`` is the rotational
+term ``mu div u*`` (L2-projected), small with the discrete divergence: the fixed point
+is a consistent discretization of the steady equations (SUPG, no grad-div; on outlets
+the traction condition in its tangential form instead of the coupled scheme's natural
+one), with Taylor-Hood's rates. Measured: second order in time in the velocity and the
+pressure (L2), with Dirichlet boundaries and with a time-dependent outlet traction
+(``tests/fluid/test_projection.py``).
 
 Pure functions: they build UFL forms and never assemble.
 """

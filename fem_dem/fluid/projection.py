@@ -243,14 +243,18 @@ class ProjectionStep:
         self.comp = [fem.Function(S) for _ in range(self.gdim)]
 
     def _outlet_pressure_forms(self, ds):
-        """The pressure on traction (outlet) boundaries at t^{n+1}, from the normal part
-        of the traction condition ``mu grad(u) n - p n = g``::
+        """The pressure on traction (outlet) boundaries at t^{n+1}, from the traction
+        condition ``mu grad(u) n - p n = g`` in its tangential form
+        (``forms.projection.outlet_pressure``) for the end-of-step velocity
+        ``u* - k grad phi``, ``phi = p - p^n``, the tangential correction implicit::
 
-            p = mu n.grad(u*) n - g.n
+            (p, q) + (mu k grad_G p, grad_G q)
+                = (-mu div_G(u*) - g.n, q) + (mu k grad_G p^n, grad_G q)
 
-        L2-projected onto the outlets' pressure dofs (a boundary mass matrix, identity
-        elsewhere); the pressure increment takes ``p - p^n`` there. Without it the
-        outlet pressure would stay at its initial value."""
+        on the outlets' facets (identity rows elsewhere; exact for flat outlets, a
+        curvature term dropped on curved ones); the pressure increment takes ``p - p^n``
+        there. The normal form ``mu n.grad(u*) n - g.n`` would only repeat ``p^n``: the
+        velocity step's natural condition sets that derivative from it."""
         s = self.s
         Q = s.Q
         fdim = s.mesh.topology.dim - 1
@@ -347,7 +351,8 @@ class ProjectionStep:
     def restart(self) -> None:
         """Forget what the solvers keep from step to step: the velocity preconditioner
         (and the iteration count its reuse rule compares with) and the pressure matrix's
-        AMG set-up. The next step builds both afresh, as a step created anew does."""
+        AMG set-up (and the outlet pressure's matrix). The next step builds them afresh,
+        as a step created anew does."""
         self._u_fresh_its = None
         self._k_state = None
 
@@ -441,6 +446,15 @@ class ProjectionStep:
             us[:, k] = self.comp[k].x.array
         # 2. pressure increment (its outlet values from the traction condition)
         k_changed = self._k_changed()
+        try:
+            return self._pressure_and_correction(k_changed, its, t_asm, t_sol, t0)
+        except Exception:
+            self._k_state = None  # a failed step leaves no matrix half-rebuilt behind
+            raise
+
+    def _pressure_and_correction(self, k_changed, its, t_asm, t_sol, t0):
+        """Steps 2 and 3 (``step``): the pressure increment and the correction."""
+        s = self.s
         if self.p_out is not None:
             if k_changed:
                 self.M_out.zeroEntries()

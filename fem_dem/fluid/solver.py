@@ -807,15 +807,16 @@ class FluidSolver:
     def march_to_steady(self, dt: float, rtol: float = 1e-9, max_steps: int = 2000) -> int:
         """Steady state by time stepping with the transient scheme (``params.scheme``).
 
-        Steps of ``dt`` until the change of the solution over one step, per unit time,
-        is below ``rtol`` times the solution (Euclidean norms of the dof vector), and
-        returns the number of steps. The state reached is the scheme's steady
-        discretization: for the coupled scheme the one ``solve_steady`` solves (SUPG and
-        grad-div); for the projection scheme the SUPG-stabilized one without grad-div,
-        with its outlet condition. Raises RuntimeError, with the last change, if
-        ``max_steps`` are not enough (a smaller ``dt`` converges more surely: the
-        projection scheme's steady iteration did not converge at CFL 4 and 8 on a
-        manufactured solution where it converges at CFL 1.6). Collective.
+        Steps of ``dt`` until the change over one step, per unit time, of the velocity
+        and of the pressure are each below ``rtol`` times that field (Euclidean norms of
+        their dofs), and returns the number of steps. The state reached is the scheme's
+        steady discretization: for the coupled scheme the SUPG and grad-div one, whose
+        ``tau_M`` keeps the time step (``solve_steady``'s does not: the two agree without
+        stabilization); for the projection scheme the SUPG one without grad-div, with its
+        outlet condition. Raises RuntimeError, with the last change, if ``max_steps`` are
+        not enough (a smaller ``dt`` converges more surely: the projection scheme's
+        steady iteration did not converge at CFL 4 and 8 on a manufactured solution
+        where it converges at CFL 1.6). Collective.
         """
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"march_to_steady: dt must be positive and finite, got {dt!r}")
@@ -825,19 +826,23 @@ class FluidSolver:
             raise ValueError(
                 f"march_to_steady: max_steps must be a positive integer, got {max_steps!r}"
             )
-        x = self.solution.x.petsc_vec
-        old = x.duplicate()
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        fields = [d[d < owned] for d in (self._V_to_W, self._Q_to_W)]
+        x = self.solution.x.array
         change = np.inf
         for n in range(1, int(max_steps) + 1):
-            x.copy(old)
+            old = x.copy()
             self.step(dt)
-            old.axpy(-1.0, x)
-            change = old.norm() / dt
-            if change <= rtol * max(x.norm(), 1e-300):
-                old.destroy()
+            rel = []
+            for d in fields:
+                sums = np.array([np.sum((x[d] - old[d]) ** 2), np.sum(x[d] ** 2)])
+                dd, xx = np.sqrt(self.comm.allreduce(sums, op=MPI.SUM))
+                rel.append(dd / dt / max(xx, 1e-300))
+            change = max(rel)
+            if change <= rtol:
                 return n
-        old.destroy()
         raise RuntimeError(
-            f"march_to_steady: no steady state in {max_steps} steps of {dt:g} s (last change "
-            f"{change:.3e} per s against {rtol:g} of the solution): lower dt or raise max_steps"
+            f"march_to_steady: no steady state in {max_steps} steps of {dt:g} s (last "
+            f"relative change {change:.3e} per s against rtol {rtol:g}): lower dt or raise "
+            "max_steps"
         )

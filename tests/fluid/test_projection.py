@@ -31,7 +31,7 @@ def dirichlet_mms_errors(dt, scheme):
 def test_projection_bdf2_temporal_rate():
     """Rotational incremental pressure correction with BDF2: second order in the velocity
     (measured 1.36, 1.57, 1.80, 1.91 from dt = 0.2 to 0.0125: it reaches 2 from below)
-    and in the pressure (2.19, 2.18, 2.00, 1.93), errors within 2x of the coupled
+    and in the pressure (2.19, 2.18, 2.00, 1.93), errors within 2.5x of the coupled
     scheme's at the smallest step."""
     dts = np.array([0.05, 0.025, 0.0125])
     E = np.array([dirichlet_mms_errors(dt, "projection") for dt in dts])
@@ -98,7 +98,7 @@ def test_projection_steady_state_spatial_rates_2d():
     """The projection scheme's steady state (SUPG without grad-div, its outlet pressure
     from the traction) has Taylor-Hood's rates: measured 3.09, 3.07 (u L2), 2.05, 2.03
     (u H1), 2.26, 2.05 (p L2) on 8, 16, 32 cells, the errors within 7 % of Newton's
-    coupled ones at 8 and 16 cells (100-470 steps of 0.2, CFL 1.6 at N = 8). Before the
+    coupled ones at 8 and 16 cells (110-600 steps of 0.2, CFL 1.6 at N = 8). Before the
     outlet pressure came from the tangential derivatives it converged to u L2 errors of
     0.065 and 0.024: first order."""
     Ns = [8, 16, 32]
@@ -120,8 +120,7 @@ def test_projection_steady_state_spatial_rates_3d():
 
 @pytest.mark.validation
 def test_projection_dfg_2d1():
-    """DFG 2D-1 (Re = 20) by the projection scheme's steps from rest (dt = 0.05, 532
-    steps): c_D within 5e-3 of the reference as Newton's (measured 1.7e-4 against
+    """DFG 2D-1 (Re = 20) by the projection scheme's steps of 0.05 from rest: c_D within 5e-3 of the reference as Newton's (measured 1.7e-4 against
     Newton's 9.0e-5 on this mesh, c_L 2.6e-3 against 4.3e-3, dp 3.9e-3 against 4.0e-3),
     and within 1e-4 of Newton's c_D."""
     r = run_dfg(h_cylinder=0.005, h_max=0.04, stabilization=True, scheme="projection")
