@@ -120,9 +120,10 @@ def test_projection_steady_state_spatial_rates_3d():
 
 @pytest.mark.validation
 def test_projection_dfg_2d1():
-    """DFG 2D-1 (Re = 20) by the projection scheme's steps of 0.05 from rest: c_D within 5e-3 of the reference as Newton's (measured 1.7e-4 against
-    Newton's 9.0e-5 on this mesh, c_L 2.6e-3 against 4.3e-3, dp 3.9e-3 against 4.0e-3),
-    and within 1e-4 of Newton's c_D."""
+    """DFG 2D-1 (Re = 20) by the projection scheme's steps of 0.05 from rest: c_D within
+    5e-3 of the reference as Newton's (measured 1.7e-4 against Newton's 9.0e-5 on this
+    mesh, c_L 2.6e-3 against 4.3e-3, dp 3.9e-3 against 4.0e-3), and within 1e-4 of
+    Newton's c_D."""
     r = run_dfg(h_cylinder=0.005, h_max=0.04, stabilization=True, scheme="projection")
     n = run_dfg(h_cylinder=0.005, h_max=0.04, stabilization=True)
     e = r.errors()
