@@ -190,9 +190,7 @@ class ProjectionStep:
         # at t^{n+1}, from the extrapolated velocity, instead of p^n (which is in the
         # volume term): mu grad(u*) n = g + p_est n, with O(dt^2) error
         n = ufl.FacetNormal(s.mesh)
-        traction = dict(s._tractions)
-        for tag in self._outlet_tags():
-            g = traction[tag](x, s.t_const) if tag in traction else None
+        for tag, g in self._outlet_tractions(x):
             p_est = outlet_pressure(b, n, s.mu, g)
             tractions.append(((p_est - p_n) * n, ds(tag)))
         # the coupled scheme's coefficients (rho, mu, sigma, u_s, f, h, the switch)
@@ -261,9 +259,8 @@ class ProjectionStep:
         self.bcs_p, self.p_out = [], None
         if s.comm.allreduce(len(s.natural_facets)) == 0:
             return
-        tags = self._outlet_tags()
-        traction = dict(s._tractions)
         x = ufl.SpatialCoordinate(s.mesh)
+        outlets = self._outlet_tractions(x)
         n = ufl.FacetNormal(s.mesh)
         p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
         p_n = ufl.split(s.solution_n)[1]
@@ -276,10 +273,9 @@ class ProjectionStep:
         # outlet: the tangential correction's -mu div_G(k grad_G phi) taken implicitly
         # (a tangential diffusion; explicit, it is stable only for mu dt / (rho h^2) < ~0.2)
         mk = s.mu * self.kcoef
-        a = sum((p * q + mk * ufl.inner(grad_t(p), grad_t(q))) * ds(t) for t in tags)
+        a = sum((p * q + mk * ufl.inner(grad_t(p), grad_t(q))) * ds(t) for t, _ in outlets)
         L = 0
-        for t in tags:
-            g = traction[t](x, s.t_const) if t in traction else None
+        for t, g in outlets:
             L += outlet_pressure(self.u_star, n, s.mu, g) * q * ds(t)
             L += mk * ufl.inner(grad_t(p_n), grad_t(q)) * ds(t)
         self.out_dofs = fem.locate_dofs_topological(Q, fdim, s.natural_facets)
@@ -295,11 +291,15 @@ class ProjectionStep:
         self.phi_out = fem.Function(Q)
         self.bcs_p = [fem.dirichletbc(self.phi_out, self.out_dofs)]
 
-    def _outlet_tags(self):
-        """The boundary tags with an ``Outlet`` (traction) condition."""
+    def _outlet_tractions(self, x):
+        """``[(tag, g)]`` of the boundaries with an ``Outlet`` (traction) condition: ``g``
+        the prescribed traction at ``x`` (UFL), or None for a traction-free one."""
         from fem_dem.fluid.boundary import Outlet
 
-        return [t for t, c in self.s._conditions.items() if isinstance(c, Outlet)]
+        s = self.s
+        traction = dict(s._tractions)
+        tags = [t for t, c in s._conditions.items() if isinstance(c, Outlet)]
+        return [(t, traction[t](x, s.t_const) if t in traction else None) for t in tags]
 
     def _outlet_pressure(self):
         """``phi_out = p_out - p^n`` on the outlet dofs (after the velocity step)."""
