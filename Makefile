@@ -7,8 +7,9 @@ PYTEST := python3 -m pytest
 
 # the main demo: the 4 mL filter-clogging case (Brinkman method) on 2 cores, to t = 1 s
 # (the deposit is at rest from about 0.6 s; the study runs it to 5 s)
+# (run again, it refuses to replace output/demo: `make demo OVERWRITE=1` does)
 demo:
-	$(RUN) mpirun -n 2 fem-dem run demos/filter_clogging/brinkman_4ml.toml --out output/demo --set time.t_end=1.0
+	$(RUN) mpirun -n 2 fem-dem run demos/filter_clogging/brinkman_4ml.toml --out output/demo --set time.t_end=1.0 $(if $(OVERWRITE),--overwrite)
 
 # the DFG 2D-1 benchmark (the fluid solver's validation)
 dfg:

@@ -75,6 +75,9 @@ def main() -> None:
         "--resume", action="store_true", help="continue from OUT/checkpoint (same options)"
     )
     parser.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier run's outputs in OUT"
+    )
+    parser.add_argument(
         "--no-rest-check",
         action="store_true",
         help="check only that every particle is still in the box (for runs too short to settle)",
@@ -135,6 +138,7 @@ def main() -> None:
         args.out,
         comm,
         resume=args.resume,
+        overwrite=args.overwrite,
         on_start=on_start,
         on_step=on_step,
         argv=["demos/settling_box.py", *overrides],

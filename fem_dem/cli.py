@@ -2,7 +2,7 @@
 
 fem-dem defaults > case.toml         # a complete case, every key explained
 fem-dem check case.toml              # every problem at once (exit 2), or the numbers
-fem-dem run case.toml [--out DIR] [--set section.key=value ...] [--resume]
+fem-dem run case.toml [--out DIR] [--set section.key=value ...] [--resume | --overwrite]
 fem-dem settle [--dim 2] [--d 2e-4] ...  # one particle settling; exit 2 bad values, 3 stopped
 """
 
@@ -170,6 +170,12 @@ def main(argv: list[str] | None = None) -> int:
         "--resume",
         action="store_true",
         help="continue from the newest valid checkpoint in the output folder",
+    )
+    rn.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the outputs of an earlier run in the output folder (removed once the "
+        "new run is set up); without it such a folder is refused",
     )
     rn.set_defaults(func=_run)
     args = parser.parse_args(argv)

@@ -61,6 +61,7 @@ EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 CAP_STEPS = 50  # consecutive steps at the contact solver's cap before the run warns
 SPEED_FACTOR = 20.0  # the automatic speed limit: this times the case's velocity scale
 TOUCH = 0.02  # deposit: touching means a gap below this fraction of the smaller radius
+END_TOL = 1e-6  # a run has reached t_end when t >= t_end - END_TOL * dt
 
 
 class CaseError(Exception):
@@ -794,6 +795,18 @@ def versions() -> dict:
     }
 
 
+def memory_mb() -> tuple[float, float]:
+    """This process's resident memory now and at its peak, in MB (Linux)."""
+    import resource
+
+    try:
+        now = int(Path("/proc/self/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        now = 0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return now / 1e6, peak / 1e6
+
+
 # ----------------------------------------------------------------------- checkpoints
 def restore_newest_valid(sim, directory: Path, log) -> float:
     """Restore the newest checkpoint in ``directory`` whose files all load; a damaged
@@ -820,6 +833,104 @@ def restore_newest_valid(sim, directory: Path, log) -> float:
     raise CaseError(f"--resume: no checkpoint in {root} loads (none written, or all damaged)")
 
 
+# ----------------------------------------------------------------------- the folder
+# what a run writes in its output folder (files and folders, glob patterns)
+RUN_OUTPUTS = (
+    "checkpoint",
+    "fields",
+    "particles",
+    "fields.xdmf",
+    "particles.pvd",
+    "timeseries.csv",
+    "timeseries.png",
+    "summary.json",
+    "case.toml",
+    "run.log",
+    "snapshot_*.png",
+)
+
+
+class SetupInterrupted(BaseException):
+    """SIGINT or SIGTERM while the run is being set up."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _interrupt_setup(signum, frame):
+    raise SetupInterrupted(signum)
+
+
+class NothingToDo(Exception):
+    """A resume whose checkpoint is at or past t_end already: nothing is run or written
+    (exit code 0)."""
+
+
+def earlier_outputs(out: Path) -> list[Path]:
+    """The outputs of an earlier run in the folder ``out`` (none if it does not exist)."""
+    if not out.is_dir():
+        return []
+    return sorted(p for pattern in RUN_OUTPUTS for p in out.glob(pattern))
+
+
+def fresh_folder_problem(out: Path, overwrite: bool) -> str | None:
+    """Why a fresh run cannot write into ``out`` (a message naming the fix), or None.
+    Creates ``out`` if missing and tries a file in it; deletes nothing."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out} is a file, not a folder: choose another --out"
+    earlier = earlier_outputs(out)
+    if earlier and not overwrite:
+        names = ", ".join(p.name for p in earlier[:5]) + (", ..." if len(earlier) > 5 else "")
+        return (
+            f"{out} holds the outputs of an earlier run ({names}); nothing was changed. "
+            "Continue that run with --resume, choose another --out, or pass --overwrite to "
+            "replace them"
+        )
+    for name in ("checkpoint", "fields", "particles"):
+        if (out / name).exists() and not (out / name).is_dir():
+            return f"{out / name} is a file where the run writes a folder: move it away"
+    for folder in (out, out / "checkpoint", out / "fields", out / "particles"):
+        if folder != out and not folder.exists():
+            continue
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".fem-dem-write-test-{os.getpid()}"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as e:
+            return f"cannot write in {folder} ({e.strerror}): choose another --out"
+    return None
+
+
+def outside_checkout(out: Path) -> str | None:
+    """Under ``tools/run``'s Debian 13 root only the checkout and /tmp are the host's
+    (``FEM_DEM_SHARED``): an output folder elsewhere would be written inside the root,
+    out of the user's sight. The message saying so, or None (on the host itself, or in a
+    shared folder)."""
+    shared = [Path(p) for p in os.environ.get("FEM_DEM_SHARED", "").split(":") if p]
+    if not shared:
+        return None
+    path = out.absolute()
+    if any(path == p or p in path.parents for p in shared):
+        return None
+    return (
+        f"--out {out}: under tools/run only {' and '.join(map(str, shared))} are shared with "
+        "the host; a folder elsewhere would be written inside the Debian 13 root, not where "
+        "you look for it. Give a folder inside the checkout (for example output/NAME)"
+    )
+
+
+def checkpoint_time(ck: Path) -> tuple[float | None, int | None]:
+    """The time and step of the checkpoint ``ck/latest`` names (None, None if unreadable)."""
+    try:
+        name = (ck / "latest").read_text().strip()
+        meta = json.loads((ck / name / "meta.json").read_text())
+        return float(meta["t"]), int(meta["steps"])
+    except (OSError, ValueError, KeyError):
+        return None, None
+
+
 # ----------------------------------------------------------------------- the run
 class Run:
     """One run of a case into an output folder.
@@ -832,6 +943,9 @@ class Run:
         on_step: ``on_step(run, step, output)`` after every step (``output``: this step
             wrote the fields and particles).
         argv: the command line, for the log and summary.
+        quiet: print only errors (the log file gets everything).
+        overwrite: a fresh run may replace an earlier run's outputs in ``out`` (removed
+            once the new run is set up); without it such a folder is refused.
     """
 
     def __init__(
@@ -844,8 +958,12 @@ class Run:
         on_step=None,
         argv=None,
         quiet=False,
+        overwrite=False,
     ):
         self.case, self.out, self.comm = case, Path(out), comm
+        self.overwrite = overwrite
+        self._started = False  # the output folder has been taken over by this run
+        self._pending: list[str] = []  # log lines from before run.log is opened
         self.resume, self.on_start, self.on_step = resume, on_start, on_step
         self.argv = argv or []
         self.quiet = quiet
@@ -863,68 +981,97 @@ class Run:
             return
         if not self.quiet or err:
             print(msg, file=sys.stderr if err else sys.stdout, flush=True)
-        if self._logf is not None:
-            self._logf.write(msg + "\n")
-            self._logf.flush()
+        if self._logf is None:
+            self._pending.append(msg)
+            return
+        if self._pending:
+            self._logf.write("".join(m + "\n" for m in self._pending))
+            self._pending.clear()
+        self._logf.write(msg + "\n")
+        self._logf.flush()
 
     def _showwarning(self, message, category, filename, lineno, file=None, line=None):
         self.log(f"warning: {message}", err=True)
 
     # --------------------------------------------------------------- set-up
-    def _prepare_folder(self) -> None:
+    def _check_folder(self) -> None:
+        """Decide, before anything is built or written, whether the run may use its output
+        folder: a resume needs a checkpoint of this case; a fresh run needs a folder that
+        holds no earlier run's outputs (unless ``overwrite``) and that can be written.
+        Nothing is deleted here. Raises CaseError (every rank) or NothingToDo."""
         out = self.out
         ck = out / "checkpoint"
-        if self.resume:
-            if not (ck / "latest").exists() and not list(ck.glob("step_*")):
-                raise CaseError(f"--resume: no checkpoint in {ck}; run without --resume first")
-            stored = (
-                json.loads((ck / "case.json").read_text()) if (ck / "case.json").exists() else None
-            )
-            if stored is None:
-                raise CaseError(
-                    f"--resume: {ck} has no case.json: it was not written by fem-dem run"
-                )
-            now = cs.fingerprint_items(self.case)
-            if stored["fingerprint"] != cs.fingerprint(self.case):
-                was = stored["items"]
-                r = cs._toml_repr
-                diff = [
-                    f"{k}: {r(was.get(k, '(none)'))} -> {r(now.get(k, '(none)'))}"
-                    for k in sorted(set(was) | set(now))
-                    if was.get(k) != now.get(k)
-                ]
-                raise CaseError(
-                    f"--resume: the checkpoint in {ck} belongs to another case; it differs in "
-                    + "; ".join(diff)
-                    + ". Resume with the case it was written by (only time.t_end, the running "
-                    "checks and [output] may change), or start afresh without --resume"
-                )
-            return
         if self.rank0:
-            out.mkdir(parents=True, exist_ok=True)
-            for name in ("checkpoint", "fields", "particles"):
-                shutil.rmtree(out / name, ignore_errors=True)
-            for pattern in (
-                "fields.xdmf",
-                "particles.pvd",
-                "timeseries.csv",
-                "timeseries.png",
-                "summary.json",
-                "case.toml",
-                "run.log",
-                "snapshot_*.png",
-            ):
-                for p in out.glob(pattern):
-                    p.unlink()
+            error = outside_checkout(out)
+            if error is None and self.resume:
+                error = self._resume_problem(ck)
+            elif error is None:
+                error = fresh_folder_problem(out, self.overwrite)
+        else:
+            error = None
+        error = self.comm.bcast(error, root=0)
+        if isinstance(error, NothingToDo):
+            raise error
+        if error is not None:
+            raise CaseError(error)
+
+    def _resume_problem(self, ck: Path):
+        """What stops a resume from ``ck`` (a message), a NothingToDo when the checkpoint
+        is at or past t_end already, or None."""
+        if ck.exists() and not ck.is_dir():
+            return f"--resume: {ck} is not a folder; nothing to resume from"
+        if not (ck / "latest").exists() and not list(ck.glob("step_*")):
+            return f"--resume: no checkpoint in {ck}; run without --resume first"
+        stored = json.loads((ck / "case.json").read_text()) if (ck / "case.json").exists() else None
+        if stored is None:
+            return f"--resume: {ck} has no case.json: it was not written by fem-dem run"
+        now = cs.fingerprint_items(self.case)
+        if stored["fingerprint"] != cs.fingerprint(self.case):
+            was = stored["items"]
+            r = cs._toml_repr
+            diff = [
+                f"{k}: {r(was.get(k, '(none)'))} -> {r(now.get(k, '(none)'))}"
+                for k in sorted(set(was) | set(now))
+                if was.get(k) != now.get(k)
+            ]
+            return (
+                f"--resume: the checkpoint in {ck} belongs to another case; it differs in "
+                + "; ".join(diff)
+                + ". Resume with the case it was written by (only time.t_end, the running "
+                "checks and [output] may change), or start afresh without --resume"
+            )
+        t, step = checkpoint_time(ck)
+        t_end, dt = self.case.time.t_end, self.case.time.dt
+        if t is not None and t >= t_end - END_TOL * dt:
+            return NothingToDo(
+                f"nothing to do: the run in {self.out} is at t = {t:.6g} s (step {step}), "
+                f"at or past time.t_end = {t_end:g} s; its outputs are left as they are. To "
+                f"continue it, resume with a later end (--resume --set time.t_end=T, T > {t:.6g})"
+            )
+        return None
+
+    def _start_folder(self) -> None:
+        """Once the run is set up: the earlier run's outputs removed (only with
+        ``overwrite``), the checkpoint folder and the case's fingerprint written."""
+        out = self.out
+        ck = out / "checkpoint"
+        if self.rank0:
+            if self.overwrite:
+                for p in earlier_outputs(out):
+                    if p.is_dir():
+                        shutil.rmtree(p)
+                    else:
+                        p.unlink()
             ck.mkdir(parents=True)
-            (ck / "case.json").write_text(
+            _atomic_write(
+                ck / "case.json",
                 json.dumps(
                     {
                         "fingerprint": cs.fingerprint(self.case),
                         "items": cs.fingerprint_items(self.case),
                     },
                     indent=1,
-                )
+                ),
             )
         self.comm.barrier()
 
@@ -1218,18 +1365,31 @@ class Run:
 
     # --------------------------------------------------------------- the loop
     def execute(self) -> int:
-        """Set up, run to t_end, write everything. Returns the exit code."""
+        """Set up, run to t_end, write everything. Returns the exit code.
+
+        Nothing in the output folder changes before the run is set up (mesh, fluid,
+        particles built): a refused case, an error or a signal during set-up leaves an
+        earlier run's outputs as they were."""
         t_wall0 = time.perf_counter()
         old_handlers = {}
         old_show = warnings.showwarning
         code = EXIT_ERROR
+        for sig in (signal.SIGINT, signal.SIGTERM):  # during set-up: stop at once
+            old_handlers[sig] = signal.signal(sig, _interrupt_setup)
         try:
-            self._prepare_folder()
-            if self.rank0:
+            self._check_folder()
+            if self.resume and self.rank0:
                 self._logf = open(self.out / "run.log", "a")
             warnings.showwarning = self._showwarning
             self.log(f"fem-dem run {' '.join(self.argv)}".rstrip())
             self.log(f"case {self.case.path} -> {self.out} ({self.comm.size} rank(s))")
+            self.build()
+            if not self.resume:
+                self._start_folder()
+                if self.rank0:
+                    self._logf = open(self.out / "run.log", "a")
+            self._started = True
+            self.memory_setup = memory_mb()[0]
             if self.rank0:
                 _atomic_write(
                     self.out / "case.toml",
@@ -1238,7 +1398,6 @@ class Run:
                     + "\n"
                     + cs.case_to_toml(self.case),
                 )
-            self.build()
             self.field_files, self.pvd = [], []
             restored = None
             if self.resume:
@@ -1246,23 +1405,36 @@ class Run:
                 self._cut_outputs(restored)
                 self.log(f"resumed at t = {restored:.3f} s (step {self.sim.fluid.n_steps})")
             for sig in (signal.SIGINT, signal.SIGTERM):
-                old_handlers[sig] = signal.signal(sig, self._on_signal)
+                signal.signal(sig, self._on_signal)
             code = self._loop(restored, t_wall0)
+        except NothingToDo as e:
+            self.log(f"fem-dem run: {e}")
+            self.status, self.message = "nothing to do", str(e)
+            return EXIT_OK
         except CaseError as e:
             self.log(f"fem-dem run: {e}", err=True)
             self.status, self.message = "refused", str(e)
             return EXIT_CASE
+        except SetupInterrupted as e:
+            name = signal.Signals(e.signum).name
+            kept = (
+                "the outputs written so far are kept"
+                if self._started
+                else "nothing was written and the output folder is as it was"
+            )
+            self.status, self.message = f"interrupted ({name})", f"{name} during set-up: {kept}"
+            self.log(f"fem-dem run: {self.message}", err=True)
+            return EXIT_SIGNAL.get(e.signum, EXIT_ERROR)
         except Exception as e:  # unexpected: one line on stderr, the traceback in run.log
             self.status, self.message = "error", f"{type(e).__name__}: {e}"
-            self.log(
-                f"fem-dem run: error: {type(e).__name__}: {e} (traceback in "
-                f"{self.out / 'run.log'})",
-                err=True,
-            )
+            where = f"traceback in {self.out / 'run.log'}" if self._logf else "traceback below"
+            self.log(f"fem-dem run: error: {type(e).__name__}: {e} ({where})", err=True)
             if self._logf is not None:
                 self._logf.write(traceback.format_exc())
+            elif self.rank0:
+                traceback.print_exc()
             code = EXIT_ERROR
-            if self.sim is not None:
+            if self.sim is not None and self._started:
                 self._finish(code, t_wall0, checkpoint=False)
         finally:
             for sig, h in old_handlers.items():
@@ -1376,6 +1548,12 @@ class Run:
             sim.checkpoint(self.out / "checkpoint")
         if getattr(self, "series", None) is not None:
             self.series.close()
+        now, peak = memory_mb()
+        memory = {  # the largest rank's, MB
+            "after_setup": self.comm.allreduce(getattr(self, "memory_setup", 0.0), op=MPI.MAX),
+            "end": self.comm.allreduce(now, op=MPI.MAX),
+            "peak": self.comm.allreduce(peak, op=MPI.MAX),
+        }
         bound = {}
         if checkpoint and self.case.filter.enabled:  # not after a failure: the state may
             bound = darcy_column_bound(sim.fluid, self.case)  # be broken; collective
@@ -1410,6 +1588,7 @@ class Run:
                 "ranks": self.comm.size,
                 "wall_time_s": time.perf_counter() - t_wall0,
                 "dofs": sim.fluid.num_dofs,
+                "memory_mb": memory,
                 "final": final,
                 "diagnostics": diag,
                 "versions": versions(),
@@ -1472,6 +1651,12 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
     lines.append(
         f"  wall time                        {wall:.4g} s on {summary['ranks']} rank(s){per}"
     )
+    mem = summary.get("memory_mb")
+    if mem:
+        lines.append(
+            f"  memory (largest rank)            {mem['after_setup']:.0f} MB after set-up, "
+            f"{mem['end']:.0f} MB at the end, {mem['peak']:.0f} MB peak"
+        )
     lines.append(f"outputs in {out}:")
     for name, what in (
         ("timeseries.csv", "one row per step: pressure drops, deposit, counts, speeds, timings"),
@@ -1515,12 +1700,29 @@ def load_case(path, overrides, prog="run"):
 
 
 def run_command(args, on_start=None, on_step=None) -> int:
-    """``fem-dem run CASE [--out DIR] [--set ...] [--resume]``."""
+    """``fem-dem run CASE [--out DIR] [--set ...] [--resume | --overwrite]``."""
     case, problems = load_case(args.case, args.set)
     if problems:
         return EXIT_CASE
     out = Path(args.out) if args.out else Path("output") / case.name
     argv = [str(args.case)] + (["--out", str(args.out)] if args.out else [])
+    if args.resume and args.overwrite:
+        if MPI.COMM_WORLD.rank == 0:
+            print(
+                "fem-dem run: --resume continues the run in the output folder and --overwrite "
+                "replaces it: give one of them",
+                file=sys.stderr,
+            )
+        return EXIT_CASE
     argv += [f"--set {s}" for s in args.set] + (["--resume"] if args.resume else [])
-    run = Run(case, out, resume=args.resume, on_start=on_start, on_step=on_step, argv=argv)
+    argv += ["--overwrite"] if args.overwrite else []
+    run = Run(
+        case,
+        out,
+        resume=args.resume,
+        on_start=on_start,
+        on_step=on_step,
+        argv=argv,
+        overwrite=args.overwrite,
+    )
     return run.execute()

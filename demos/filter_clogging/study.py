@@ -119,6 +119,8 @@ def run_case(name, case, sets, args) -> int:
         cmd += ["--set", s]
     if (out / "checkpoint" / "latest").exists():
         cmd.append("--resume")
+    elif out.exists():  # an earlier attempt that never wrote a checkpoint: start it again
+        cmd.append("--overwrite")
     if args.ranks > 1:
         cmd = ["mpirun", "-n", str(args.ranks), *cmd]
     print(f"study: {name}: {' '.join(cmd)}", flush=True)
