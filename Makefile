@@ -3,7 +3,7 @@
 RUN := tools/run
 PYTEST := python3 -m pytest
 
-.PHONY: demo dfg study test test-slow lint format env
+.PHONY: demo dfg study test test-slow lint format env docs
 
 # the main demo: the 4 mL filter-clogging case (Brinkman method) on 2 cores, to t = 1 s
 # (the deposit is at rest from about 0.6 s; the study runs it to 5 s)
@@ -26,6 +26,10 @@ test: lint
 test-slow:
 	$(RUN) $(PYTEST) -m "slow and not mpi" tests
 	$(RUN) mpirun -n 2 $(PYTEST) -q -m "mpi and slow" tests
+
+# the generated documentation pages (the case-key reference from the schema)
+docs:
+	$(RUN) python3 -m fem_dem.case_reference --write
 
 lint:
 	$(RUN) ruff check .
