@@ -6,17 +6,17 @@ Exact, to round-off:
 
 * ``disk_triangle_area``: disk intersected with a triangle, in closed form edge by
   edge (``_edge_area``: the triangle (centre, p, q) clipped by the circle is circular
-  sectors (``_sector``) and a triangle); ``_deposit_exact_2d`` sums it over the cells
+  sectors (``_sector``) and a triangle); ``deposit_exact_2d`` sums it over the cells
   of the bin grid around each disk.
 * ``cap_inside_volume``: a sphere minus the spherical cap beyond one plane.
 * ``_slice_area``: a disk inside a few half-planes (a square around it clipped by
   each line, Sutherland-Hodgman, then the disk-polygon overlap by edges).
-* ``_planes_hit``: which boundary planes cut a sphere (plane within r of the centre
+* ``planes_hit``: which boundary planes cut a sphere (plane within r of the centre
   and the bounding box of the plane's facets within r).
 
 Quadrature-accurate:
 
-* ``_convex_cut_volume``: a sphere inside two or three half-spaces (a convex edge or
+* ``convex_cut_volume``: a sphere inside two or three half-spaces (a convex edge or
   corner): the exact ``_slice_area`` of slices normal to the first plane, integrated
   over the height by composite Gauss-Legendre (the first plane bounds the height
   exactly); to ~1e-8 with the 64 panels x 8 points that ``SolidProjector`` uses.
@@ -25,7 +25,7 @@ Quadrature-accurate:
   Gauss-Legendre nodes in cos(polar angle). Its weights sum to the disk's area (any
   ``q``) or the ball's volume (``q >= 2``; ``q = 1`` gives pi instead of 4 pi / 3),
   and it integrates polynomials exactly up to degree ``2q - 1`` in 2D and ``2q - 3``
-  in 3D. ``_deposit`` and ``_node_cells`` place it on every particle (scaled by r,
+  in 3D. ``deposit_quadrature`` and ``node_cells`` place it on every particle (scaled by r,
   turned by a fixed pseudo-random azimuth per particle id, ``_azimuth`` and
   ``_node_offset``) and give each node's weight to the owned cell that contains it
   (``fem_dem.locate.locate_points`` on the bin-grid arrays): whole
@@ -40,7 +40,16 @@ import numpy as np
 
 from fem_dem.locate import locate_points
 
-__all__ = ["cap_inside_volume", "disk_triangle_area", "particle_quadrature"]
+__all__ = [
+    "cap_inside_volume",
+    "convex_cut_volume",
+    "deposit_exact_2d",
+    "deposit_quadrature",
+    "disk_triangle_area",
+    "node_cells",
+    "particle_quadrature",
+    "planes_hit",
+]
 
 
 # ------------------------------------------------------ disk-triangle (2D, exact)
@@ -88,7 +97,7 @@ def disk_triangle_area(cx, cy, r, tri):
 
 
 @numba.njit(cache=True)
-def _deposit_exact_2d(x, r, X, cells, lo, h, nb, start, members, num_owned, marks):
+def deposit_exact_2d(x, r, X, cells, lo, h, nb, start, members, num_owned, marks):
     """Exact disk-triangle overlaps, particle by particle, over the candidate cells.
 
     Returns CSR (offsets, cells, volumes) of the (particle, cell) overlaps on owned cells.
@@ -134,7 +143,7 @@ def cap_inside_volume(r, s):
 
 
 @numba.njit(cache=True)
-def _planes_hit(x, r, normals, offsets, blo, bhi):
+def planes_hit(x, r, normals, offsets, blo, bhi):
     """Per sphere: how many boundary planes cut it (within their facets' bounding box),
     the signed distance (positive inside) of the centre to the last one, and the
     indices of the first three (hits, (n, 3), -1 where fewer)."""
@@ -205,7 +214,7 @@ def _slice_area(cx, cy, rho, lines, nl):
 
 
 @numba.njit(cache=True)
-def _convex_cut_volume(x, r, normals, offsets, panels, gx, gw):
+def convex_cut_volume(x, r, normals, offsets, panels, gx, gw):
     """Volume of the sphere (x, r) inside the half-spaces n . y <= o (all given planes):
     slices normal to the first plane's normal, each slice's disk clipped exactly by the
     other planes' lines; composite Gauss-Legendre (``panels`` x len(gx)) over the height,
@@ -312,7 +321,7 @@ def _node_cell(x, i, ca, sa, r_i, ref_pts, k, p, x0, invJ, gidx, lo, h, nb, star
 
 
 @numba.njit(cache=True)
-def _deposit(
+def deposit_quadrature(
     x,
     v,
     w,
@@ -359,7 +368,7 @@ def _deposit(
 
 
 @numba.njit(cache=True)
-def _node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, members, eps):
+def node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, members, eps):
     """Cell of every quadrature node of every particle, shape (n, m); -1 outside."""
     n = x.shape[0]
     m = ref_pts.shape[0]

@@ -32,13 +32,13 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.coupling.geometry import (
-    _convex_cut_volume,
-    _deposit,
-    _deposit_exact_2d,
-    _node_cells,
-    _planes_hit,
     cap_inside_volume,
+    convex_cut_volume,
+    deposit_exact_2d,
+    deposit_quadrature,
+    node_cells,
     particle_quadrature,
+    planes_hit,
 )
 from fem_dem.locate import CellLocator
 
@@ -138,7 +138,7 @@ class SolidProjector:
             return scale
         pn, po, plo, phi = self._planes
         x3 = np.ascontiguousarray(state.x)
-        count, dist, hits = _planes_hit(x3, np.ascontiguousarray(state.r), pn, po, plo, phi)
+        count, dist, hits = planes_hit(x3, np.ascontiguousarray(state.r), pn, po, plo, phi)
         exact = np.full(state.n, np.nan)
         one = np.flatnonzero(count == 1)
         exact[one] = cap_inside_volume(state.r[one], dist[one])
@@ -146,13 +146,13 @@ class SolidProjector:
         for i in np.flatnonzero((count == 2) | (count == 3)):
             k = hits[i, : count[i]]
             if self._convex[np.ix_(k, k)].all():
-                exact[i] = _convex_cut_volume(x3[i], state.r[i], pn[k], po[k], 64, gx, gw)
+                exact[i] = convex_cut_volume(x3[i], state.r[i], pn[k], po[k], 64, gx, gw)
         one = np.flatnonzero(~np.isnan(exact))
         if self.comm.allreduce(len(one), op=MPI.MAX) == 0:
             return scale
         L = self.loc
         # the quadrature's inside volume: the weights of the nodes in owned cells
-        nc = _node_cells(
+        nc = node_cells(
             x3[one],
             np.ascontiguousarray(state.r[one]),
             np.ascontiguousarray(state.id[one]),
@@ -190,7 +190,7 @@ class SolidProjector:
         if state.dim != self.dim:
             raise ValueError(f"particles are {state.dim}D but the mesh is {self.dim}D")
         wscale = self.weight_scales(state) if self.dim == 3 else np.ones(state.n)
-        _deposit(
+        deposit_quadrature(
             state.x,
             state.v,
             state.w,
@@ -208,7 +208,7 @@ class SolidProjector:
         if self.dim == 2 and self.exact:
             # exact disk-triangle volumes; the nodes' per-cell mean velocity is kept
             marks = np.full(L.num_cells, -1, dtype=np.int64)
-            offs, cells, vols = _deposit_exact_2d(
+            offs, cells, vols = deposit_exact_2d(
                 state.x,
                 state.r,
                 L.X,
@@ -249,10 +249,10 @@ class SolidProjector:
         sub = _Subset(state, subset)
         if self.dim == 2 and self.exact:
             marks = np.full(L.num_cells, -1, dtype=np.int64)
-            return _deposit_exact_2d(
+            return deposit_exact_2d(
                 sub.x, sub.r, L.X, L.cells, L.lo, L.h, L.nb, L.start, L.members, L.num_owned, marks
             )
-        nc = _node_cells(sub.x, sub.r, sub.id, self.ref_pts, self.dim, *L.kernel_args)
+        nc = node_cells(sub.x, sub.r, sub.id, self.ref_pts, self.dim, *L.kernel_args)
         n, m = nc.shape
         cflat = nc.ravel()
         pid = np.repeat(np.arange(n, dtype=np.int64), m)
