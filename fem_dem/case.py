@@ -211,7 +211,7 @@ class ParticlesSection:
     kind: str = K(
         "none",
         "none, lattice (a jittered lattice filling the box [lo, hi] from its top) or file "
-        "(a CSV of x, y[, z], diameter)",
+        "(a CSV with a header line: x,y[,z],diameter)",
         choices=PARTICLE_KINDS,
     )
     count: int = K(200, "number of particles", ge=0, applies=_LATTICE)
@@ -226,7 +226,12 @@ class ParticlesSection:
     )
     jitter: float = K(0.2, "random shift of each particle, in diameters", ge=0, applies=_LATTICE)
     seed: int = K(0, "random seed of the jitter", ge=0, applies=_LATTICE)
-    file: str = K("", "CSV file (header x,y[,z],diameter; relative to the case)", applies=("file",))
+    file: str = K(
+        "",
+        "CSV file (relative to the case) whose first line names the columns, in any order: "
+        "x, y[, z] and diameter (or d) or radius (or r), e.g. x,y,diameter",
+        applies=("file",),
+    )
     material: int = K(
         0, "material (index into [[contacts.material]])", ge=0, applies=("lattice", "file")
     )
@@ -470,6 +475,9 @@ class Case:
     output: OutputSection = field(default_factory=OutputSection)
     path: Path | None = None
     given: set = field(default_factory=set)  # the keys the file (or --set) gave
+    # the keys whose value ``load`` refused (their defaults stand in): the checks that
+    # need one of them are skipped rather than judge the default
+    refused: set = field(default_factory=set, compare=False, repr=False)
 
     @property
     def name(self) -> str:
@@ -521,6 +529,7 @@ class Problem:
 
     key: str
     message: str
+    refers: str = ""  # the key it bears on, if not its own (an unknown key's nearest name)
 
     def __str__(self) -> str:
         return f"{self.key}: {self.message}"
@@ -629,10 +638,11 @@ def _unit(meta) -> str:
 
 
 def _unknown(key: str, valid, what: str = "key") -> Problem:
-    name = key.rsplit(".", 1)[-1]
+    prefix, _, name = key.rpartition(".")
     near = difflib.get_close_matches(name, list(valid), 1, 0.6)
     hint = f"did you mean '{near[0]}'? " if near else ""
-    return Problem(key, f"unknown {what}; {hint}valid: {', '.join(valid)}")
+    refers = (f"{prefix}.{near[0]}" if prefix else near[0]) if near else ""
+    return Problem(key, f"unknown {what}; {hint}valid: {', '.join(valid)}", refers)
 
 
 def _fill(cls, raw, prefix: str, problems: list, given: set, skip=()):
@@ -725,14 +735,20 @@ def _set_override(raw: dict, text: str, problems: list) -> None:
 
 def load(path, overrides=()) -> tuple[Case | None, list[Problem]]:
     """Read a case file (and ``section.key=value`` overrides). Returns the case (None if
-    the file cannot be read at all) and the problems of its keys and values; the
-    cross-section checks are ``check(case)``."""
+    the file cannot be read at all, or sets no key) and the problems of its keys and
+    values; the cross-section checks are ``check(case)``. A UTF-8 byte-order mark at its
+    start is skipped."""
     path = Path(path)
+    fix = "give the path of a .toml case file (`fem-dem defaults > case.toml` writes one)"
+    if path.is_dir():
+        tomls = sorted(q.name for q in path.glob("*.toml"))[:3]
+        if tomls:
+            fix = f"give one of its case files ({', '.join(tomls)}, ...)"
+    err = _file_problem(path, "case file", fix)
+    if err is not None:
+        return None, [Problem(str(path), err)]
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        fix = "no such case file; `fem-dem defaults > case.toml` writes one"
-        return None, [Problem(str(path), fix)]
+        text = path.read_text(encoding="utf-8-sig")  # -sig: without a byte-order mark
     except (OSError, UnicodeDecodeError) as e:
         return None, [Problem(str(path), f"cannot read the case file ({e})")]
     try:
@@ -745,7 +761,66 @@ def load(path, overrides=()) -> tuple[Case | None, list[Problem]]:
                 "[section] headers)",
             )
         ]
+    if not _count_keys(raw):
+        what = "is empty" if not raw else "sets no key (only empty [section] headers)"
+        return None, [
+            Problem(
+                str(path),
+                f"the case file {what}: refused, as every key would take its default, the "
+                "whole filter-clogging case of docs/method.md 7 (hours). Write your case's "
+                "keys into it: start from `fem-dem defaults > case.toml` (every key "
+                "explained) or a shipped case such as demos/cases/filter_small.toml",
+            )
+        ]
     return from_dict(raw, path, overrides)
+
+
+def _count_keys(raw) -> int:
+    """The keys (leaf values) of a parsed TOML table, in its tables and arrays of tables."""
+    if isinstance(raw, dict):
+        return sum(_count_keys(v) if isinstance(v, dict | list) else 1 for v in raw.values())
+    if isinstance(raw, list) and raw and all(isinstance(v, dict) for v in raw):
+        return sum(_count_keys(v) for v in raw)
+    return 1
+
+
+# the checkout (fem_dem's parent folder): under tools/run in a Debian 13 root, only it
+# is visible (tools/run mounts it, and the folders of FEM_DEM_MOUNTS)
+_CHECKOUT = Path(__file__).resolve().parents[1]
+
+
+def _outside_checkout(path: Path) -> str:
+    """A hint for a path that does not exist here: outside the checkout, it may exist on
+    the host but not inside tools/run's root. "" inside the checkout."""
+    try:
+        inside = path.resolve().is_relative_to(_CHECKOUT)
+    except (OSError, RuntimeError):
+        inside = True
+    if inside:
+        return ""
+    return (
+        f"; it is outside the checkout {_CHECKOUT}: if this runs under tools/run on a host "
+        "other than Debian 13 (a Debian 13 root), only the checkout is visible inside, so "
+        "copy the file into the checkout and give that path (or add its folder to "
+        "FEM_DEM_MOUNTS)"
+    )
+
+
+def _file_problem(path: Path, what: str, fix: str) -> str | None:
+    """None if ``path`` is a readable file; else what is wrong with it and ``fix``."""
+    if path.is_dir():
+        return f"{str(path)!r} is a directory, not a {what}: {fix}"
+    if not path.exists():
+        return f"no such {what} {str(path)!r}: {fix}{_outside_checkout(path)}"
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as e:
+        return (
+            f"cannot read the {what} {str(path)!r} ({e.strerror or e}): make it readable "
+            f"(its permissions) or {fix}"
+        )
+    return None
 
 
 def from_dict(raw: dict, path=None, overrides=()) -> tuple[Case, list[Problem]]:
@@ -787,9 +862,15 @@ def from_dict(raw: dict, path=None, overrides=()) -> tuple[Case, list[Problem]]:
     for name in ("filter", "injection"):
         if name not in raw:
             getattr(case, name).enabled = False
-    # keys given that do not apply to the chosen kind
+    for p in problems:  # refused values: their defaults stand in, check() skips them
+        case.refused.add(p.key.removeprefix("--set ").partition("=")[0].strip())
+        if p.refers:
+            case.refused.add(p.refers)
+    # keys given that do not apply to the chosen kind (not judged by a refused kind)
     for name in ("mesh", "particles"):
         sec = getattr(case, name)
+        if any(p.key == f"{name}.kind" for p in problems):
+            continue
         for f in dataclasses.fields(sec):
             if f"{name}.{f.name}" in given and not _applies(sec, f.name):
                 problems.append(
@@ -949,8 +1030,9 @@ def _gmsh_info(path: Path | None) -> MeshInfo:
     if path is None:
         bad.error = "mesh.kind = 'gmsh' needs mesh.file = \"path/to/mesh.msh\""
         return bad
-    if not path.exists():
-        bad.error = f"no such mesh file {str(path)!r}: fix mesh.file (relative to the case file)"
+    err = _file_problem(path, "mesh file", "fix mesh.file (a .msh file, relative to the case file)")
+    if err is not None:
+        bad.error = err
         return bad
     import gmsh
 
@@ -1038,32 +1120,121 @@ def lattice_capacity(p: ParticlesSection, lo, hi) -> tuple[int, np.ndarray]:
     return int(np.prod(per)), per
 
 
+def _bears_on(key: str, keys) -> bool:
+    """Whether ``key`` is one of ``keys``, a key inside one, or a table holding one."""
+    return any(key == k or key.startswith(k + ".") or k.startswith(key + ".") for k in keys)
+
+
+def _refused(case: Case, *keys) -> bool:
+    """Whether ``load`` refused one of ``keys`` (its default stands in): a check that
+    needs it is skipped, the refused value is a problem already."""
+    return any(_bears_on(r, keys) for r in case.refused)
+
+
+# the inputs of the CFL estimate: velocity scale (inflow, settling, injection), smallest
+# cell, dt and its limit
+_CFL_INPUTS = (
+    "mesh",
+    "boundary",
+    "fluid.density",
+    "fluid.viscosity",
+    "particles.kind",
+    "particles.diameter",
+    "particles.density",
+    "particles.file",
+    "particles.gravity",
+    "injection.enabled",
+    "injection.diameter",
+    "injection.density",
+    "injection.velocity",
+    "coupling.drag_law",
+    "time.dt",
+    "time.cfl_max",
+)
+# problems of check() that leave one of those unusable
+_CFL_SPOILERS = (
+    "particles.file",
+    "particles.gravity",
+    "injection.velocity",
+    "coupling.drag_law",
+)
+# the particles' sizes, densities and materials (Rayleigh time, smallest diameter)
+_PARTICLE_INPUTS = (
+    "particles.kind",
+    "particles.diameter",
+    "particles.density",
+    "particles.material",
+    "particles.file",
+    "injection.enabled",
+    "injection.diameter",
+    "injection.diameter_spread",
+    "injection.density",
+    "injection.material",
+)
+# contacts.tol: the smallest gap tolerance is this many times the round-off of a position
+# (machine epsilon x the largest coordinate of the domain), in smallest diameters
+TOL_SAFETY = 100.0
+# the cost of one fluid step's contacts: a non-smooth step that runs to its iteration cap
+# costs about 50 ns per particle and sweep (its few contacts and walls, and the residual,
+# on one core), a soft DEM step about 0.3 us per particle (estimate_wall_time). Above
+# these many particle-sweeps (cap x particles x DEM steps) or particle-steps (particles x
+# DEM steps) per fluid step, about a minute each, the cap or the sub-steps are refused.
+# The shipped cases: at most 1000 x 200 sweeps (settling_box), 81 x 59 soft steps.
+MAX_SWEEPS = 1e9
+MAX_PARTICLE_STEPS = 2e8
+
+
+def steps_of(t_end: float, dt: float) -> int | None:
+    """The number of steps of ``dt`` that make ``t_end`` (to round-off: within 1e-9 of a
+    step), or None if it is not a whole number of steps."""
+    n = round(t_end / dt)
+    tol = max(1e-9 * dt, 8 * np.finfo(float).eps * t_end)
+    return n if n >= 1 and abs(t_end - n * dt) <= tol else None
+
+
 def check(case: Case) -> list[Problem]:
     """The checks across keys and sections (a loaded case's keys are already typed and
-    bounded): geometry, boundary tags, particles in their regions, materials, drag law,
-    time step against the Rayleigh time and the CFL limit. Returns every problem."""
+    bounded): geometry, boundary tags, particles in their regions (a particle file's
+    overlaps), materials, drag law, the end time a whole number of steps, the time step
+    against the Rayleigh time and the CFL limit, the non-smooth solver's tolerance and
+    iteration cap. A check that needs a value ``load`` refused is skipped (that value
+    is a problem already; its default stands in). Returns every problem."""
     problems: list[Problem] = []
     info = mesh_info(case)
     if info.error:
         return [Problem("mesh.file", info.error)]
     m = case.mesh
+    # the mesh's extent and cells are its keys' (not defaults standing in for refused ones)
+    geo = not _refused(case, "mesh")
     if m.kind in BOX:
         nd = info.dim
         for key in ("lo", "hi", "cells"):
-            if len(getattr(m, key)) != nd:
+            if len(getattr(m, key)) != nd and not _refused(case, "mesh.kind", f"mesh.{key}"):
                 problems.append(
                     Problem(f"mesh.{key}", f"needs {nd} components for a {m.kind} ({nd}D)")
                 )
-        if not problems and not np.all(np.array(m.hi, float) > np.array(m.lo, float)):
+        if (
+            not problems
+            and not _refused(case, "mesh.lo", "mesh.hi")
+            and not np.all(np.array(m.hi, float) > np.array(m.lo, float))
+        ):
             problems.append(Problem("mesh.hi", "must be above mesh.lo on every axis"))
-    if m.kind == "filter_channel" and m.h_filter > m.h_coarse:
+    if (
+        m.kind == "filter_channel"
+        and m.h_filter > m.h_coarse
+        and not _refused(case, "mesh.h_filter", "mesh.h_coarse")
+    ):
         problems.append(
             Problem(
                 "mesh.h_filter",
                 f"({m.h_filter:g} m) must not exceed mesh.h_coarse ({m.h_coarse:g} m)",
             )
         )
-    if m.kind == "filter_channel" and m.h_band >= m.h_filter:
+    if (
+        m.kind == "filter_channel"
+        and m.h_band >= m.h_filter
+        and not _refused(case, "mesh.h_band", "mesh.h_filter")
+    ):
         problems.append(
             Problem(
                 "mesh.h_band",
@@ -1071,36 +1242,37 @@ def check(case: Case) -> list[Problem]:
                 "change nothing; make it smaller, or remove it",
             )
         )
-    if m.kind == "filter_channel" and not case.filter.enabled:
-        pass  # the band is then plain liquid
     if problems:
         return problems
-    # boundary: every tag a condition, no unknown tag
-    for tag in case.boundary:
-        if tag not in info.tags:
-            near = difflib.get_close_matches(tag, info.tags, 1, 0.5)
-            hint = f"did you mean '{near[0]}'? " if near else ""
-            problems.append(
-                Problem(
-                    f"boundary.{tag}",
-                    f"the mesh has no boundary tag {tag!r}; {hint}its "
-                    f"tags: {', '.join(info.tags)}",
+    # boundary: every tag a condition, no unknown tag (the tags of the mesh given)
+    if not _refused(case, "mesh.kind", "mesh.file"):
+        for tag in case.boundary:
+            if tag not in info.tags:
+                near = difflib.get_close_matches(tag, info.tags, 1, 0.5)
+                hint = f"did you mean '{near[0]}'? " if near else ""
+                problems.append(
+                    Problem(
+                        f"boundary.{tag}",
+                        f"the mesh has no boundary tag {tag!r}; {hint}its "
+                        f"tags: {', '.join(info.tags)}",
+                    )
                 )
-            )
-    for tag in info.tags:
-        if tag not in case.boundary:
-            problems.append(
-                Problem(
-                    f"boundary.{tag}",
-                    f"the mesh's boundary tag {tag!r} has no condition: "
-                    f'add {tag} = {{ type = "wall" }} (or inlet, outlet, symmetry)',
+        for tag in info.tags:
+            if tag not in case.boundary and not _refused(case, f"boundary.{tag}"):
+                problems.append(
+                    Problem(
+                        f"boundary.{tag}",
+                        f"the mesh's boundary tag {tag!r} has no condition: "
+                        f'add {tag} = {{ type = "wall" }} (or inlet, outlet, symmetry)',
+                    )
                 )
-            )
-    inlets = [b for b in case.boundary.values() if b.type == "inlet"]
     # fluid parameters (FluidParameters.validate has the last word)
     # filter
     f = case.filter
-    if f.enabled:
+    band = not _refused(case, "filter.enabled", "filter.x", "filter.thickness")
+    # the filter's particle wall: its face, normal upstream (runner.build_dem)
+    face = f.enabled and f.face_wall and band and not _refused(case, "filter.face_wall")
+    if f.enabled and geo and band:
         if m.kind == "filter_channel":
             ok = 0 < f.x and f.x + f.thickness < m.length
         else:
@@ -1114,7 +1286,7 @@ def check(case: Case) -> list[Problem]:
                     "or set filter.enabled = false",
                 )
             )
-        else:
+        elif not _refused(case, "filter.probe_distance", "filter.probe_behind"):
             x0, x1 = (info.lo[0], info.hi[0]) if m.kind != "filter_channel" else (0, m.length)
             if f.probe_distance >= f.x - x0:
                 problems.append(
@@ -1145,16 +1317,35 @@ def check(case: Case) -> list[Problem]:
                     "the band; refine mesh.cells or thicken the band",
                 )
             )
-    elif m.kind == "filter_channel":
-        pass
+
+    def behind_face(key: str, box, what: str, d_max: float) -> None:
+        """A region must leave room for a particle upstream of the filter's face wall."""
+        if not face or _overlaps_band(box, f):  # (overlapping the band: a problem already)
+            return
+        room = min(box[1][0], f.x) - box[0][0]
+        if room >= d_max:
+            return
+        where = "lies behind" if room <= 0 else "leaves no room for a particle before"
+        problems.append(
+            Problem(
+                key,
+                f"{what} {_fmt_box(box)} {where} the filter's particle wall (filter.face_wall: "
+                f"the band's face x = {f.x:g} m stops the particles; they stay upstream of "
+                f"it): no particle of {d_max:g} m could be placed there. Move the region "
+                f"upstream, x from lo to at most {f.x:g} m and at least {d_max:g} m wide "
+                "(or set filter.face_wall = false)",
+            )
+        )
+
     # materials
     nmat = len(case.contacts.material)
     # particles
     p = case.particles
     diameters, densities, mats = [], [], []
+    d_small = []  # the smallest diameter of each kind (the non-smooth tolerance's unit)
 
     def material(section, index):  # a material index past the [[contacts.material]] list
-        if index >= nmat:
+        if index >= nmat and not _refused(case, f"{section}.material", "contacts.material"):
             problems.append(
                 Problem(
                     f"{section}.material",
@@ -1167,12 +1358,16 @@ def check(case: Case) -> list[Problem]:
         densities.append(p.density)
         mats.append(p.material)
         material("particles", p.material)
-    if "particles.gravity" in case.given or case.dim == 2:
+        if p.kind == "lattice":
+            d_small.append(p.diameter)
+    if ("particles.gravity" in case.given or case.dim == 2) and not _refused(
+        case, "particles.gravity"
+    ):
         _vec(case, "particles.gravity", p.gravity, problems)
-    if p.kind == "lattice":
+    if p.kind == "lattice" and not _refused(case, "particles.lo", "particles.hi"):
         box = _box(case, "particles", p.lo, p.hi, problems)
         if box is not None:
-            if not _inside(box, info):
+            if geo and not _inside(box, info):
                 problems.append(
                     Problem(
                         "particles.lo",
@@ -1180,7 +1375,7 @@ def check(case: Case) -> list[Problem]:
                         f"fluid {_fmt_box((info.lo, info.hi))}: move it inside",
                     )
                 )
-            if f.enabled and _overlaps_band(box, f):
+            if f.enabled and band and _overlaps_band(box, f):
                 problems.append(
                     Problem(
                         "particles.lo",
@@ -1188,7 +1383,10 @@ def check(case: Case) -> list[Problem]:
                         f"x in [{f.x:g}, {f.x + f.thickness:g}] m: move it upstream",
                     )
                 )
-            if p.spacing < 1 + p.jitter:
+            if not _refused(case, "particles.diameter", "particles.jitter"):
+                behind_face("particles.lo", box, "the region", p.diameter * (1 + p.jitter))
+            lattice_keys = ("particles.spacing", "particles.jitter", "particles.diameter")
+            if p.spacing < 1 + p.jitter and not _refused(case, *lattice_keys):
                 problems.append(
                     Problem(
                         "particles.spacing",
@@ -1197,7 +1395,7 @@ def check(case: Case) -> list[Problem]:
                     )
                 )
             cap, per = lattice_capacity(p, *box)
-            if p.count > cap:
+            if p.count > cap and not _refused(case, "particles.count", *lattice_keys):
                 problems.append(
                     Problem(
                         "particles.count",
@@ -1207,43 +1405,24 @@ def check(case: Case) -> list[Problem]:
                         "the region, or lower count, diameter or spacing",
                     )
                 )
-    elif p.kind == "file":
-        pts, err = read_particle_file(case)
-        if err:
-            problems.append(Problem("particles.file", err))
-        elif len(pts):
-            x, dd = pts[:, :-1], pts[:, -1]
-            if x.shape[1] != case.dim:
-                problems.append(
-                    Problem(
-                        "particles.file",
-                        f"has {x.shape[1]} coordinates per particle, the " f"mesh is {case.dim}D",
-                    )
-                )
-            else:
-                r = dd[:, None] / 2
-                out = np.flatnonzero(np.any((x - r < info.lo) | (x + r > info.hi), axis=1))
-                if len(out):
-                    problems.append(
-                        Problem(
-                            "particles.file",
-                            f"{len(out)} particle(s) reach outside the "
-                            f"fluid, e.g. row {out[0] + 2} at {x[out[0]].tolist()}",
-                        )
-                    )
-                diameters.append(float(dd.min()))
+    elif p.kind == "file" and not _refused(case, "particles.file"):
+        _check_particle_file(case, info, face, geo, problems, diameters, d_small)
     # injection
     inj = case.injection
     if inj.enabled:
         diameters.append(inj.diameter)
         densities.append(inj.density)
         mats.append(inj.material)
+        d_small.append(inj.diameter * (1 - inj.diameter_spread))
         material("injection", inj.material)
-        box = _box(case, "injection", inj.lo, inj.hi, problems)
-        if not isinstance(inj.velocity, str):
+        box = None
+        if not _refused(case, "injection.lo", "injection.hi"):
+            box = _box(case, "injection", inj.lo, inj.hi, problems)
+        if not isinstance(inj.velocity, str) and not _refused(case, "injection.velocity"):
             _vec(case, "injection.velocity", inj.velocity, problems)
+        size_keys = ("injection.diameter", "injection.diameter_spread")
         if box is not None:
-            if not _inside(box, info):
+            if geo and not _inside(box, info):
                 problems.append(
                     Problem(
                         "injection.lo",
@@ -1251,7 +1430,7 @@ def check(case: Case) -> list[Problem]:
                         f"outside the fluid {_fmt_box((info.lo, info.hi))}: move it inside",
                     )
                 )
-            if f.enabled and _overlaps_band(box, f):
+            if f.enabled and band and _overlaps_band(box, f):
                 problems.append(
                     Problem(
                         "injection.hi",
@@ -1260,8 +1439,11 @@ def check(case: Case) -> list[Problem]:
                         "upstream of the filter",
                     )
                 )
+            d_max = inj.diameter * (1 + inj.diameter_spread)
             size = box[1] - box[0]
-            if np.any(size < inj.diameter * (1 + inj.diameter_spread)):
+            if _refused(case, *size_keys):
+                pass
+            elif np.any(size < d_max):
                 problems.append(
                     Problem(
                         "injection.diameter",
@@ -1272,11 +1454,12 @@ def check(case: Case) -> list[Problem]:
                     )
                 )
             else:
+                behind_face("injection.lo", box, "the injection region", d_max)
                 # one step's batch must fit loosely (area/volume fraction 0.3)
                 vol = float(np.prod(size))
                 vp = (math.pi / 4 if case.dim == 2 else math.pi / 6) * inj.diameter**case.dim
                 per_step = max(1, math.ceil(inj.rate * case.time.dt))
-                if per_step * vp > 0.3 * vol:
+                if per_step * vp > 0.3 * vol and not _refused(case, "injection.rate", "time.dt"):
                     problems.append(
                         Problem(
                             "injection.rate",
@@ -1286,14 +1469,18 @@ def check(case: Case) -> list[Problem]:
                             "rate or enlarge the region",
                         )
                     )
-        if box is not None and not any(q.key.startswith("injection.") for q in problems):
+        if (
+            box is not None
+            and not _refused(case, "injection")
+            and not any(q.key.startswith("injection.") for q in problems)
+        ):
             try:
                 injection_parameters(inj)
             except ValueError as e:
                 problems.append(
                     Problem("injection", str(e).replace("InjectionParameters.", "injection."))
                 )
-        if inj.t_start >= case.time.t_end:
+        if inj.t_start >= case.time.t_end and not _refused(case, "injection.t_start", "time.t_end"):
             problems.append(
                 Problem(
                     "injection.t_start",
@@ -1303,7 +1490,7 @@ def check(case: Case) -> list[Problem]:
             )
     # contacts
     c = case.contacts
-    if c.model == "linear" and not c.k_linear > 0:
+    if c.model == "linear" and not c.k_linear > 0 and not _refused(case, "contacts.k_linear"):
         problems.append(Problem("contacts.k_linear", "the linear model needs k_linear > 0 (N/m)"))
     for i, mat in enumerate(c.material):
         try:
@@ -1317,7 +1504,11 @@ def check(case: Case) -> list[Problem]:
         fluid_parameters(case).validate()
     except ValueError as e:
         problems.append(Problem("fluid", str(e)))
-    if case.fluid.scheme == "projection" and case.coupling.unresolved_sink == "vans":
+    if (
+        case.fluid.scheme == "projection"
+        and case.coupling.unresolved_sink == "vans"
+        and not _refused(case, "fluid.scheme", "coupling.method", "coupling.unresolved_sink")
+    ):
         problems.append(
             Problem(
                 "fluid.scheme",
@@ -1325,16 +1516,30 @@ def check(case: Case) -> list[Problem]:
                 "(coupling.method = 'vans'): set fluid.scheme = 'coupled'",
             )
         )
-    # time step: Rayleigh and CFL
-    dt = case.time.dt
-    if case.time.t_end <= dt:
-        problems.append(
-            Problem("time.t_end", f"({case.time.t_end:g} s) must exceed time.dt ({dt:g} s)")
-        )
+    # time: the end a whole number of steps; the step against Rayleigh and CFL
+    dt, t_end = case.time.dt, case.time.t_end
+    if not _refused(case, "time.dt", "time.t_end"):
+        if t_end <= dt:
+            problems.append(Problem("time.t_end", f"({t_end:g} s) must exceed time.dt ({dt:g} s)"))
+        elif steps_of(t_end, dt) is None:
+            n = math.floor(t_end / dt)
+            lo_t, hi_t = f"{n * dt:.12g}", f"{(n + 1) * dt:.12g}"
+            problems.append(
+                Problem(
+                    "time.t_end",
+                    f"({t_end:g} s) is not a whole number of steps of time.dt = {dt:g} s "
+                    f"({t_end / dt:.6g} steps): the run would go on to {hi_t} s. Use "
+                    f"t_end = {lo_t} or {hi_t} s (the nearest whole numbers of steps, {n} "
+                    f"and {n + 1}), or a dt that divides t_end",
+                )
+            )
+    particles_ok = not _refused(case, *_PARTICLE_INPUTS)
     if (
         c.model != "nonsmooth"
         and diameters
         and c.substeps > 0
+        and particles_ok
+        and not _refused(case, "time.dt", "contacts")
         and not any(q.key.startswith("contacts.material") for q in problems)
     ):
         tr = rayleigh(case, diameters, densities, mats)
@@ -1350,7 +1555,11 @@ def check(case: Case) -> list[Problem]:
                     'smaller E, or model = "nonsmooth"',
                 )
             )
-    if not problems:
+    if not _refused(case, "contacts.model"):
+        problems += _check_contact_cost(case, info, d_small, geo and particles_ok, problems)
+    if not _refused(case, *_CFL_INPUTS) and not any(
+        q.key == "fluid" or _bears_on(q.key, _CFL_SPOILERS) for q in problems
+    ):
         scale, _ = velocity_scale(case)
         cfl = scale * dt / info.h_min
         dt_cfl = case.time.cfl_max * info.h_min / scale
@@ -1363,9 +1572,154 @@ def check(case: Case) -> list[Problem]:
                     f"{case.time.cfl_max:g}: use dt <= {dt_cfl:.3g} s",
                 )
             )
-    if not inlets and "outlet" not in [b.type for b in case.boundary.values()]:
-        pass  # a closed box: the pressure level is fixed by its mean
     return problems
+
+
+def _check_particle_file(case, info, face, geo, problems, diameters, d_small) -> None:
+    """``particles.file``: readable, of the mesh's dimension, inside the fluid, upstream
+    of the filter's particle wall, and no two particles overlapping (more than the DEM
+    accepts at the start)."""
+    pts, lines, err = particle_file_rows(case)
+    if err:
+        problems.append(Problem("particles.file", err))
+        return
+    x, dd = pts[:, :-1], pts[:, -1]
+    r = dd / 2
+    path = case.resolve(case.particles.file)
+    diameters.append(float(dd.min()))
+    d_small.append(float(dd.min()))
+
+    def lines_of(idx, k=3) -> str:
+        return ", ".join(str(int(lines[i])) for i in idx[:k]) + (", ..." if len(idx) > k else "")
+
+    if geo:
+        out = np.flatnonzero(np.any((x - r[:, None] < info.lo) | (x + r[:, None] > info.hi), 1))
+        if len(out):
+            problems.append(
+                Problem(
+                    "particles.file",
+                    f"{len(out)} particle(s) of {str(path)!r} reach outside the fluid "
+                    f"{_fmt_box((info.lo, info.hi))}, line(s) {lines_of(out)} (e.g. line "
+                    f"{lines[out[0]]}: centre {x[out[0]].tolist()}, diameter {dd[out[0]]:g} m): "
+                    "move them inside in the file",
+                )
+            )
+    tol = float(_DEM_DEFAULTS["overlap_tolerance"])  # what the DEM accepts at the start
+    f = case.filter
+    if face:
+        beyond = np.flatnonzero(f.x - x[:, 0] < r * (1 - tol))
+        if len(beyond):
+            problems.append(
+                Problem(
+                    "particles.file",
+                    f"{len(beyond)} particle(s) of {str(path)!r} are not upstream of the "
+                    f"filter's particle wall (filter.face_wall at x = {f.x:g} m: the particles "
+                    f"stay before it), line(s) {lines_of(beyond)}: move them upstream in the "
+                    "file (x + radius <= the face), or set filter.face_wall = false",
+                )
+            )
+    if len(x) < 2:
+        return
+    from fem_dem.dem.neighbors import build_pairs
+
+    x3 = np.zeros((len(x), 3))
+    x3[:, : x.shape[1]] = x
+    pi, pj, _ = build_pairs(x3, r, 0.0, case.dim)
+    if not len(pi):
+        return
+    dist = np.linalg.norm(x3[pj] - x3[pi], axis=1)
+    depth = (r[pi] + r[pj] - dist) / np.minimum(r[pi], r[pj])
+    bad = np.flatnonzero(depth > tol)
+    if not len(bad):
+        return
+    bad = bad[np.lexsort((pj[bad], pi[bad]))]  # in the file's order
+    pairs = "; ".join(
+        f"lines {lines[pi[k]]} and {lines[pj[k]]} (overlap {depth[k]:.3g})" for k in bad[:3]
+    )
+    problems.append(
+        Problem(
+            "particles.file",
+            f"{len(bad)} pair(s) of particles of {str(path)!r} overlap by more than "
+            f"{tol:g} of the smaller radius (what the DEM accepts at the start; the "
+            f"contacts would push them apart violently): {pairs}"
+            f"{'; ...' if len(bad) > 3 else ''}. Move them apart in the file (centres at "
+            "least the sum of the radii apart)",
+        )
+    )
+
+
+def _check_contact_cost(case: Case, info: MeshInfo, d_small, ok: bool, problems) -> list[Problem]:
+    """Non-smooth contacts: a gap tolerance within reach of double precision, and an
+    iteration cap that cannot make one step take minutes; soft contacts: sub-steps that
+    cannot either."""
+    out = []
+    c = case.contacts
+    if c.model == "nonsmooth" and ok and d_small and not _refused(case, "contacts.tol"):
+        d_min = min(d_small)
+        reach = float(np.max(np.abs(np.concatenate([info.lo, info.hi]))))
+        eps = float(np.finfo(float).eps)
+        tol_min = TOL_SAFETY * eps * reach / d_min
+        if c.tol < tol_min:
+            out.append(
+                Problem(
+                    "contacts.tol",
+                    f"({c.tol:g} smallest diameters, {c.tol * d_min:.3g} m) is below what "
+                    "double precision resolves here: the gaps are differences of positions "
+                    f"up to {reach:g} m, each rounded to machine epsilon x {reach:g} m = "
+                    f"{eps * reach:.2g} m, so a gap tolerance needs at least {TOL_SAFETY:g} "
+                    f"times that, {tol_min:.2g} diameters of {d_min:g} m; below it the "
+                    "solver never converges and runs to contacts.max_iterations every step. "
+                    f"Use tol >= {tol_min:.2g} (the default {_DEM_DEFAULTS['tol']:g} is ample)",
+                )
+            )
+    count_keys = ("particles", "injection.enabled", "injection.count", "contacts")
+    if _refused(case, *count_keys) or any(
+        q.key == "particles.file" or q.key.startswith("contacts.material") for q in problems
+    ):
+        return out
+    n = particle_count(case)
+    if not n:
+        return out
+    if c.model == "nonsmooth":
+        nsub = c.substeps if c.substeps > 0 else 1
+        sweeps = float(c.max_iterations) * n * nsub
+        if sweeps > MAX_SWEEPS:
+            cap = max(1, int(MAX_SWEEPS // (n * nsub)))
+            out.append(
+                Problem(
+                    "contacts.max_iterations",
+                    f"({c.max_iterations}) lets one fluid step take {c.max_iterations} "
+                    f"sweeps x {n} particles x {nsub} DEM step(s) = {sweeps:.2g} particle "
+                    f"updates, about {_fmt_time(5e-8 * sweeps)} at ~50 ns each, where the "
+                    f"solver does not converge; the bound is {MAX_SWEEPS:.0e} (about a "
+                    f"minute per step). Use max_iterations <= {cap} (the default "
+                    f"{_DEM_DEFAULTS['max_iterations']} is what the shipped cases use; the "
+                    "solver stops earlier once it reaches contacts.tol)",
+                )
+            )
+    elif ok and not _refused(case, "time.dt"):
+        nsub = substeps(case)
+        work = float(nsub) * n
+        if work > MAX_PARTICLE_STEPS:
+            most = max(1, int(MAX_PARTICLE_STEPS // n))
+            if c.substeps > 0:
+                key, fix = "contacts.substeps", f"use substeps <= {most}"
+            else:
+                key = "contacts.rayleigh_fraction"
+                fix = (
+                    f"the Rayleigh rule asks for {nsub} sub-steps: a softer material (smaller "
+                    "E), a smaller dt or a larger rayleigh_fraction"
+                )
+            out.append(
+                Problem(
+                    key,
+                    f"soft contacts take {nsub} DEM steps per fluid step for {n} particles: "
+                    f"{work:.2g} particle-steps, about {_fmt_time(3e-7 * work)} per fluid step "
+                    f"at ~0.3 us each; the bound is {MAX_PARTICLE_STEPS:.0e} (about a minute "
+                    f'per step): {fix}, or model = "nonsmooth"',
+                )
+            )
+    return out
 
 
 def _check_coupling(cs: CouplingSection) -> list[Problem]:
@@ -1405,21 +1759,160 @@ def _fmt_box(box) -> str:
     return f"[{', '.join(f'{v:g}' for v in lo)}] - [{', '.join(f'{v:g}' for v in hi)}] m"
 
 
+# the columns of a particle file, by header name (any order, any case)
+PARTICLE_COLUMNS = {
+    "x": "x",
+    "y": "y",
+    "z": "z",
+    "diameter": "d",
+    "d": "d",
+    "radius": "r",
+    "r": "r",
+}
+_PARTICLE_FILE_CACHE: dict = {}
+
+
+def particle_header(dim: int) -> str:
+    """The header line a particle file of a ``dim``-D case starts with."""
+    return "x,y,diameter" if dim == 2 else "x,y,z,diameter"
+
+
 def read_particle_file(case: Case) -> tuple[np.ndarray, str | None]:
-    """Rows (x, y[, z], diameter) of ``particles.file``; an error message or None."""
+    """Rows (x, y[, z], diameter) of ``particles.file``; an error message or None.
+
+    The file is a CSV whose first line (after blank lines and # comments) is a header
+    naming the columns, in any order: x, y (and z in 3D), and diameter (or d) or radius
+    (or r). Other or missing columns, a file without a header, and non-finite values
+    or sizes <= 0 are refused with the line to fix."""
+    rows, _, err = particle_file_rows(case)
+    return rows, err
+
+
+def particle_file_rows(case: Case) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """``read_particle_file`` and each row's line number in the file (from 1)."""
+    dim = case.dim
+    none = np.zeros((0, dim + 1)), np.zeros(0, int)
     p = case.particles
     if not p.file:
-        return np.zeros((0, case.dim + 1)), "particles.kind = 'file' needs particles.file"
+        return (
+            *none,
+            f"particles.kind = 'file' needs particles.file = \"particles.csv\", a CSV "
+            f"with the header {particle_header(dim)}",
+        )
     path = case.resolve(p.file)
-    if not path.exists():
-        return np.zeros((0, case.dim + 1)), f"no such file {str(path)!r}"
+    err = _file_problem(path, "particle file", "fix particles.file (relative to the case file)")
+    if err is not None:
+        return *none, err
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, dim)
+    if key not in _PARTICLE_FILE_CACHE:
+        _PARTICLE_FILE_CACHE.clear()  # one file at a time (a case has one)
+        _PARTICLE_FILE_CACHE[key] = _parse_particle_file(path, dim)
+    rows, lines, err = _PARTICLE_FILE_CACHE[key]
+    return rows.copy(), lines, err
+
+
+def _is_number(text: str) -> bool:
     try:
-        a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as e:
-        return np.zeros((0, case.dim + 1)), f"cannot read {path} as CSV x,y[,z],diameter ({e})"
-    if a.shape[1] not in (3, 4) or not np.all(np.isfinite(a)) or np.any(a[:, -1] <= 0):
-        return a, (f"{path}: need columns x,y[,z],diameter with finite values and diameters > 0")
-    return a, None
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _parse_particle_file(path: Path, dim: int) -> tuple[np.ndarray, np.ndarray, str | None]:
+    none = np.zeros((0, dim + 1)), np.zeros(0, int)
+    header = particle_header(dim)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as e:
+        return *none, f"cannot read {str(path)!r} as a text (CSV) file ({e})"
+    lines = [
+        (i + 1, ln)
+        for i, ln in enumerate(text.splitlines())
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
+        return *none, (
+            f"{str(path)!r} is empty: give the header line {header} and then one particle "
+            "per line"
+        )
+    hno, htext = lines[0]
+    names = [c.strip().strip("\"'").strip().lower() for c in htext.split(",")]
+    if all(_is_number(c) for c in names):
+        return *none, (
+            f"{str(path)!r} has no header line (line {hno} is numbers: "
+            f"{htext.strip()[:60]!r}): add the line {header} (the columns' names, in "
+            "their order; radius instead of diameter if they are radii) as its first line"
+        )
+    unknown = [c for c in names if c not in PARTICLE_COLUMNS]
+    if unknown:
+        return *none, (
+            f"{str(path)!r}, line {hno} (the header): unknown column(s) "
+            f"{', '.join(repr(c) for c in unknown)}; the columns are x, y"
+            f"{', z' if dim == 3 else ''} and diameter (or d) or radius (or r): rename "
+            f"them (e.g. {header}) or remove those columns"
+        )
+    canon = [PARTICLE_COLUMNS[c] for c in names]
+    twice = sorted({c for c in canon if canon.count(c) > 1})
+    size = [c for c in ("d", "r") if c in canon]
+    need = ["x", "y", "z"][:dim]
+    missing = [c for c in need if c not in canon]
+    fix = f"the header must name x, y{', z' if dim == 3 else ''} and diameter (e.g. {header})"
+    bad = None
+    if twice:
+        bad = f"column(s) {', '.join(twice)} given more than once"
+    elif dim == 2 and "z" in canon:
+        bad = "has a z column but the mesh is 2D"
+    elif missing:
+        bad = f"has no {', '.join(missing)} column (the mesh is {dim}D)"
+    elif len(size) != 1:
+        bad = "gives both a diameter and a radius" if size else "has no diameter column"
+    if bad:
+        return *none, f"{str(path)!r}, line {hno} (the header {htext.strip()!r}): {bad}; {fix}"
+    body = lines[1:]
+    if not body:
+        return *none, (
+            f"{str(path)!r} has the header but no particles: add one line per particle "
+            f"({header}), or set particles.kind = 'none'"
+        )
+    nos = np.array([no for no, _ in body], dtype=int)
+    try:
+        a = np.loadtxt([ln for _, ln in body], delimiter=",", ndmin=2, dtype=float)
+        if a.shape[1] != len(names):
+            raise ValueError
+    except ValueError:  # find the line
+        for no, ln in body:
+            parts = ln.split(",")
+            if len(parts) != len(names):
+                return *none, (
+                    f"{str(path)!r}, line {no}: {len(parts)} values but the header "
+                    f"names {len(names)} columns ({htext.strip()}): fix the line"
+                )
+            if not all(_is_number(v) for v in parts):
+                return *none, (
+                    f"{str(path)!r}, line {no}: not a number in {ln.strip()[:60]!r}: "
+                    "write plain numbers (e.g. 0.0125 or 1.25e-2), separated by commas"
+                )
+        return *none, f"cannot read {str(path)!r} as a CSV of numbers"
+    col = {c: a[:, canon.index(c)] for c in canon}
+    dd = col["d"] if "d" in col else 2.0 * col["r"]
+    rows = np.column_stack([col[c] for c in need] + [dd])
+    finite = np.isfinite(rows).all(axis=1)
+    if not finite.all():
+        k = int(np.flatnonzero(~finite)[0])
+        return *none, (
+            f"{str(path)!r}, line {nos[k]}: a value is not finite "
+            f"({rows[k].tolist()}): give finite numbers"
+        )
+    if np.any(dd <= 0):
+        k = int(np.flatnonzero(dd <= 0)[0])
+        what = "diameter" if "d" in col else "radius"
+        return *none, (
+            f"{str(path)!r}, line {nos[k]}: the {what} is {a[k, canon.index(what[0])]:g}; "
+            "sizes must be > 0 (m)"
+        )
+    return rows, nos, None
 
 
 def fluid_parameters(case: Case) -> FluidParameters:
@@ -1755,11 +2248,11 @@ def fingerprint_items(case: Case) -> dict:
             del flat[k]
     if case.mesh.kind == "gmsh":  # the file's content, not only its name
         path = case.resolve(case.mesh.file)
-        if path.exists():
+        if path.is_file():
             flat["mesh.file_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
     if case.particles.kind == "file":
         path = case.resolve(case.particles.file)
-        if path.exists():
+        if path.is_file():
             flat["particles.file_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
     return flat
 

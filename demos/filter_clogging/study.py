@@ -82,10 +82,15 @@ def case_list(args) -> list[tuple[str, Path, list[str]]]:
                     f"brinkman_4ml_h{h * 1e6:.0f}um",
                     HERE / "brinkman_4ml.toml",
                     [f"mesh.h_filter={h!r}", f"time.dt={2 * h!r}"]
-                    + ([f"time.t_end={MESH_T_END!r}"] if h < 0.5e-3 else []),
+                    + [f"time.t_end={whole_steps(MESH_T_END if h < 0.5e-3 else 5.0, 2 * h)!r}"],
                 )
             )
     return cases
+
+
+def whole_steps(t_end: float, dt: float) -> float:
+    """t_end rounded up to a whole number of steps of dt (a case's t_end must be one)."""
+    return math.ceil(t_end / dt - 1e-9) * dt
 
 
 def finished(out: Path, case: Path, sets: list[str]) -> bool:

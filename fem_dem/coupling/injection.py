@@ -11,7 +11,8 @@ comes at ``t_start + 1/rate``), less those it has placed. Each is placed by rand
 sequential addition: a diameter ``diameter (1 + diameter_spread U(-1, 1))``, then up to
 ``max_tries`` centres uniform in the region shrunk by the radius, the first that
 overlaps no particle and no DEM wall taken. When none fits (the region is full) the
-rest wait for the next steps (a warning says so, once). The draws come from a numpy
+rest wait for the next steps (a warning says so, once; and says when a wall leaves no
+room at all, the region behind or against it). The draws come from a numpy
 Generator seeded by ``seed``, drawn on rank 0 and broadcast: every rank gets the same
 particles, and the Generator's state is in ``Simulation.checkpoint``, so a resumed run
 injects the same particles as an uninterrupted one. Until the first particle comes
@@ -309,12 +310,24 @@ class Injector:
         n = len(r)
         self.waiting = n_due - n
         if self.waiting and not self.warned:
-            warnings.warn(
-                f"injection region {list(p.lo)}..{list(p.hi)} is full at t = {t:.6g} s: "
-                f"{self.waiting} particle(s) waiting ({self.placed + n} of {p.count} placed); "
-                "they are placed when room frees up",
-                stacklevel=2,
-            )
+            waiting = f"{self.waiting} particle(s) waiting ({self.placed + n} of {p.count} placed)"
+            wall = self._blocking_wall(dem)
+            if wall is None:
+                msg = (
+                    f"injection region {list(p.lo)}..{list(p.hi)} is full at t = {t:.6g} s: "
+                    f"{waiting}; they are placed when room frees up"
+                )
+            else:
+                point, normal, beyond = wall
+                where = "lies behind" if beyond else "lies against (within a radius of)"
+                msg = (
+                    f"injection region {list(p.lo)}..{list(p.hi)} has no room for a particle "
+                    f"at t = {t:.6g} s: it {where} the DEM wall through {point} with inward "
+                    f"normal {normal} (a filter's face wall, a box wall); {waiting}, and none can "
+                    "be placed: move the region to the wall's inner side, at least a diameter "
+                    "from it"
+                )
+            warnings.warn(msg, stacklevel=2)
             self.warned = True
         if n == 0:
             return 0
@@ -344,6 +357,24 @@ class Injector:
         dem.add(new)
         self.placed += n
         return n
+
+    def _blocking_wall(self, dem):
+        """A DEM wall that leaves no room for even the smallest particle anywhere in the
+        region, as (point, normal, whether the whole region lies behind it); None if
+        there is none (the region is full of particles)."""
+        p = self.params
+        dim = p.dim
+        r = 0.5 * p.diameter * (1 - p.diameter_spread)
+        lo, hi = np.array(p.lo), np.array(p.hi)
+        for q in range(len(dem.wall_p)):
+            w, nv = dem.wall_p[q, :dim], dem.wall_n[q, :dim]
+            # the farthest inside a centre (the box shrunk by r) and a point of the box get
+            far_c = float(np.where(nv > 0, hi - r, lo + r) @ nv - w @ nv)
+            far_b = float(np.where(nv > 0, hi, lo) @ nv - w @ nv)
+            if far_c < r:
+                fmt = [round(float(v), 12) + 0.0 for v in w], [float(v) + 0.0 for v in nv]
+                return (*fmt, far_b <= 0)
+        return None
 
     def _draw(self, dem, n_due: int) -> tuple[np.ndarray, np.ndarray]:
         """Centres (n, 3) and radii (n,) of up to ``n_due`` particles by random
