@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fem_dem import environment
 from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
 from fem_dem.coupling.injection import InjectionParameters
 from fem_dem.coupling.parameters import KERNELS, SINKS, CouplingParameters
@@ -784,25 +785,17 @@ def _count_keys(raw) -> int:
     return 1
 
 
-# the checkout (fem_dem's parent folder): under tools/run in a Debian 13 root, only it
-# is visible (tools/run mounts it, and the folders of FEM_DEM_MOUNTS)
-_CHECKOUT = Path(__file__).resolve().parents[1]
-
-
 def _outside_checkout(path: Path) -> str:
-    """A hint for a path that does not exist here: outside the checkout, it may exist on
-    the host but not inside tools/run's root. "" inside the checkout."""
-    try:
-        inside = path.resolve().is_relative_to(_CHECKOUT)
-    except (OSError, RuntimeError):
-        inside = True
-    if inside:
+    """A hint for a path that does not exist here: under tools/run's Debian 13 root, a
+    path outside the host's folders shared with it may exist on the host only. ""
+    elsewhere."""
+    if not environment.not_on_host(path):
         return ""
+    shared = " and ".join(map(str, environment.host_folders()))
     return (
-        f"; it is outside the checkout {_CHECKOUT}: if this runs under tools/run on a host "
-        "other than Debian 13 (a Debian 13 root), only the checkout is visible inside, so "
-        "copy the file into the checkout and give that path (or add its folder to "
-        "FEM_DEM_MOUNTS)"
+        f"; under tools/run only {shared} of the host are visible (it runs in a Debian 13 "
+        "root), so copy the file into the checkout and give that path (or add its folder to "
+        "FEM_DEM_MOUNTS, mounted read-only)"
     )
 
 

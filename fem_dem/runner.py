@@ -51,6 +51,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fem_dem import case as cs
+from fem_dem import environment
 from fem_dem.checks import ParticleOutsideFluid
 from fem_dem.coupling.simulation import checkpoint_loads
 
@@ -904,20 +905,16 @@ def fresh_folder_problem(out: Path, overwrite: bool) -> str | None:
 
 
 def outside_checkout(out: Path) -> str | None:
-    """Under ``tools/run``'s Debian 13 root only the checkout and /tmp are the host's
-    (``FEM_DEM_SHARED``): an output folder elsewhere would be written inside the root,
-    out of the user's sight. The message saying so, or None (on the host itself, or in a
-    shared folder)."""
-    shared = [Path(p) for p in os.environ.get("FEM_DEM_SHARED", "").split(":") if p]
-    if not shared:
+    """Under ``tools/run``'s Debian 13 root only the checkout and /tmp are the host's: an
+    output folder elsewhere would be written inside the root, out of the user's sight.
+    The message saying so, or None (on the host itself, or in a shared folder)."""
+    if not environment.not_on_host(out, writable=True):
         return None
-    path = out.absolute()
-    if any(path == p or p in path.parents for p in shared):
-        return None
+    shared = " and ".join(map(str, environment.host_folders(writable=True)))
     return (
-        f"--out {out}: under tools/run only {' and '.join(map(str, shared))} are shared with "
-        "the host; a folder elsewhere would be written inside the Debian 13 root, not where "
-        "you look for it. Give a folder inside the checkout (for example output/NAME)"
+        f"--out {out}: under tools/run only {shared} are shared with the host; a folder "
+        "elsewhere would be written inside the Debian 13 root, not where you look for it. "
+        "Give a folder inside the checkout (for example output/NAME)"
     )
 
 

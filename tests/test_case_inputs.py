@@ -203,20 +203,24 @@ def test_a_case_file_with_a_utf8_bom_is_read(tmp_path, capsys):
 
 
 # ------------------------------------------------------------ 5. case paths
-def test_a_missing_case_outside_the_checkout_names_tools_run(tmp_path, capsys):
+def test_a_missing_case_outside_the_checkout_names_tools_run(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("FEM_DEM_SHARED", str(ROOT))  # inside tools/run's root
+    monkeypatch.delenv("FEM_DEM_MOUNTS", raising=False)
     refused(
         capsys,
         tmp_path / "nope.toml",
         "no such case file",
-        "outside the checkout",
-        "tools/run",
+        f"under tools/run only {ROOT} of the host are visible",
         "copy the file into the checkout",
     )
+    monkeypatch.setenv("FEM_DEM_SHARED", "")  # on the host: every path is the host's
+    err = refused(capsys, tmp_path / "nope.toml", "no such case file")
+    assert "tools/run" not in err
 
 
 def test_a_missing_case_inside_the_checkout_says_only_that(capsys):
     err = refused(capsys, ROOT / "no_such_case_here.toml", "no such case file", "fem-dem defaults")
-    assert "outside the checkout" not in err
+    assert "tools/run" not in err
 
 
 def test_a_case_path_that_is_a_directory(tmp_path, capsys):
@@ -245,9 +249,10 @@ def test_a_particle_file_that_is_a_directory_or_missing(tmp_path, capsys):
     refused(capsys, p, "particles.file:", "is a directory, not a particle file")
 
 
-def test_a_missing_path_key_outside_the_checkout_names_tools_run(tmp_path, capsys):
+def test_a_missing_path_key_outside_the_checkout_names_tools_run(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("FEM_DEM_SHARED", f"{ROOT}:/tmp")
     d = {**BASE, "mesh": {"kind": "gmsh", "file": "/root/elsewhere/mesh.msh"}}
-    refused(capsys, write(tmp_path, d), "mesh.file: no such mesh file", "outside the checkout")
+    refused(capsys, write(tmp_path, d), "mesh.file: no such mesh file", "under tools/run only")
 
 
 # ------------------------------------------------------------ 7. overlapping particles
