@@ -170,10 +170,11 @@ class Simulation:
 
         The fluid goes to ``fluid.npz`` cell by cell (``FluidSolver.state_dict``: the
         values at each cell's dofs, keyed by the cell's original input index, gathered on
-        rank 0), so the checkpoint restores on any number of ranks. The fluid's solvers
-        then forget their kept preconditioners (``FluidSolver.restart_solvers``), as a
-        run resumed from this checkpoint starts without them: the two continue alike to
-        the last bit."""
+        rank 0), so the checkpoint restores on any number of ranks. Writing one changes
+        nothing in the run: what the fluid's solvers keep from step to step is in it too
+        (the projection scheme's velocity preconditioner as what its matrix was
+        assembled from, ``FluidSolver.state_dict``), so a run resumed from it continues
+        as the run that wrote it does, to the last bit on the same number of ranks."""
         comm = self.fluid.comm
         root = Path(directory)
         sub = root / f"step_{self.fluid.n_steps:08d}"
@@ -214,7 +215,6 @@ class Simulation:
             for old in sorted(root.glob("step_*"))[:-keep]:
                 shutil.rmtree(old, ignore_errors=True)
         comm.barrier()
-        self.fluid.restart_solvers()
         return sub
 
     def restore(self, directory: str | Path) -> float:

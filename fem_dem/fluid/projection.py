@@ -5,7 +5,8 @@ derivation in ``forms/projection.py``):
 
 1. the velocity components from the momentum equation with the last pressure: one
    scalar P2 matrix (convection, SUPG and resistance: re-assembled every step) shared
-   by the components, GMRES + block-Jacobi ILU(0), started from u^n;
+   by the components, BiCGStab + block-Jacobi ILU(0) (hypre's Euclid on several
+   ranks), started from u^n; the preconditioner is kept over steps while it works;
 2. the pressure increment from a P1 Poisson problem weighted by
    ``k = 1/(rho a0/dt + sigma)``: CG + BoomerAMG (GAMG without hypre); its matrix and
    preconditioner are rebuilt only when ``k`` changed (the time step, the solid
@@ -15,15 +16,18 @@ derivation in ``forms/projection.py``):
 
 The solution, the history and the checkpoints are the FluidSolver's own (``solution``,
 ``solution_n``, ``solution_nm1`` on the mixed space), so everything that reads the fluid
-works unchanged. The solver options are PETSc's, under the prefixes
-``<prefix>u_``, ``<prefix>p_`` and ``<prefix>m_`` (``petsc_options`` keys ``u_*``,
-``p_*``, ``m_*``).
+works unchanged. What a step depends on beyond them, the kept velocity preconditioner,
+goes into the checkpoints as what its matrix was assembled from (``ProjectionStep.kept``,
+``FluidSolver.state_dict``): a restored solver rebuilds it, so a run's steps do not
+depend on when it was checkpointed or resumed. A diverged or non-finite linear solve
+raises FloatingPointError on every rank, as a non-finite solution does. The solver
+options are PETSc's, under the prefixes ``<prefix>u_``, ``<prefix>p_`` and ``<prefix>m_``
+(``petsc_options`` keys ``u_*``, ``p_*``, ``m_*``).
 """
 
 from __future__ import annotations
 
 import time
-import zlib
 
 import numpy as np
 import ufl
@@ -130,8 +134,13 @@ class ProjectionStep:
         self.ksp_u.setInitialGuessNonzero(True)
         # the velocity preconditioner is kept over steps (the operator changes slowly):
         # a solve with the kept one is cut at twice the iterations a fresh one needed
-        # (plus REUSE_SLACK), and then the preconditioner is rebuilt and the solve redone
+        # (plus REUSE_SLACK), and then the preconditioner is rebuilt and the solve redone.
+        # ``kept``: what its matrix was assembled from (``_ingredients``), so that a
+        # restored solver builds the same one (``restart``): the run does not depend on
+        # when it was checkpointed or resumed
         self._u_fresh_its = None
+        self.kept = None
+        self._kept_pending = False
         self._u_max_it = self.ksp_u.getTolerances()[3]
         self.P = fpetsc.create_matrix(self.a_p)
         self.bp = fpetsc.create_vector(self.L_p)
@@ -146,6 +155,7 @@ class ProjectionStep:
         self.bm = fpetsc.create_vector(self.L_m[0])
         self._k_state = None
         self.iterations = {"u": 0, "p": 0, "m": 0}
+        self.restart(getattr(s, "_kept_restored", None))
 
     # ----------------------------------------------------------------- set-up
     def _scalar_bcs(self):
@@ -348,31 +358,131 @@ class ProjectionStep:
         if bcs:
             fpetsc.set_bc(b, bcs)
 
-    def restart(self) -> None:
-        """Forget what the solvers keep from step to step: the velocity preconditioner
-        (and the iteration count its reuse rule compares with) and the pressure matrix's
-        AMG set-up (and the outlet pressure's matrix). The next step builds them afresh,
-        as a step created anew does."""
-        self._u_fresh_its = None
+    def restart(self, kept: dict | None = None) -> None:
+        """Forget what the solvers keep from step to step: the pressure matrix's AMG
+        set-up (and the outlet pressure's matrix), rebuilt at the next step from the same
+        coefficients (the same matrix, the same AMG), and the velocity preconditioner.
+        ``kept``: the ingredients of the velocity preconditioner's matrix
+        (``_ingredients``, with the fresh iteration count of its reuse rule) of the
+        solver being continued (a checkpoint's): the next step rebuilds that
+        preconditioner from them, so that the run continues as if it had not stopped;
+        None: the next step builds one afresh."""
         self._k_state = None
+        self.kept = kept
+        self._kept_pending = kept is not None
+        self._u_fresh_its = None if kept is None else int(kept["fresh_its"])
+
+    def _ingredients(self) -> dict:
+        """Copies of what the velocity matrix is assembled from (this rank's arrays):
+        the velocity history (the convection), the solid fraction and the exchange's
+        resistance and cells (the resistances and the SUPG scale), the BDF coefficients
+        and the time."""
+        s = self.s
+        d = dict(
+            w_n=s.solution_n.x.array.copy(),
+            w_nm1=s.solution_nm1.x.array.copy(),
+            chi=s.chi.x.array.copy(),
+            exchange_resistance=s.exchange_resistance.x.array.copy(),
+            bdf=[float(c.value) for c in self._bdf_constants()],
+            t=float(s.t_const.value),
+        )
+        if s.exchange is not None:
+            d["beta_h"] = s.beta_h.x.array.copy()
+            d["exchange_cells"] = s.exchange_cells.copy()
+        return d
+
+    def _bdf_constants(self):
+        b = self.s.bdf
+        return (b.dt, b.a0, b.a1, b.a2, b.e1, b.e2)
+
+    def _set_ingredients(self, d: dict) -> None:
+        """Put the arrays and constants of ``_ingredients`` back into the solver's."""
+        s = self.s
+        s.solution_n.x.array[:] = d["w_n"]
+        s.solution_nm1.x.array[:] = d["w_nm1"]
+        s.chi.x.array[:] = d["chi"]
+        s.exchange_resistance.x.array[:] = d["exchange_resistance"]
+        for c, v in zip(self._bdf_constants(), d["bdf"], strict=True):
+            c.value = v
+        s.t_const.value = d["t"]
+        if s.exchange is not None and "beta_h" in d:
+            s.beta_h.x.array[:] = d["beta_h"]
+            s._exchange_cells = d["exchange_cells"]
+
+    def _rebuild_kept(self) -> bool:
+        """Build the velocity preconditioner from the matrix of ``kept`` (a restored
+        solver's first step), as the solver continued built it at that step; the
+        solver's own state is put back after. False (nothing built, nothing kept) if
+        ``kept`` was written with or without the exchange and this solver is not.
+        Collective."""
+        s = self.s
+        kept = self.kept
+        if (s.exchange is not None) != ("beta_h" in kept):
+            self.restart()
+            return False
+        now = self._ingredients()
+        self._set_ingredients(kept)
+        try:
+            if s.params.stabilization:
+                self.tau.interpolate(self._tau_expr)
+            ex = self._exchange_forms() if s.exchange is not None else None
+            self._assemble_velocity_matrix(self.comp_bcs[0], ex)
+            pc = self.ksp_u.getPC()
+            pc.setReusePreconditioner(False)
+            self.ksp_u.setOperators(self.A)
+            self.ksp_u.setUp()
+            self.ksp_u.setUpOnBlocks()
+        finally:
+            self._set_ingredients(now)
+        return True
+
+    def _assemble_velocity_matrix(self, bcs, ex) -> None:
+        """The velocity step's matrix (and the exchange's, ``ex``: its forms or None)
+        into ``A``, with identity rows on the ``bcs`` dofs."""
+        A = self.A
+        A.zeroEntries()
+        fpetsc.assemble_matrix(A, self.a_u, bcs=bcs)
+        if ex is not None:
+            A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)
+            A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
+            # adds; the bc rows' diagonal (inserted) is inserted again
+            fpetsc.assemble_matrix(A, ex[0], bcs=bcs, diagonal=1.0)
+        A.assemble()
 
     def _k_changed(self) -> bool:
         """Whether ``k`` (time step, BDF weight, resistance fields) changed since the
-        pressure matrix was assembled. Collective."""
+        pressure matrix was assembled (compared exactly: an unchanged ``k`` gives the
+        same matrix, whose AMG a restored solver then rebuilds identically). Collective."""
         s = self.s
-        parts = (s.chi.x.array, s.exchange_resistance.x.array)
         state = (
             float(s.bdf.dt.value),
             float(s.bdf.a0.value),
-            tuple(zlib.crc32(np.ascontiguousarray(p).tobytes()) for p in parts),
+            s.chi.x.array.copy(),
+            s.exchange_resistance.x.array.copy(),
         )
-        changed = state != self._k_state
+        old = self._k_state
+        changed = old is None or old[:2] != state[:2]
+        changed = changed or not all(
+            np.array_equal(a, b) for a, b in zip(old[2:], state[2:], strict=True)
+        )
         self._k_state = state
         return bool(s.comm.allreduce(changed, op=MPI.LOR))
 
     def step(self):
         """One step at the solver's current BDF coefficients and boundary data (set by
-        ``FluidSolver.step``). Returns (assembly s, solve s, Krylov iterations)."""
+        ``FluidSolver.step``). Returns (assembly s, solve s, Krylov iterations).
+
+        Raises FloatingPointError on every rank if a linear solve of the step (velocity,
+        outlet pressure, pressure increment, correction) diverged or met a non-finite
+        value: the step blew up (``_check``). A failed step forgets what the solvers
+        kept (``restart``), so that a step tried again builds them afresh."""
+        try:
+            return self._step()
+        except Exception:
+            self.restart()  # no matrix or preconditioner half-rebuilt left behind
+            raise
+
+    def _step(self):
         s = self.s
         t_asm = t_sol = 0.0
         its = {"u": 0, "p": 0, "m": 0}
@@ -384,13 +494,16 @@ class ProjectionStep:
             bc.set(wv)
         for k in range(self.gdim):
             self.bc_values[k].x.array[:] = wv[self.w_u[k]]
+        # 1. velocity (the preconditioner reused while it works, one matrix group only)
+        reuse = len(self.groups) == 1 and self._u_fresh_its is not None and s.n_steps >= 2
+        if reuse and self._kept_pending:  # a restored solver: the continued one's
+            reuse = self._rebuild_kept()
+        self._kept_pending = False
         if s.params.stabilization:
             self.tau.interpolate(self._tau_expr)
         ex = self._exchange_forms() if s.exchange is not None else None
-        # 1. velocity (the preconditioner reused while it works, one matrix group only)
         A = self.A
         done = None
-        reuse = len(self.groups) == 1 and self._u_fresh_its is not None and s.n_steps >= 2
         self.ksp_u.getPC().setReusePreconditioner(reuse)
         # a reused preconditioner gets a short leash: past 2x its fresh count it is
         # rebuilt and the solve restarted
@@ -402,14 +515,7 @@ class ProjectionStep:
             t0 = time.perf_counter()
             bcs = self.comp_bcs[k]
             if done != self.group_of[k]:
-                A.zeroEntries()
-                fpetsc.assemble_matrix(A, self.a_u, bcs=bcs)
-                if ex is not None:
-                    A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)
-                    A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
-                    # adds; the bc rows' diagonal (inserted) is inserted again
-                    fpetsc.assemble_matrix(A, ex[0], bcs=bcs, diagonal=1.0)
-                A.assemble()
+                self._assemble_velocity_matrix(bcs, ex)
                 self.ksp_u.setOperators(A)
                 done = self.group_of[k]
             self._assemble_rhs(
@@ -440,17 +546,16 @@ class ProjectionStep:
             t_sol += time.perf_counter() - t1
         if fresh:
             self._u_fresh_its = max(fresh)
+            # the matrix the kept preconditioner is built from (this step's: nothing of
+            # it has changed since it was assembled); several groups keep none
+            single = len(self.groups) == 1
+            self.kept = dict(self._ingredients(), fresh_its=self._u_fresh_its) if single else None
         t0 = time.perf_counter()
         us = self.u_star.x.array.reshape(-1, self.gdim)
         for k in range(self.gdim):
             us[:, k] = self.comp[k].x.array
         # 2. pressure increment (its outlet values from the traction condition)
-        k_changed = self._k_changed()
-        try:
-            return self._pressure_and_correction(k_changed, its, t_asm, t_sol, t0)
-        except Exception:
-            self._k_state = None  # a failed step leaves no matrix half-rebuilt behind
-            raise
+        return self._pressure_and_correction(self._k_changed(), its, t_asm, t_sol, t0)
 
     def _pressure_and_correction(self, k_changed, its, t_asm, t_sol, t0):
         """Steps 2 and 3 (``step``): the pressure increment and the correction."""
@@ -498,6 +603,7 @@ class ProjectionStep:
         # outlets keeping their traction value
         self._assemble_rhs(self.b_d, self.L_d)
         self.ksp_d.solve(self.b_d, self.div_u.x.petsc_vec)
+        self._check(self.ksp_d, "divergence projection")
         self.div_u.x.scatter_forward()
         if self.p_out is not None:
             self.div_u.x.array[self.out_dofs] = 0.0
@@ -512,11 +618,27 @@ class ProjectionStep:
             self._ns = PETSc.NullSpace().create(constant=True, comm=self.s.comm)
             self.P.setNullSpace(self._ns)
 
-    @staticmethod
-    def _check(ksp, what):
-        reason = ksp.getConvergedReason()
-        if reason < 0:
-            raise RuntimeError(
-                f"the projection scheme's {what} solve failed (KSP reason {reason}); "
-                "try a smaller time step or scheme='coupled'"
-            )
+    def _check(self, ksp, what):
+        """Raise FloatingPointError, on every rank, if the solve of ``ksp`` did not
+        converge: a non-finite value met (``DIVERGED_NANORINF``: the step blew up) or
+        any other divergence (at this scheme's tolerances, the sign of a step too large
+        for it); the caller stops the run as for a non-finite solution
+        (``FluidSolver.step``). Collective."""
+        reason = self.s.comm.allreduce(int(ksp.getConvergedReason()), op=MPI.MIN)
+        if reason >= 0:
+            return
+        name = _REASONS.get(reason, str(reason))
+        t = float(self.s.t_const.value)
+        if reason == PETSc.KSP.ConvergedReason.DIVERGED_NANORINF:
+            what = f"a non-finite value in the projection scheme's {what} solve"
+        else:
+            what = f"the projection scheme's {what} solve diverged"
+        raise FloatingPointError(
+            f"{what} in the step to t = {t:.6g} s (KSP {name} after "
+            f"{ksp.getIterationNumber()} iterations)"
+        )
+
+
+_REASONS = {
+    v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int) and v < 0
+}

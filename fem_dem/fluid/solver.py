@@ -229,6 +229,7 @@ class FluidSolver:
         self._petsc_options = petsc_options or {}
         self._transient = None
         self._projection = None  # the projection scheme's step (params.scheme)
+        self._kept_restored = None  # its kept preconditioner's ingredients, restored
         self._ksp = None
         self._exchange_cells = np.zeros(0, dtype=np.int32)  # set_exchange_cells
         self._nullspace = None
@@ -400,10 +401,9 @@ class FluidSolver:
 
     # ------------------------------------------------------------------ restarts
     def state_dict(self) -> dict:
-        """This rank's part of the time-stepping state (to continue exactly; with the
-        projection scheme the restored solver builds its preconditioners afresh, so a
-        run continued from here takes the same steps only after ``restart_solvers``, as
-        ``Simulation.checkpoint`` does).
+        """This rank's part of the time-stepping state: a solver restored from it
+        continues exactly as this one does (the same steps to the last bit, on the same
+        number of ranks), whenever it was taken.
 
         The fields (newest, t^n, t^{n-1}) are there twice:
 
@@ -420,6 +420,12 @@ class FluidSolver:
           ghosts) as they stand, valid on this partition only.
 
         The rest are scalars (time, step count, previous step size, global dof count).
+
+        With the projection scheme, whose velocity preconditioner is kept over steps,
+        also what that preconditioner's matrix was assembled from (``fluid_pc_*``: the
+        velocity history, the solid fraction and the exchange's fields at that step,
+        cell by cell as above, and its BDF coefficients), so that the restored solver
+        rebuilds the same preconditioner at its first step.
         """
         msh = self.mesh
         n_own = msh.topology.index_map(msh.topology.dim).size_local
@@ -437,16 +443,81 @@ class FluidSolver:
             fluid_dt_prev=np.nan if self._dt_prev is None else self._dt_prev,
             fluid_ndofs=self.W.dofmap.index_map.size_global,
         )
+        kept = self._kept_restored if self._projection is None else self._projection.kept
+        if kept is not None:
+            d.update(self._kept_cells(kept, n_own))
         return d
 
-    def restart_solvers(self) -> None:
+    _PC_SCALARS = ("dt", "a0", "a1", "a2", "e1", "e2")
+
+    def _kept_cells(self, kept: dict, n_own: int) -> dict:
+        """``state_dict``'s ``fluid_pc_*`` entries: the projection scheme's kept velocity
+        preconditioner's ingredients (``ProjectionStep._ingredients``, this rank's
+        arrays) at the owned cells' dofs, and its scalars."""
+        W_dofs = self.W.dofmap.list[:n_own]
+        dg0 = self.chi.function_space.dofmap.list[:n_own, 0]
+        d = dict(
+            fluid_pc_cw_n=kept["w_n"][W_dofs],
+            fluid_pc_cw_nm1=kept["w_nm1"][W_dofs],
+            fluid_pc_chi=kept["chi"][dg0],
+            fluid_pc_exchange_resistance=kept["exchange_resistance"][dg0],
+            fluid_pc_t=kept["t"],
+            fluid_pc_fresh_its=kept["fresh_its"],
+        )
+        d.update({f"fluid_pc_{k}": v for k, v in zip(self._PC_SCALARS, kept["bdf"], strict=True)})
+        if "beta_h" in kept:
+            d["fluid_pc_beta_h"] = kept["beta_h"][self.beta_h.function_space.dofmap.list[:n_own]]
+            cells = np.zeros(n_own, dtype=np.int8)
+            cells[kept["exchange_cells"]] = 1
+            d["fluid_pc_exchange_cells"] = cells
+        return d
+
+    def _kept_from_cells(self, d: dict, rows: np.ndarray, local: np.ndarray) -> dict | None:
+        """The kept preconditioner's ingredients (this rank's arrays) from
+        ``state_dict``'s ``fluid_pc_*`` entries (None without them): ``local`` the local
+        cells found in the checkpoint (owned first), ``rows`` their rows in it."""
+        if "fluid_pc_fresh_its" not in d:
+            return None
+        r = rows[local]
+
+        def field(key, f, per_cell=True):
+            a = np.zeros_like(f.x.array)
+            dofs = f.function_space.dofmap.list[local]
+            a[dofs if per_cell else dofs[:, 0]] = np.asarray(d[key])[r]
+            return a
+
+        kept = dict(
+            w_n=field("fluid_pc_cw_n", self.solution),
+            w_nm1=field("fluid_pc_cw_nm1", self.solution),
+            chi=field("fluid_pc_chi", self.chi, per_cell=False),
+            exchange_resistance=field(
+                "fluid_pc_exchange_resistance", self.exchange_resistance, per_cell=False
+            ),
+            bdf=[float(d[f"fluid_pc_{k}"]) for k in self._PC_SCALARS],
+            t=float(d["fluid_pc_t"]),
+            fresh_its=int(d["fluid_pc_fresh_its"]),
+        )
+        if "fluid_pc_beta_h" in d and self.exchange is not None:
+            kept["beta_h"] = field("fluid_pc_beta_h", self.beta_h)
+            n_own = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
+            owned = local[local < n_own]
+            mask = np.asarray(d["fluid_pc_exchange_cells"])[rows[owned]] != 0
+            kept["exchange_cells"] = np.sort(owned[mask]).astype(np.int32)
+        elif "fluid_pc_beta_h" in d or self.exchange is not None:
+            return None  # set up otherwise than the solver written: build one afresh
+        return kept
+
+    def restart_solvers(self, kept: dict | None = None) -> None:
         """Forget what the linear solvers keep from step to step (the projection scheme's
         velocity preconditioner and the pressure's AMG set-up; the coupled scheme keeps
-        nothing): the next step builds them afresh, as a solver restored from
-        ``state_dict`` does, so that a run continued after a checkpoint and one resumed
-        from it take the same steps to the last bit. No communication."""
+        nothing: its factorization is of each step's matrix, its analysis of the
+        matrix's pattern only): the next step builds them afresh, or, given ``kept``
+        (``load_state_dict``), the velocity preconditioner from those ingredients.
+        A run does not need it at a checkpoint: what it keeps is in ``state_dict``.
+        No communication."""
+        self._kept_restored = kept
         if self._projection is not None:
-            self._projection.restart()
+            self._projection.restart(kept)
 
     def load_state_dict(self, d: dict) -> None:
         """Continue from ``state_dict()`` of the same case: its cell-wise fields (those of
@@ -492,7 +563,9 @@ class FluidSolver:
             for k, f in fields:
                 f.x.array[cell_dofs] = np.asarray(d[f"fluid_cw{k}"])[rows[local]]
                 f.x.scatter_forward()
+            kept = self._kept_from_cells(d, rows, local)
         else:
+            kept = None  # this partition's arrays only: the preconditioners afresh
             if int(d["fluid_ndofs"]) != n or len(d["fluid_w"]) != len(self.solution.x.array):
                 raise ValueError(
                     f"the checkpoint's fluid has {int(d['fluid_ndofs'])} dofs "
@@ -507,7 +580,9 @@ class FluidSolver:
         self.n_steps = int(d["fluid_n_steps"])
         dtp = float(d["fluid_dt_prev"])
         self._dt_prev = None if np.isnan(dtp) else dtp
-        self.restart_solvers()  # a solver that has stepped before starts afresh too
+        # a solver that has stepped before forgets its own; the projection scheme's
+        # velocity preconditioner rebuilt from what the written solver's was built from
+        self.restart_solvers(kept)
 
     # ------------------------------------------------------------- assembling
     def _pressure_nullspace(self, A):
@@ -684,7 +759,15 @@ class FluidSolver:
         if self._ksp is None:
             self._ksp = self._make_ksp(A, f"fluid_{next(_KSP_IDS)}_")
         self._ksp.solve(b, self._x)
-        reason = self._ksp.getConvergedReason()
+        reason = self._ksp.getConvergedReason()  # the same on every rank
+        if reason < 0 and (
+            reason == PETSc.KSP.ConvergedReason.DIVERGED_NANORINF
+            or not np.isfinite([A.norm(PETSc.NormType.FROBENIUS), b.norm()]).all()  # collective
+        ):  # a blow-up (e.g. a factorization of a non-finite matrix): as a non-finite solution
+            raise FloatingPointError(
+                f"a non-finite value in the fluid linear solve at t = {t_new:g} (KSP reason "
+                f"{reason})"
+            )
         if reason < 0:
             raise RuntimeError(
                 f"fluid linear solve failed at t = {t_new:g} (KSP reason {reason}); "

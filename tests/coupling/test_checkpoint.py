@@ -21,10 +21,10 @@ from fem_dem.mesh import Tags, rectangle
 DT = 2e-3
 
 
-def make(comm, contact, hi=(0.04, 0.01), cells=(40, 10)):
+def make(comm, contact, hi=(0.04, 0.01), cells=(40, 10), scheme="coupled"):
     tm = rectangle(comm, (0, 0), hi, cells)
     bcs = {Tags.INLET: Inlet(U=0.05, profile="parabolic"), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
-    fl = FluidSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3, K=1e-8))
+    fl = FluidSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3, K=1e-8, scheme=scheme))
     # two resolved disks (d/h = 2.1) and three unresolved ones, one near the outlet
     x = [[0.005, 0.004, 0], [0.01, 0.0062, 0], [0.015, 0.003, 0], [0.02, 0.005, 0]]
     x.append([0.0385, 0.005, 0])
@@ -152,6 +152,42 @@ def test_resume_on_two_ranks():
         # yet found (README "Reproducibility"): compare to 1e-5, which a wrong restore
         # (another rank's dofs, a lost particle, a missing history) exceeds by far.
         resume_matches(comm, "nonsmooth", path, rtol=1e-5)
+    finally:
+        comm.barrier()
+        if comm.rank == 0:
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def projection_run_ignores_its_checkpoints(comm, path):
+    """The projection scheme keeps its velocity preconditioner over steps: a run
+    checkpointed every 4 steps, and one checkpointed every 3, stopped at step 7 (a
+    checkpoint at an arbitrary step, as a signal writes) and resumed from there, take
+    the same 12 steps to the last bit (the fluid, the particles, the outlet count)."""
+    ref = make(comm, "nonsmooth", scheme="projection")
+    ref.run(12 * DT, checkpoint_every=4, checkpoint_dir=f"{path}/ref")
+    first = make(comm, "nonsmooth", scheme="projection")
+    first.run(7 * DT, checkpoint_every=3, checkpoint_dir=f"{path}/other")
+    again = make(comm, "nonsmooth", scheme="projection")
+    assert again.restore(f"{path}/other") == pytest.approx(7 * DT)
+    # the resumed solver rebuilds the written one's preconditioner (not a fresh one)
+    assert again.fluid.state_dict()["fluid_pc_fresh_its"] > 0
+    again.run(12 * DT, checkpoint_every=5, checkpoint_dir=f"{path}/other")
+    assert ref.fluid.n_steps == again.fluid.n_steps == 12
+    for u, v in zip(snapshot(ref), snapshot(again), strict=True):
+        np.testing.assert_array_equal(u, v)
+
+
+def test_projection_run_does_not_depend_on_its_checkpoints(tmp_path):
+    projection_run_ignores_its_checkpoints(MPI.COMM_SELF, tmp_path)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_projection_run_does_not_depend_on_its_checkpoints_on_two_ranks():
+    comm = MPI.COMM_WORLD
+    path = comm.bcast(tempfile.mkdtemp(prefix="fem-dem-ckpt-") if comm.rank == 0 else None)
+    try:
+        projection_run_ignores_its_checkpoints(comm, path)
     finally:
         comm.barrier()
         if comm.rank == 0:
