@@ -131,7 +131,7 @@ def wen_yu_umf() -> float:
 
 def richardson_zaki_alpha(u: float) -> float:
     """Void fraction of the expanded bed: U = U_t alpha^n (U_t from Schiller-Naumann)."""
-    from fem_dem.cases.settling import terminal_velocity
+    from fem_dem.coupling.drag import terminal_velocity
 
     ut = terminal_velocity(D, RHO_P, RHO_F, MU, 3, "schiller-naumann")
     re_t = RHO_F * ut * D / MU

@@ -46,8 +46,9 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
+from fem_dem.case import load_checked
 from fem_dem.io import TimeSeries
-from fem_dem.runner import Run, load_case
+from fem_dem.runner import Run
 from fem_dem.verdict import report_targets
 
 CASE = Path(__file__).resolve().parent / "cases" / "settling_box.toml"
@@ -95,7 +96,7 @@ def main() -> None:
         f"output.checkpoint_every={0 if args.no_checkpoint else args.every}",
         f"contacts.model={'hertz' if args.contact == 'soft' else 'nonsmooth'}",
     ]
-    case, problems = load_case(CASE, overrides, "settling_box.py")
+    case, problems = load_checked(CASE, overrides, "settling_box.py")
     if problems:
         raise SystemExit(2)
     columns = ["t", "n", "mean_speed", "max_speed", "bed_top"]

@@ -13,8 +13,9 @@ defaults`` prints them all as a case file (``case_to_toml(default_case(), commen
     numbers = derived(case)          # particle count, Reynolds numbers, d/h, CFL, ...
 
 ``load`` and ``check`` never raise on a bad case: they return every problem found, each
-naming the key and what to do (``Problem``). Nothing here imports dolfinx except through
-the parameter classes it takes its defaults from; a gmsh file is read with gmsh's API.
+naming the key and what to do (``Problem``). Nothing here imports dolfinx, PETSc or MPI
+(the defaults come from the light parameter modules), so checking a case is instant; a
+gmsh file is read with gmsh's API.
 """
 
 from __future__ import annotations
@@ -32,13 +33,17 @@ from pathlib import Path
 import numpy as np
 
 from fem_dem import environment
-from fem_dem.cases.filter_channel import FilterChannel, FilterGeometry
-from fem_dem.coupling.injection import InjectionParameters
-from fem_dem.coupling.parameters import KERNELS, SINKS, CouplingParameters
+from fem_dem.cases.filter_geometry import (
+    INLET_VELOCITY,
+    PROBE_DISTANCE,
+    RAMP_TIME,
+    FilterGeometry,
+)
+from fem_dem.constants import G
+from fem_dem.coupling.parameters import KERNELS, SINKS, CouplingParameters, InjectionParameters
 from fem_dem.dem.engine import DEM, LAWS_2D
 from fem_dem.dem.state import Material, rayleigh_time
-from fem_dem.fluid.linear_solvers import KINDS as LINEAR_SOLVERS
-from fem_dem.fluid.solver import SCHEMES, FluidParameters
+from fem_dem.fluid.parameters import LINEAR_SOLVERS, SCHEMES, FluidParameters
 
 __all__ = [
     "Case",
@@ -49,12 +54,12 @@ __all__ = [
     "derived",
     "fingerprint",
     "load",
+    "load_checked",
 ]
 
 _DEM_DEFAULTS = {k: p.default for k, p in inspect.signature(DEM.__init__).parameters.items()}
 _INJ = {f.name: f.default for f in dataclasses.fields(InjectionParameters)}
 _FG = FilterGeometry()
-G = 9.81
 
 
 def K(default, doc: str, unit: str = "", kind: str | None = None, **rules):
@@ -150,12 +155,10 @@ class BoundaryCondition:
         "wall", "inlet, wall (no slip), outlet (traction free), symmetry", choices=BC_TYPES
     )
     velocity: float = K(
-        FilterChannel.U, "inlet: mean inflow speed along +x (no inflow: a wall)", "m/s", gt=0
+        INLET_VELOCITY, "inlet: mean inflow speed along +x (no inflow: a wall)", "m/s", gt=0
     )
     profile: str = K("uniform", "inlet: uniform or parabolic", choices=("uniform", "parabolic"))
-    ramp_time: float = K(
-        FilterChannel.ramp_time, "inlet: smooth start of the inflow over this time", "s", ge=0
-    )
+    ramp_time: float = K(RAMP_TIME, "inlet: smooth start of the inflow over this time", "s", ge=0)
     exact_flow_rate: bool = K(True, "inlet: rescale the discrete inflow to the exact flux")
     backflow: float = K(
         1.0, "outlet: backflow stabilization beta (1: on, 0: off; fem_dem.fluid.Outlet)", ge=0
@@ -237,7 +240,7 @@ class ParticlesSection:
         0, "material (index into [[contacts.material]])", ge=0, applies=("lattice", "file")
     )
     gravity: list = K(
-        [0.0, -9.81],
+        [0.0, -G],
         "gravity, one component per axis (3D: [0, 0, -9.81] unless given)",
         "m/s^2",
         "vec",
@@ -390,7 +393,7 @@ class FilterSection:
     permeability: float = K(FluidParameters.K_f, "filter permeability K_f", "m^2", gt=0)
     face_wall: bool = K(True, "the upstream face stops the particles (a DEM wall)")
     probe_distance: float = K(
-        FilterChannel.probe_distance,
+        PROBE_DISTANCE,
         "pressure drop: the upstream cross-section this far before the band's face (place "
         "it upstream of the deposit's furthest extent), and the downstream one as far "
         "behind the band (unless probe_behind is given)",
@@ -1994,8 +1997,7 @@ def _particle_kinds(case):
 def settling_velocity(case: Case, d: float, rho_p: float) -> float:
     """Terminal settling speed of one particle (drag-law ODE's root, m/s); 0 if it is
     not heavier than the liquid."""
-    from fem_dem.cases.settling import terminal_velocity
-    from fem_dem.coupling.drag import LAWS
+    from fem_dem.coupling.drag import LAWS, terminal_velocity
 
     law = case.coupling.drag_law
     if law not in LAWS or LAWS[law].dense:
@@ -2253,3 +2255,20 @@ def fingerprint_items(case: Case) -> dict:
 def fingerprint(case: Case) -> str:
     items = fingerprint_items(case)
     return hashlib.sha256(json.dumps(items, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def load_checked(path, overrides=(), prog: str = "run") -> tuple[Case | None, list[Problem]]:
+    """Load and check a case; print its problems on stderr (once, on the launch's first
+    rank). Returns (case, problems)."""
+    import sys
+
+    case, problems = load(path, overrides)
+    if case is not None:
+        seen = {p.key for p in problems}
+        problems += [p for p in check(case) if p.key not in seen]
+    if problems and environment.launched_rank() == 0:
+        n = len(problems)
+        print(f"fem-dem {prog}: {path}: {n} problem{'s' if n > 1 else ''}:", file=sys.stderr)
+        for p in problems:
+            print(f"  {p}", file=sys.stderr)
+    return case, problems

@@ -84,17 +84,16 @@ def _settle(args) -> int:
 
 
 def _check(args) -> int:
-    from mpi4py import MPI
+    # no MPI, dolfinx or PETSc here: checking a case is instant
+    from fem_dem import environment
+    from fem_dem.case import derived, load_checked
 
-    from fem_dem.case import derived
-    from fem_dem.runner import load_case
-
-    case, problems = load_case(args.case, args.set, "check")
+    case, problems = load_checked(args.case, args.set, "check")
     if problems:
         return 2
-    if MPI.COMM_WORLD.rank == 0:
+    if environment.launched_rank() == 0:
         print(f"{args.case}: ok")
-        rows = derived(case, ranks=MPI.COMM_WORLD.size)
+        rows = derived(case, ranks=environment.launched_size())
         w = max(len(k) for k, _ in rows)
         for k, v in rows:
             print(f"  {k:<{w}}  {v}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["host_folders", "not_on_host"]
+__all__ = ["host_folders", "launched_rank", "launched_size", "not_on_host"]
 
 
 def host_folders(writable: bool = False) -> list[Path] | None:
@@ -31,3 +31,20 @@ def not_on_host(path: Path, writable: bool = False) -> bool:
         return False
     p = Path(path).absolute()
     return not any(p == f or f in p.parents for f in folders)
+
+
+def launched_rank() -> int:
+    """This process's rank as ``mpirun`` (Open MPI, MPICH) launched it, 0 without it:
+    for commands that print once without importing MPI."""
+    for name in ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"):
+        if os.environ.get(name, "").isdigit():
+            return int(os.environ[name])
+    return 0
+
+
+def launched_size() -> int:
+    """The number of ranks ``mpirun`` launched, 1 without it."""
+    for name in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE"):
+        if os.environ.get(name, "").isdigit():
+            return int(os.environ[name])
+    return 1

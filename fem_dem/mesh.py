@@ -13,6 +13,7 @@ import numpy as np
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
+from fem_dem.cases.filter_geometry import FilterGeometry
 from meshes import geometries
 
 __all__ = [
@@ -24,6 +25,8 @@ __all__ = [
     "rectangle",
     "retag_walls",
 ]
+
+_RIG = FilterGeometry()  # the rig's channel: the filter channel's defaults
 
 
 class Tags:
@@ -140,13 +143,13 @@ def dfg_channel(
 
 def filter_channel(
     comm: MPI.Comm,
-    length_up: float = 0.150,
-    length_down: float = 0.050,
-    height: float = 0.040,
-    filter_thickness: float = 0.5e-3,
-    h_filter: float = 0.5e-3,
-    h_coarse: float = 4e-3,
-    fine_width: float = 0.010,
+    length_up: float = _RIG.length_up,
+    length_down: float = _RIG.length_down,
+    height: float = _RIG.height,
+    filter_thickness: float = _RIG.filter_thickness,
+    h_filter: float = _RIG.h_filter,
+    h_coarse: float = _RIG.h_coarse,
+    fine_width: float = _RIG.fine_width,
     fine_width_down: float | None = None,
     h_band: float | None = None,
 ) -> TaggedMesh:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import gmsh
 
+from fem_dem.cases.filter_geometry import FilterGeometry
+
 # Physical group numbers (the same as fem_dem.mesh.Tags).
 INLET, OUTLET, WALL, CYLINDER = 1, 2, 3, 4
 FLUID, FILTER = 10, 11
@@ -75,14 +77,17 @@ def dfg_channel(h_cylinder: float = 0.005, h_max: float = 0.04, order: int = 2) 
     _mesh_2d(order)
 
 
+_RIG = FilterGeometry()  # the rig's channel: the defaults
+
+
 def filter_channel(
-    length_up: float = 0.150,
-    length_down: float = 0.050,
-    height: float = 0.040,
-    filter_thickness: float = 0.5e-3,
-    h_filter: float = 0.5e-3,
-    h_coarse: float = 4e-3,
-    fine_width: float = 0.010,
+    length_up: float = _RIG.length_up,
+    length_down: float = _RIG.length_down,
+    height: float = _RIG.height,
+    filter_thickness: float = _RIG.filter_thickness,
+    h_filter: float = _RIG.h_filter,
+    h_coarse: float = _RIG.h_coarse,
+    fine_width: float = _RIG.fine_width,
     fine_width_down: float | None = None,
     h_band: float | None = None,
 ) -> None:

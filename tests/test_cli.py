@@ -39,3 +39,25 @@ def test_settle_stops_when_the_particle_leaves_the_fluid(capsys):
     assert main(["settle", "--d", "0.01", "--n-tau", "1"]) == 3
     captured = capsys.readouterr()
     assert "left the fluid mesh" in captured.err and "final speed" not in captured.out
+
+
+def test_check_imports_neither_dolfinx_nor_petsc_nor_mpi():
+    """``fem-dem check`` reads the schema and its defaults from light modules: a new
+    process checks a case without loading the numerical stack."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    probe = (
+        "import sys\n"
+        "from fem_dem.cli import main\n"
+        f"code = main(['check', {str(root / 'demos/cases/filter_small.toml')!r}])\n"
+        "heavy = [m for m in ('dolfinx', 'petsc4py', 'mpi4py', 'ufl', 'gmsh', 'basix')"
+        " if m in sys.modules]\n"
+        "print('heavy:', heavy)\n"
+        "sys.exit(code)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0, r.stderr
+    assert "filter_small.toml: ok" in r.stdout and "heavy: []" in r.stdout

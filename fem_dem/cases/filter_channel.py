@@ -14,29 +14,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from mpi4py import MPI
 
+from fem_dem.cases.filter_geometry import (
+    INLET_VELOCITY,
+    PROBE_DISTANCE,
+    RAMP_TIME,
+    FilterGeometry,
+)
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
 from fem_dem.fluid.probes import cross_section_mean
 from fem_dem.mesh import Tags, filter_channel
 
 __all__ = ["FilterChannel", "FilterGeometry"]
-
-
-@dataclass
-class FilterGeometry:
-    """Channel and filter dimensions (m) and mesh sizes (m)."""
-
-    length_up: float = 0.150
-    length_down: float = 0.050
-    height: float = 0.040
-    filter_thickness: float = 0.5e-3
-    h_filter: float = 0.5e-3
-    h_coarse: float = 4e-3
-    fine_width: float = 0.010
-
-    @property
-    def x_filter(self) -> tuple[float, float]:
-        """Upstream and downstream faces of the filter band."""
-        return self.length_up, self.length_up + self.filter_thickness
 
 
 @dataclass
@@ -53,10 +41,10 @@ class FilterChannel:
     """
 
     geometry: FilterGeometry = field(default_factory=FilterGeometry)
-    U: float = 0.885
-    ramp_time: float = 0.02
-    fluid: FluidParameters = field(default_factory=lambda: FluidParameters(rho=998.0, mu=1e-3))
-    probe_distance: float = 2e-3
+    U: float = INLET_VELOCITY
+    ramp_time: float = RAMP_TIME
+    fluid: FluidParameters = field(default_factory=FluidParameters)
+    probe_distance: float = PROBE_DISTANCE
     linear_solver: str = "direct"
     petsc_options: dict | None = None
     comm: MPI.Comm = field(default_factory=lambda: MPI.COMM_WORLD)

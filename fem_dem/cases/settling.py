@@ -22,65 +22,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from mpi4py import MPI
 
-from fem_dem.checks import ParticleOutsideFluid, check_particles_in_fluid
-from fem_dem.coupling import Simulation
-from fem_dem.coupling.drag import check_law, drag_coefficient
+from fem_dem.constants import WATER_DENSITY, WATER_VISCOSITY, G
+from fem_dem.coupling.drag import check_law, drag_coefficient, drag_law_ode, terminal_velocity
 from fem_dem.coupling.parameters import CouplingParameters
-from fem_dem.dem import DEM, Material, ParticleState
-from fem_dem.fluid import FluidParameters, FluidSolver, VANSSolver, Wall
-from fem_dem.mesh import Tags, box, rectangle
+from fem_dem.dem.state import particle_volume
 
 __all__ = ["SettlingResult", "drag_law_ode", "run_settling", "terminal_velocity"]
-
-G = 9.81
-
-
-def _mass_volume(d, rho_p, dim):
-    r = d / 2
-    vol = np.pi * r**2 if dim == 2 else 4.0 / 3.0 * np.pi * r**3
-    return rho_p * vol, vol
-
-
-def terminal_velocity(d, rho_p, rho_f, mu, dim, law=CouplingParameters.drag_law) -> float:
-    """Root of ``(m - rho_f V) g = beta(v) v`` (bisection), m/s."""
-    m, vol = _mass_volume(d, rho_p, dim)
-    w = (m - rho_f * vol) * G
-    if w <= 0:
-        raise ValueError("the particle must be heavier than the liquid it displaces")
-    lo, hi = 0.0, 1.0
-    while drag_coefficient(hi, d / 2, rho_f, mu, dim, law) * hi < w:
-        hi *= 2
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if drag_coefficient(mid, d / 2, rho_f, mu, dim, law) * mid < w:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-def drag_law_ode(t, d, rho_p, rho_f, mu, dim, law=CouplingParameters.drag_law, substeps=200):
-    """Settling speed v(t) (positive downwards) of the ODE at the times ``t`` (from rest)."""
-    m, vol = _mass_volume(d, rho_p, dim)
-    w = (m - rho_f * vol) * G
-
-    def acc(v):
-        return (w - drag_coefficient(abs(v), d / 2, rho_f, mu, dim, law) * v) / m
-
-    out = np.zeros(len(t))
-    v, t0 = 0.0, 0.0
-    for k, t1 in enumerate(t):
-        h = (t1 - t0) / substeps
-        for _ in range(substeps if t1 > t0 else 0):
-            k1 = acc(v)
-            k2 = acc(v + 0.5 * h * k1)
-            k3 = acc(v + 0.5 * h * k2)
-            k4 = acc(v + h * k3)
-            v += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[k], t0 = v, t1
-    return out
 
 
 @dataclass
@@ -107,10 +55,10 @@ def run_settling(
     n_cells: int = 4,
     n_tau: float = 8.0,
     steps_per_tau: float = 4.0,
-    rho_f: float = 998.0,
-    mu: float = 1.0e-3,
+    rho_f: float = WATER_DENSITY,
+    mu: float = WATER_VISCOSITY,
     coupling: CouplingParameters | None = None,
-    comm=MPI.COMM_WORLD,
+    comm=None,
 ) -> SettlingResult:
     """Release one particle at rest at the centre of a closed box of side ``box_size``
     (``n_cells`` per side) and couple for ``n_tau`` response times. These defaults are
@@ -120,7 +68,18 @@ def run_settling(
     Bad values raise ValueError/TypeError naming the argument before anything is
     built, and so does a run long enough for the particle to reach the floor (the box
     has no DEM walls); a particle that leaves the fluid mesh anyway raises
-    ``fem_dem.checks.ParticleOutsideFluid`` (a ValueError) at that step."""
+    ``fem_dem.checks.ParticleOutsideFluid`` (a ValueError) at that step. ``comm``: the
+    MPI communicator (None: COMM_WORLD). Collective."""
+    # imported here: importing this module (fem-dem's command line does) stays light
+    from mpi4py import MPI
+
+    from fem_dem.checks import ParticleOutsideFluid, check_particles_in_fluid
+    from fem_dem.coupling import Simulation
+    from fem_dem.dem import DEM, Material, ParticleState
+    from fem_dem.fluid import FluidParameters, FluidSolver, VANSSolver, Wall
+    from fem_dem.mesh import Tags, box, rectangle
+
+    comm = MPI.COMM_WORLD if comm is None else comm
     if coupling is not None and not isinstance(coupling, CouplingParameters):
         raise TypeError(f"coupling must be CouplingParameters, got {type(coupling).__name__}")
     coupling = coupling or CouplingParameters()
@@ -152,7 +111,7 @@ def run_settling(
     if d > 0.25 * box_size:
         raise ValueError(f"the box ({box_size:g} m) must be much larger than the particle")
     vt = terminal_velocity(d, rho_p, rho_f, mu, dim, drag_law)
-    m, _ = _mass_volume(d, rho_p, dim)
+    m = rho_p * float(particle_volume(d / 2, dim))
     tau = m / drag_coefficient(vt, d / 2, rho_f, mu, dim, drag_law)
     dt = tau / steps_per_tau
     n_steps = int(np.ceil(n_tau * steps_per_tau))

@@ -48,6 +48,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from fem_dem.constants import G
+from fem_dem.coupling.parameters import CouplingParameters
+from fem_dem.dem.state import particle_volume
+
 __all__ = [
     "LAWS",
     "Beetstra",
@@ -65,7 +69,9 @@ __all__ = [
     "ergun_coefficients",
     "get_law",
     "particle_volume",
+    "drag_law_ode",
     "reference_area",
+    "terminal_velocity",
     "void_fraction_3d",
 ]
 
@@ -80,14 +86,6 @@ def reference_area(r, dim: int):
     _check_dim(dim)
     r = np.asarray(r, dtype=float)
     return np.pi * r**2 if dim == 3 else 0.75 * np.pi * r
-
-
-def particle_volume(r, dim: int):
-    """Particle volume (m^3; per unit depth in 2D: the disk's area, the volume of the
-    beads it stands for, see the module docstring)."""
-    _check_dim(dim)
-    r = np.asarray(r, dtype=float)
-    return 4.0 / 3.0 * np.pi * r**3 if dim == 3 else np.pi * r**2
 
 
 def _reynolds(slip_speed, r, rho_f: float, mu: float):
@@ -479,3 +477,49 @@ def drag_coefficient(speed, r, rho_f: float, mu: float, dim: int, law: str, alph
 def drag_force(w, r, rho_f: float, mu: float, dim: int, law: str, alpha=None):
     """The drag ``F = beta(|w|) w`` on particles with slips ``w = u - v`` (N, k)."""
     return get_law(law).force(w, r, rho_f, mu, dim, alpha)
+
+
+# ------------------------------------------------------------ a single particle
+def _mass_volume(d, rho_p, dim):
+    vol = float(particle_volume(d / 2, dim))
+    return rho_p * vol, vol
+
+
+def terminal_velocity(d, rho_p, rho_f, mu, dim, law=CouplingParameters.drag_law) -> float:
+    """Root of ``(m - rho_f V) g = beta(v) v`` (bisection), m/s."""
+    m, vol = _mass_volume(d, rho_p, dim)
+    w = (m - rho_f * vol) * G
+    if w <= 0:
+        raise ValueError("the particle must be heavier than the liquid it displaces")
+    lo, hi = 0.0, 1.0
+    while drag_coefficient(hi, d / 2, rho_f, mu, dim, law) * hi < w:
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if drag_coefficient(mid, d / 2, rho_f, mu, dim, law) * mid < w:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def drag_law_ode(t, d, rho_p, rho_f, mu, dim, law=CouplingParameters.drag_law, substeps=200):
+    """Settling speed v(t) (positive downwards) of the ODE at the times ``t`` (from rest)."""
+    m, vol = _mass_volume(d, rho_p, dim)
+    w = (m - rho_f * vol) * G
+
+    def acc(v):
+        return (w - drag_coefficient(abs(v), d / 2, rho_f, mu, dim, law) * v) / m
+
+    out = np.zeros(len(t))
+    v, t0 = 0.0, 0.0
+    for k, t1 in enumerate(t):
+        h = (t1 - t0) / substeps
+        for _ in range(substeps if t1 > t0 else 0):
+            k1 = acc(v)
+            k2 = acc(v + 0.5 * h * k1)
+            k3 = acc(v + 0.5 * h * k2)
+            k4 = acc(v + h * k3)
+            v += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[k], t0 = v, t1
+    return out

@@ -6,11 +6,13 @@ takes them whole.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["KERNELS", "SINKS", "CouplingParameters"]
+__all__ = ["KERNELS", "SINKS", "CouplingParameters", "InjectionParameters"]
 
 SINKS = ("drag", "penalty", "averaged", "vans")
 KERNELS = ("ball", "centre", "overlap")
@@ -166,3 +168,151 @@ class CouplingParameters:
             v = getattr(self, name)
             if not (isinstance(v, int | np.integer) and 1 <= v <= 16):
                 raise ValueError(f"CouplingParameters.{name} must be an integer 1..16, got {v!r}")
+
+
+# ------------------------------------------------------------------------ injection
+def _finite_vector(name: str, value, sizes=(2, 3)) -> tuple[float, ...]:
+    try:
+        vec = tuple(float(c) for c in value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"InjectionParameters.{name} must be a sequence of {' or '.join(map(str, sizes))} "
+            f"numbers, got {value!r}"
+        ) from None
+    if len(vec) not in sizes:
+        raise ValueError(
+            f"InjectionParameters.{name} must have {' or '.join(map(str, sizes))} "
+            f"coordinates, got {len(vec)}: {value!r}"
+        )
+    if not all(math.isfinite(c) for c in vec):
+        raise ValueError(f"InjectionParameters.{name} must be finite, got {value!r}")
+    return vec
+
+
+def _integer(name: str, value, minimum: int) -> int:
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    try:
+        ok = ok and float(value).is_integer() and int(value) >= minimum
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise ValueError(
+            f"InjectionParameters.{name} must be an integer >= {minimum}, got {value!r}"
+        )
+    return int(value)
+
+
+def _positive(name: str, value, unit: str) -> float:
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    v = float(value) if ok else math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(
+            f"InjectionParameters.{name} must be a positive finite number ({unit}), got {value!r}"
+        )
+    return v
+
+
+@dataclass(frozen=True, kw_only=True)
+class InjectionParameters:
+    """What an Injector places, where, when and how fast. SI units; validated when made.
+
+    Attributes:
+        lo, hi: opposite corners of the injection box (m), 2 coordinates in 2D, 3 in
+            3D, ``lo < hi`` in every direction. Centres lie in the box shrunk by the
+            particle's radius (the particles lie inside it).
+        count: total number of particles N (>= 0).
+        rate: particles per second (> 0).
+        t_start: time (s, >= 0) from which particles come: ``floor(rate (t - t_start)
+            + 1e-9)`` of them are due at time t, up to ``count``.
+        diameter: mean diameter (m); it and its spread must fit the box.
+        diameter_spread: relative spread s in [0, 1): diameters uniform in
+            ``[diameter (1 - s), diameter (1 + s)]`` (0: all the same).
+        density: particle density (kg/m^3).
+        material: the particles' type (index into the DEM's materials).
+        velocity: ``"fluid"`` (the fluid velocity at the centre when placed) or the
+            initial velocity (m/s), 2 components in 2D, 3 in 3D. Angular velocity 0.
+        seed: seed of the numpy Generator that draws diameters and centres (>= 0).
+        max_tries: centres tried per particle before the region counts as full (>= 1).
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    count: int
+    rate: float
+    t_start: float = 0.0
+    diameter: float
+    diameter_spread: float = 0.0
+    density: float
+    material: int = 0
+    velocity: str | tuple[float, ...] = "fluid"
+    seed: int = 0
+    max_tries: int = 200
+
+    def __post_init__(self):
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        lo, hi = _finite_vector("lo", self.lo), _finite_vector("hi", self.hi)
+        if len(lo) != len(hi):
+            raise ValueError(
+                f"InjectionParameters.lo and hi must have as many coordinates (the "
+                f"dimension), got lo={lo} and hi={hi}"
+            )
+        for k, (a, b) in enumerate(zip(lo, hi, strict=True)):
+            if not a < b:
+                raise ValueError(
+                    f"InjectionParameters.lo must be below hi in every direction: direction "
+                    f"{k} has lo={a} >= hi={b}; swap or widen them"
+                )
+        put("lo", lo)
+        put("hi", hi)
+        put("count", _integer("count", self.count, 0))
+        put("rate", _positive("rate", self.rate, "particles per second"))
+        t0 = float(self.t_start) if isinstance(self.t_start, numbers.Real) else math.nan
+        if not (math.isfinite(t0) and t0 >= 0):
+            raise ValueError(
+                f"InjectionParameters.t_start must be a finite time >= 0 (s), got {self.t_start!r}"
+            )
+        put("t_start", t0)
+        put("diameter", _positive("diameter", self.diameter, "m"))
+        s = self.diameter_spread
+        if not (isinstance(s, numbers.Real) and math.isfinite(s) and 0 <= s < 1):
+            raise ValueError(
+                f"InjectionParameters.diameter_spread must be in [0, 1) (relative), got {s!r}"
+            )
+        put("diameter_spread", float(s))
+        d_max = self.diameter * (1 + self.diameter_spread)
+        extent = min(b - a for a, b in zip(lo, hi, strict=True))
+        if d_max > extent:
+            raise ValueError(
+                f"InjectionParameters.diameter does not fit the region: the largest diameter "
+                f"{d_max:g} m exceeds the region's smallest extent {extent:g} m; enlarge the "
+                "region or make the particles smaller"
+            )
+        put("density", _positive("density", self.density, "kg/m^3"))
+        put("material", _integer("material", self.material, 0))
+        v = self.velocity
+        if isinstance(v, str):
+            if v != "fluid":
+                raise ValueError(
+                    f"InjectionParameters.velocity must be 'fluid' or a tuple of "
+                    f"{len(lo)} numbers (m/s), got {v!r}"
+                )
+        else:
+            v = _finite_vector("velocity", v, sizes=(len(lo),))
+        put("velocity", v)
+        put("seed", _integer("seed", self.seed, 0))
+        put("max_tries", _integer("max_tries", self.max_tries, 1))
+
+    @property
+    def dim(self) -> int:
+        """2 or 3: the number of coordinates of the region."""
+        return len(self.lo)
+
+    def due(self, t: float) -> int:
+        """Number of particles due by time t (s): ``min(count, floor(rate (t - t_start)
+        + 1e-9))``, 0 before t_start (the 1e-9 particle absorbs the round-off of a
+        time that is a sum of steps)."""
+        if t < self.t_start:
+            return 0
+        return min(self.count, int(math.floor(self.rate * (t - self.t_start) + 1e-9)))

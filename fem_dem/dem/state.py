@@ -11,7 +11,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Material", "ParticleState", "PairTable", "rayleigh_time"]
+__all__ = ["Material", "PairTable", "ParticleState", "particle_volume", "rayleigh_time"]
+
+
+def particle_volume(r, dim: int) -> np.ndarray:
+    """Particle volume (m^3) of radius ``r`` (any shape): a sphere in 3D; in 2D a disk of
+    unit depth, its area (m^2 x 1 m)."""
+    if dim not in (2, 3):
+        raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+    r = np.asarray(r, dtype=float)
+    return 4.0 / 3.0 * np.pi * r**3 if dim == 3 else np.pi * r**2
 
 
 @dataclass
@@ -226,7 +235,7 @@ class ParticleState:
     @property
     def volume(self) -> np.ndarray:
         """Particle volumes (m^3; m^2 x unit depth in 2D), shape (N,)."""
-        return np.pi * self.r**2 if self.dim == 2 else 4.0 / 3.0 * np.pi * self.r**3
+        return particle_volume(self.r, self.dim)
 
     @property
     def mass(self) -> np.ndarray:

@@ -48,9 +48,10 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
+
 __all__ = ["KINDS", "configure_ksp", "has_hypre"]
 
-KINDS = ("direct", "direct-distributed", "iterative")
 _INNER = ("mat_mumps_", "pc_factor_")  # options of the factorization itself
 
 

@@ -23,7 +23,9 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fem_dem.fluid.boundary import Outlet, build_dirichlet
-from fem_dem.fluid.linear_solvers import KINDS, configure_ksp
+from fem_dem.fluid.linear_solvers import configure_ksp
+from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
+from fem_dem.fluid.parameters import FluidParameters
 from fem_dem.fluid.projection import ProjectionStep
 from forms.navier_stokes import (
     BDFCoefficients,
@@ -36,61 +38,7 @@ from forms.navier_stokes import (
 
 __all__ = ["FluidParameters", "FluidSolver", "StepInfo"]
 
-SCHEMES = ("coupled", "projection")
 _KSP_IDS = itertools.count()  # a fresh options prefix for every KSP of the process
-
-
-@dataclass
-class FluidParameters:
-    """Physical and numerical parameters of the fluid (SI units).
-
-    Attributes:
-        rho: fluid density (kg/m^3).
-        mu: dynamic viscosity (Pa s).
-        K: intrinsic permeability of the particle material (m^2): the Brinkman
-            penalty parameter (small for impermeable particles).
-        eta: exponent of the solid fraction in the penalty ``chi^eta mu/K``.
-        K_f: permeability of the filter zone (m^2), used in cells tagged FILTER.
-        stabilization: SUPG + grad-div (consistent, vanishes under refinement; the
-            projection scheme has SUPG only: its correction makes u solenoidal).
-        body_force: constant body force per unit volume (N/m^3), length gdim, or None.
-        scheme: the transient step: "coupled" (the velocity-pressure system in one
-            linear solve, ``linear_solver``) or "projection" (incremental pressure
-            correction with the resistance in the correction: three smaller solves,
-            ``fem_dem.fluid.projection``).
-    """
-
-    rho: float = 998.0
-    mu: float = 1.0e-3
-    K: float = 1.0e-10
-    eta: float = 2.0
-    K_f: float = 1.0e-10
-    stabilization: bool = True
-    body_force: tuple | None = None
-    scheme: str = "coupled"
-
-    def validate(self) -> None:
-        for name in ("rho", "mu", "K", "K_f"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"FluidParameters.{name} must be a positive number, got {v!r}")
-        if not (np.isfinite(self.eta) and self.eta > 0):
-            raise ValueError(f"FluidParameters.eta must be a finite number > 0, got {self.eta!r}")
-        if not isinstance(self.stabilization, bool | np.bool_):
-            raise TypeError(
-                f"FluidParameters.stabilization must be True or False, got {self.stabilization!r}"
-            )
-        if self.scheme not in SCHEMES:
-            raise ValueError(
-                f"FluidParameters.scheme must be one of {SCHEMES}, got {self.scheme!r}"
-            )
-        if self.body_force is not None:
-            f = np.asarray(self.body_force, dtype=float)
-            if f.ndim != 1 or len(f) not in (2, 3) or not np.isfinite(f).all():
-                raise ValueError(
-                    "FluidParameters.body_force must be None or finite, one component per "
-                    f"space dimension (N/m^3), got {self.body_force!r}"
-                )
 
 
 @dataclass
