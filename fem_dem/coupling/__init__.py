@@ -18,7 +18,7 @@ _WHERE = {
     "ParticleProbe": "fem_dem.coupling.probe",
     "ParticleSink": "fem_dem.coupling.forces",
     "Simulation": "fem_dem.coupling.simulation",
-    "SolidProjector": "fem_dem.coupling.projection",
+    "SolidProjector": "fem_dem.coupling.solid_fraction",
     "particle_quadrature": "fem_dem.coupling.geometry",
 }
 

@@ -85,7 +85,7 @@ from fem_dem.coupling.geometry import particle_quadrature
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.point_sink import PointSink
 from fem_dem.coupling.probe import ParticleProbe
-from fem_dem.coupling.projection import SolidProjector, _Subset
+from fem_dem.coupling.solid_fraction import ParticleSubset, SolidProjector
 from fem_dem.fluid.probes import first_owner
 from forms.navier_stokes import brinkman_resistance
 
@@ -475,7 +475,7 @@ class HydrodynamicForces:
         inside the filter, where its Darcy term acts on the interstitial velocity), as the
         mesh's boundary cuts the ball at a wall. A ball with nothing left (a particle in
         the filter zone) keeps its uncut cells. Collective."""
-        balls = _Subset(state, idx)
+        balls = ParticleSubset(state, idx)
         balls.r = np.full(len(idx), self.smoothing_length)
         offs, cells, vols = self._ball_projector.overlaps(balls, np.arange(len(idx)))
         pid = np.repeat(np.arange(len(idx)), np.diff(offs))

@@ -1,6 +1,6 @@
 """Overlap geometry of disks and spheres with simplices and planes: numba kernels and
 numpy functions on plain arrays (no mesh library), for the solid fraction of
-``fem_dem.coupling.projection`` (docs/method.md section 2).
+``fem_dem.coupling.solid_fraction`` (docs/method.md section 2).
 
 Exact, to round-off:
 

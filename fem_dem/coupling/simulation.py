@@ -35,7 +35,7 @@ from fem_dem.coupling.forces import ForceReport, HydrodynamicForces
 from fem_dem.coupling.injection import Injector
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.probe import ParticleProbe
-from fem_dem.coupling.projection import SolidProjector
+from fem_dem.coupling.solid_fraction import SolidProjector
 
 __all__ = ["Simulation"]
 

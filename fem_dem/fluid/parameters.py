@@ -31,7 +31,7 @@ class FluidParameters:
         scheme: the transient step: "coupled" (the velocity-pressure system in one
             linear solve, ``linear_solver``) or "projection" (incremental pressure
             correction with the resistance in the correction: three smaller solves,
-            ``fem_dem.fluid.projection``).
+            ``fem_dem.fluid.pressure_correction``).
     """
 
     rho: float = WATER_DENSITY

@@ -26,7 +26,7 @@ from fem_dem.fluid.boundary import Outlet, build_dirichlet
 from fem_dem.fluid.linear_solvers import configure_ksp
 from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
 from fem_dem.fluid.parameters import FluidParameters
-from fem_dem.fluid.projection import ProjectionStep
+from fem_dem.fluid.pressure_correction import ProjectionStep
 from forms.navier_stokes import (
     BDFCoefficients,
     Exchange,

@@ -86,7 +86,7 @@ def boundary_planes(msh, tol: float = 1e-9):
     return pn, po, plo, phi
 
 
-class _Subset:
+class ParticleSubset:
     """The arrays of some particles of a ParticleState (what the kernels read)."""
 
     def __init__(self, state, idx):
@@ -184,7 +184,7 @@ class SolidProjector:
         ``subset``: indices of the particles to count (None: all)."""
         L = self.loc
         if subset is not None:
-            state = _Subset(state, subset)
+            state = ParticleSubset(state, subset)
         vol = np.zeros(L.num_cells)
         us = np.zeros((L.num_cells, 3))
         if state.dim != self.dim:
@@ -246,7 +246,7 @@ class SolidProjector:
             the quadrature's in 3D, consistent with ``volumes``.
         """
         L = self.loc
-        sub = _Subset(state, subset)
+        sub = ParticleSubset(state, subset)
         if self.dim == 2 and self.exact:
             marks = np.full(L.num_cells, -1, dtype=np.int64)
             return deposit_exact_2d(

@@ -35,7 +35,7 @@ is a consistent discretization of the steady equations (SUPG, no grad-div; on ou
 the traction condition in its tangential form instead of the coupled scheme's natural
 one), with Taylor-Hood's rates. Measured: second order in time in the velocity and the
 pressure (L2), with Dirichlet boundaries and with a time-dependent outlet traction
-(``tests/fluid/test_projection.py``).
+(``tests/fluid/test_pressure_correction.py``).
 
 Pure functions: they build UFL forms and never assemble.
 """

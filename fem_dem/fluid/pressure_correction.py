@@ -1,7 +1,7 @@
 """The incremental pressure-correction step of a FluidSolver (``scheme="projection"``).
 
 Three linear problems per step instead of the coupled saddle point (forms and their
-derivation in ``forms/projection.py``):
+derivation in ``forms/pressure_correction.py``):
 
 1. the velocity components from the momentum equation with the last pressure: one
    scalar P2 matrix (convection, SUPG and resistance: re-assembled every step) shared
@@ -37,7 +37,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fem_dem.fluid.linear_solvers import has_hypre
-from forms.projection import (
+from forms.pressure_correction import (
     correction_coefficient,
     correction_forms,
     outlet_pressure,
@@ -253,7 +253,7 @@ class ProjectionStep:
     def _outlet_pressure_forms(self, ds):
         """The pressure on traction (outlet) boundaries at t^{n+1}, from the traction
         condition ``mu grad(u) n - p n = g`` in its tangential form
-        (``forms.projection.outlet_pressure``) for the end-of-step velocity
+        (``forms.pressure_correction.outlet_pressure``) for the end-of-step velocity
         ``u* - k grad phi``, ``phi = p - p^n``, the tangential correction implicit::
 
             (p, q) + (mu k grad_G p, grad_G q)
