@@ -503,3 +503,273 @@ def test_a_projection_case_runs_like_the_coupled(case_file, tmp_path):
 def particles_at(out: Path, k: int) -> np.ndarray:
     """Positions (N, 3) in the k-th .vtp of the particle collection."""
     return particle_arrays(out, k)["Points"].reshape(-1, 3)
+
+
+def test_a_projection_run_does_not_depend_on_when_it_was_checkpointed(tmp_path):
+    """The projection scheme keeps its velocity preconditioner over steps; a checkpoint
+    holds what that preconditioner was built from, and writing one changes nothing: the
+    case checkpointed every 5 steps, and checkpointed every 7, stopped at step 23 (a
+    checkpoint at an arbitrary step, as SIGINT writes) and resumed, give the same time
+    series and particles to the last digit."""
+    case_file = tmp_path / "projection.toml"
+    case_file.write_text(CASE + '\n[fluid]\nscheme = "projection"\n')
+    ref, out = tmp_path / "every5", tmp_path / "every7"
+    assert main(["run", str(case_file), "--out", str(ref)]) == 0
+    other = ["--set", "output.checkpoint_every=7"]
+    stop = ["--set", "time.t_end=0.046"]
+    assert main(["run", str(case_file), "--out", str(out), *other, *stop]) == 0
+    assert (out / "checkpoint" / "latest").read_text() == "step_00000023"
+    assert main(["run", str(case_file), "--out", str(out), "--resume", *other]) == 0
+    assert "resumed at t = 0.046 s (step 23)" in (out / "run.log").read_text()
+    assert physics(rows(out)) == physics(rows(ref))  # every row, to the last digit
+    np.testing.assert_array_equal(final_particles(out), final_particles(ref))
+
+
+# the channel of CASE with no particles, for the fluid's blow-ups
+LIQUID = CASE[: CASE.index("[particles]")] + CASE[CASE.index("[contacts]") :].replace(
+    '[contacts]\nmodel = "nonsmooth"\n', '[particles]\nkind = "none"\n'
+)
+
+
+def blow_up(path: Path, scheme: str, cause: str, monkeypatch) -> tuple[int, str]:
+    """Run the LIQUID case to a blow-up of its fluid in ``path``/out (``cause``: "time
+    step" or "nan", test_a_fluid_blow_up_stops_the_run). Returns the exit code and the
+    message expected."""
+    from fem_dem.coupling import Simulation
+
+    case_file = path / "liquid.toml"
+    if MPI.COMM_WORLD.rank == 0:
+        case_file.write_text(LIQUID + f'\n[fluid]\nscheme = "{scheme}"\n')
+    MPI.COMM_WORLD.barrier()
+    sets = ["time.t_end=1.0"]
+    if cause == "time step":
+        sets += ["time.dt=0.05", "boundary.inlet.velocity=5.0", "time.cfl_max=1000"]
+        why = "the projection scheme's velocity solve diverged in the step to t = 0.1 s"
+    else:
+        step = Simulation.step
+
+        def poisoned(sim):
+            fl = sim.fluid
+            if fl.n_steps == 2:
+                fl.set_solution(u=np.full(fl.velocity_values().size, np.nan))
+            step(sim)
+
+        monkeypatch.setattr(Simulation, "step", poisoned)
+        why = {
+            "projection": "a non-finite value in the projection scheme's velocity solve in "
+            "the step to t = 0.006 s (KSP DIVERGED_NANORINF",
+            "coupled": "a non-finite value in the fluid linear solve at t = 0.006",
+        }[scheme]
+    args = ["run", str(case_file), "--out", str(path / "out")]
+    return main(args + [a for x in sets for a in ("--set", x)]), why
+
+
+def stopped_without_checkpoint(out: Path, why: str) -> None:
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "stopped" and s["exit_code"] == 3
+    assert why in s["message"] and "reduce time.dt" in s["message"]
+    assert not (out / "checkpoint" / "latest").exists()
+
+
+@pytest.mark.parametrize(
+    "scheme, cause", [("projection", "time step"), ("projection", "nan"), ("coupled", "nan")]
+)
+def test_a_fluid_blow_up_stops_the_run(tmp_path, capsys, monkeypatch, scheme, cause):
+    """A blow-up of the fluid ends the run through the divergence path, with either
+    scheme: exit 3, status "stopped", the cause and "reduce time.dt", no checkpoint of
+    the broken state. The projection scheme at 50 ms steps and 5 m/s in (CFL 250: its
+    velocity solve diverges in the second step); a NaN put into the velocity through
+    the solver's public API before the third step (in the projection scheme's velocity
+    solve; in the coupled scheme's matrix, whose factorization fails)."""
+    code, why = blow_up(tmp_path, scheme, cause, monkeypatch)
+    err = capsys.readouterr().err
+    assert code == 3, err
+    assert why in err and "reduce time.dt" in err and "Traceback" not in err
+    stopped_without_checkpoint(tmp_path / "out", why)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+@pytest.mark.parametrize("cause", ["time step", "nan"])
+def test_a_projection_blow_up_stops_the_run_on_two_ranks(mpi_tmp_path, monkeypatch, cause):
+    """test_a_fluid_blow_up_stops_the_run's projection runs under mpirun -n 2: every rank
+    takes the divergence path (exit 3 on both, no hang)."""
+    code, why = blow_up(mpi_tmp_path, "projection", cause, monkeypatch)
+    assert MPI.COMM_WORLD.allgather(code) == [3, 3]
+    on_rank0(lambda: stopped_without_checkpoint(mpi_tmp_path / "out", why))
+
+
+# ------------------------------------------------------------------ signals, mpirun
+# a step that runs for minutes: the non-smooth solver at a tolerance it cannot reach and a
+# cap of 1e9 sweeps (fem-dem check refuses both; the Python API runs them), a checkpoint
+# every step
+SLOW = [
+    "contacts.tol=1e-300",
+    "contacts.max_iterations=1000000000",
+    "particles.jitter=0",
+    "particles.spacing=1.0",
+    "output.checkpoint_every=1",
+]
+RUN_SLOW = (
+    "import sys\n"
+    "from fem_dem import case as cs\n"
+    "from fem_dem.runner import Run\n"
+    "case, problems = cs.load(sys.argv[1], sys.argv[3:])\n"
+    "assert not problems, problems\n"
+    "sys.exit(Run(case, sys.argv[2], argv=sys.argv[3:]).execute())\n"
+)
+
+
+def start(cmd: list) -> subprocess.Popen:
+    """``cmd`` in a session (and process group) of its own, as a terminal runs a job."""
+    return subprocess.Popen(
+        cmd,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def finish(proc: subprocess.Popen, timeout: float) -> str:
+    """Wait for ``proc``; its stderr. Past ``timeout`` s its process group is killed and
+    the test fails."""
+    import os
+
+    try:
+        return proc.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"still running {timeout} s after the signal")
+
+
+def wait_for(ready, timeout: float = 120.0) -> None:
+    t0 = time.time()
+    while not ready():
+        assert time.time() - t0 < timeout, "the run did not get there"
+        time.sleep(0.01)
+
+
+def latest(out: Path) -> str | None:
+    f = out / "checkpoint" / "latest"
+    return f.read_text().strip() if f.exists() else None
+
+
+def mpirun_of_tools_run() -> str:
+    """The mpirun on PATH, which must be tools/bin/mpirun (tools/run puts it first)."""
+    import shutil
+
+    mpirun = shutil.which("mpirun")
+    if mpirun is None:
+        pytest.skip("no mpirun")
+    assert Path(mpirun).resolve() == ROOT / "tools" / "bin" / "mpirun", mpirun
+    return mpirun
+
+
+def test_mpirun_passes_sigterm_and_ctrl_c_on_to_the_ranks(case_file, tmp_path):
+    """Open MPI's mpirun kills its ranks on SIGINT or SIGTERM (SIGTERM, SIGKILL 0.25 s
+    later; it exits 1); tools/run's mpirun (tools/bin/mpirun) passes them on (as SIGUSR1 /
+    SIGUSR2, which mpirun forwards). ``mpirun -n 2 fem-dem run`` sent SIGTERM, then
+    resumed and sent a Ctrl-C (SIGINT to its process group, as a terminal sends it), ends
+    its step each time with a checkpoint, says so at once and at the end, writes
+    summary.json and exits 143, then 130; a last resume runs on to its end."""
+    import os
+    import shutil
+
+    mpirun = mpirun_of_tools_run()
+    out = tmp_path / "mpi"
+    fem_dem = ["fem-dem"] if shutil.which("fem-dem") else [sys.executable, "-m", "fem_dem.cli"]
+    cmd = [mpirun, "-n", "2", *fem_dem, "run", str(case_file), "--out", str(out)]
+    for resume, sig, code in ((False, signal.SIGTERM, 143), (True, signal.SIGINT, 130)):
+        before = latest(out)
+        proc = start(cmd + ["--set", "time.t_end=10.0"] + (["--resume"] if resume else []))
+        wait_for(lambda b=before: latest(out) not in (None, b))  # a step or more run
+        if sig == signal.SIGTERM:
+            proc.send_signal(sig)  # kill -TERM <mpirun>
+        else:
+            os.killpg(proc.pid, sig)  # Ctrl-C
+        err = finish(proc, 60)
+        name = sig.name
+        assert proc.returncode == code, err
+        assert f"fem-dem run: {name}: stopping at the end of this step" in err
+        assert f"fem-dem run: {name} at t = " in err and "checkpoint written" in err
+        log = (out / "run.log").read_text()
+        assert f"{name}: stopping at the end of this step" in log
+        assert f"{name} at t = " in log.splitlines()[-1]
+        s = json.loads((out / "summary.json").read_text())
+        assert s["status"] == f"interrupted ({name})" and s["exit_code"] == code
+        assert s["ranks"] == 2
+        step = int(latest(out).split("_")[1])
+        assert step == s["steps"] == len(rows(out))  # checkpointed where it stopped
+    t_end = f"time.t_end={(step + 2) * 2e-3:.6g}"
+    proc = start(cmd + ["--resume", "--set", t_end])
+    err = finish(proc, 60)
+    assert proc.returncode == 0, err
+    assert [int(r["step"]) for r in rows(out)] == list(range(1, step + 3))
+
+
+def stopped_at_once(out: Path, err: str) -> None:
+    """What a second SIGINT leaves: the message (stderr and run.log) naming the last
+    checkpoint, summary.json "interrupted (SIGINT)" at the last step done, no checkpoint
+    of a later step, the outputs written so far."""
+    assert "fem-dem run: second SIGINT: stopped at once" in err, err
+    assert "Traceback" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted (SIGINT)" and s["exit_code"] == 130
+    done = len(rows(out))
+    assert s["steps"] == done
+    assert s["message"] in (out / "run.log").read_text() and s["message"] in err
+    kept = latest(out)
+    if done:  # a checkpoint every step
+        assert kept == f"step_{done:08d}"
+        assert f"the last checkpoint, {kept} (t = {s['t']:.6g} s), is kept" in s["message"]
+    else:
+        assert kept is None and "no checkpoint was written" in s["message"]
+    steps = sorted(p.name for p in (out / "checkpoint").glob("step_*"))
+    assert steps[-1:] == ([kept] if kept else [])  # none newer than the one kept
+    assert (out / "particles.pvd").exists() and (out / "fields.xdmf").exists()
+
+
+def test_a_second_sigint_stops_a_long_step_at_once(case_file, tmp_path):
+    """A step that would run for minutes in the non-smooth solver (SLOW): the first
+    SIGINT asks for the end of the step, a second stops the run within seconds (the
+    solver returns to Python between chunks of sweeps): exit 130, the message names the
+    checkpoint kept, summary.json says interrupted, no checkpoint of the unfinished step."""
+    out = tmp_path / "slow"
+    proc = start([sys.executable, "-c", RUN_SLOW, str(case_file), str(out), *SLOW])
+    wait_for(lambda: (out / "particles.pvd").exists())  # the steps have begun
+    time.sleep(1.0)  # into the long step (serially the second: the first takes 0.2 s)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    err = finish(proc, 30)
+    print(f"exit {time.time() - t0:.2f} s after the second SIGINT")
+    assert time.time() - t0 < 5.0
+    assert proc.returncode == 130, err
+    assert "fem-dem run: SIGINT: stopping at the end of this step" in err
+    stopped_at_once(out, err)
+
+
+def test_a_second_ctrl_c_stops_both_ranks_at_once(case_file, tmp_path):
+    """The same under tools/run's ``mpirun -n 2``, with Ctrl-C (SIGINT to the job's
+    process group): both ranks leave within seconds, mpirun exits 130."""
+    import os
+
+    mpirun = mpirun_of_tools_run()
+    out = tmp_path / "slow2"
+    cmd = [mpirun, "-n", "2", sys.executable, "-c", RUN_SLOW, str(case_file), str(out), *SLOW]
+    proc = start(cmd)
+    wait_for(lambda: (out / "particles.pvd").exists())
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.5)
+    t0 = time.time()
+    os.killpg(proc.pid, signal.SIGINT)
+    err = finish(proc, 30)
+    print(f"exit {time.time() - t0:.2f} s after the second Ctrl-C")
+    assert time.time() - t0 < 10.0
+    assert proc.returncode == 130, err
+    stopped_at_once(out, err)

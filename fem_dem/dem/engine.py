@@ -26,7 +26,7 @@ from fem_dem.dem.neighbors import build_pairs, max_displacement, transfer_histor
 from fem_dem.dem.nonsmooth import nonsmooth_velocities
 from fem_dem.dem.state import Material, PairTable, ParticleState, rayleigh_time
 
-__all__ = ["DEM", "LAWS_2D", "RAYLEIGH_LIMIT", "Timings"]
+__all__ = ["DEM", "LAWS_2D", "RAYLEIGH_LIMIT", "RunningStats", "Timings"]
 
 # 2D contact laws (Hertz): "bead_row", each disk a row of beads at the spacing of their
 # diameter along the depth (the force per unit depth, consistent with the disk's mass
@@ -43,6 +43,27 @@ REACH_LIMIT = 10.0
 
 
 @dataclass
+class RunningStats:
+    """Running statistics of a per-step number (constant memory however long the run):
+    ``count``, ``sum``, ``max``, ``last`` and ``mean``."""
+
+    count: int = 0
+    sum: float = 0.0
+    max: float = 0.0
+    last: float = 0.0
+
+    def add(self, value) -> None:
+        self.count += 1
+        self.sum += value
+        self.max = value if self.count == 1 else max(self.max, value)
+        self.last = value
+
+    @property
+    def mean(self) -> float:
+        return self.sum / self.count if self.count else 0.0
+
+
+@dataclass
 class Timings:
     """Accumulated wall time (s) per part of the step, and counters."""
 
@@ -52,7 +73,8 @@ class Timings:
     steps: int = 0
     rebuilds: int = 0
     contact_retries: int = 0  # non-smooth steps solved again with a larger reach
-    nonsmooth_iterations: list = field(default_factory=list)
+    # the non-smooth solver's iterations per step (running statistics, not a list)
+    nonsmooth_iterations: RunningStats = field(default_factory=RunningStats)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -477,7 +499,7 @@ class DEM:
             self.timings.integration += time.perf_counter() - t0
             it, res = self._solve_contacts(dmin)
             self.last_nonsmooth = (it, res)
-            self.timings.nonsmooth_iterations.append(it)
+            self.timings.nonsmooth_iterations.add(it)
             if res >= self.tol * dmin and not self._warned_cap:
                 warnings.warn(
                     f"non-smooth contact solver hit its cap of {self.max_iterations} iterations "

@@ -18,17 +18,27 @@ stiffness. The constraints are all pairs (and walls) whose gap is below the marg
 engine passes: the skin plus twice the farthest any particle can move in the step. So a
 particle that crosses several skins per step still stops at first touch, instead of
 running into its neighbour or through a wall unseen and popping out the next step.
+
+The sweeps run in chunks (numba kernels), back in Python between two (``CHUNK_SECONDS``
+apart at most, after a first chunk of ``FIRST_CHUNK`` sweeps): numba code never runs a
+Python signal handler, so without them a step of many sweeps (a tight tolerance, a high
+cap) would not answer SIGINT / SIGTERM until its end. The chunks do the same sweeps in
+the same order: the result is the one of a single loop to the bit.
 """
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
-__all__ = ["nonsmooth_velocities"]
+__all__ = ["CHUNK_SECONDS", "FIRST_CHUNK", "nonsmooth_velocities"]
+
+FIRST_CHUNK = 16  # sweeps of the first chunk (most steps converge in a few chunks)
+CHUNK_SECONDS = 0.05  # the later chunks: as many sweeps as take about this long
 
 
-@numba.njit(cache=True)
 def nonsmooth_velocities(
     x, v, r, m, pi, pj, f_pair, wall_p, wall_n, f_wall, dt, omega, tol_abs, max_it, margin
 ):
@@ -44,11 +54,35 @@ def nonsmooth_velocities(
 
     Returns:
         (iterations, residual): the complementarity residual (m).
+
+    The sweeps run in chunks, in Python between two (the module's docstring): a signal
+    handler raising there (a second SIGINT, ``fem_dem.runner``) stops the solve within a
+    chunk's time, leaving ``v`` and the forces part-way.
     """
+    gap, nrm, ak, wgap, wact = _constraints(x, r, pi, pj, f_pair, wall_p, wall_n, f_wall, margin)
+    _warm_start(v, m, pi, pj, f_pair, nrm, ak, wall_n, f_wall, wact, dt)
+    it, res, chunk = 0, 0.0, FIRST_CHUNK
+    while it < max_it:
+        t0 = time.perf_counter()
+        n = min(chunk, max_it - it)
+        done, res = _sweeps(
+            v, m, pi, pj, f_pair, wall_n, f_wall, dt, omega, tol_abs, n, gap, nrm, ak, wgap, wact
+        )
+        it += done
+        if res < tol_abs:
+            break
+        per_sweep = (time.perf_counter() - t0) / done
+        chunk = max(1, int(CHUNK_SECONDS / max(per_sweep, 1e-9)))
+    return it, res
+
+
+@numba.njit(cache=True)
+def _constraints(x, r, pi, pj, f_pair, wall_p, wall_n, f_wall, margin):
+    """The geometry of the active constraints: the pairs' gaps and normals and the active
+    pairs' indices, the walls' gaps and active mask; the inactive ones' forces zeroed."""
     n = x.shape[0]
     nw = wall_p.shape[0]
     P = pi.shape[0]
-    # geometry of the active constraints
     gap = np.empty(P)
     nrm = np.empty((P, 3))
     act = np.zeros(P, dtype=np.bool_)
@@ -77,36 +111,59 @@ def nonsmooth_velocities(
             wact[i, q] = wgap[i, q] < margin
             if not wact[i, q]:
                 f_wall[i, q] = 0.0
-    # warm start: apply the previous forces
-    for k in range(P):
-        if act[k] and f_pair[k] != 0.0:
+    ak = np.flatnonzero(act)  # the sweeps visit the active pairs only
+    return gap, nrm, ak, wgap, wact
+
+
+@numba.njit(cache=True)
+def _warm_start(v, m, pi, pj, f_pair, nrm, ak, wall_n, f_wall, wact, dt):
+    """Apply the previous step's forces of the active constraints to ``v``."""
+    for k in ak:
+        if f_pair[k] != 0.0:
             i, j = pi[k], pj[k]
             for c in range(3):
                 v[i, c] -= dt / m[i] * f_pair[k] * nrm[k, c]
                 v[j, c] += dt / m[j] * f_pair[k] * nrm[k, c]
-    for i in range(n):
-        for q in range(nw):
+    for i in range(wact.shape[0]):
+        for q in range(wact.shape[1]):
             if wact[i, q] and f_wall[i, q] != 0.0:
                 for c in range(3):  # the wall normal points into the domain: push along it
                     v[i, c] += dt / m[i] * f_wall[i, q] * wall_n[q, c]
-    ak = np.flatnonzero(act)  # the sweeps visit the active pairs only
+
+
+@numba.njit(cache=True)
+def _sweeps(
+    v, m, pi, pj, f_pair, wall_n, f_wall, dt, omega, tol_abs, max_it, gap, nrm, ak, wgap, wact
+):
+    """Up to ``max_it`` projected Gauss-Seidel sweeps, stopping once the residual is
+    below ``tol_abs``. Returns (sweeps done, residual)."""
+    n, nw = wact.shape
     it = 0
     res = 0.0
     for sweep in range(1, max_it + 1):
         it = sweep
         for k in ak:
             i, j = pi[k], pj[k]
+            # the normal and masses in locals: the stores to v below may alias them as
+            # far as the compiler knows (arguments), so it would load them again
+            n0, n1, n2 = nrm[k, 0], nrm[k, 1], nrm[k, 2]
+            mi, mj = m[i], m[j]
             vr = 0.0
-            for c in range(3):
-                vr += (v[j, c] - v[i, c]) * nrm[k, c]
+            vr += (v[j, 0] - v[i, 0]) * n0
+            vr += (v[j, 1] - v[i, 1]) * n1
+            vr += (v[j, 2] - v[i, 2]) * n2
             g = gap[k] + dt * vr
-            ms = m[i] * m[j] / (m[i] + m[j])
-            fnew = max(0.0, f_pair[k] - omega * ms / (dt * dt) * g)
-            df = fnew - f_pair[k]
+            ms = mi * mj / (mi + mj)
+            fk = f_pair[k]
+            fnew = max(0.0, fk - omega * ms / (dt * dt) * g)
+            df = fnew - fk
             if df != 0.0:
-                for c in range(3):
-                    v[i, c] -= dt / m[i] * df * nrm[k, c]
-                    v[j, c] += dt / m[j] * df * nrm[k, c]
+                v[i, 0] -= dt / mi * df * n0
+                v[j, 0] += dt / mj * df * n0
+                v[i, 1] -= dt / mi * df * n1
+                v[j, 1] += dt / mj * df * n1
+                v[i, 2] -= dt / mi * df * n2
+                v[j, 2] += dt / mj * df * n2
                 f_pair[k] = fnew
         for i in range(n):
             for q in range(nw):
