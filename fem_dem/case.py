@@ -552,7 +552,7 @@ def _kind_name(kind: str) -> str:
     }[kind]
 
 
-def _toml_repr(v) -> str:
+def toml_repr(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
@@ -566,9 +566,9 @@ def _toml_repr(v) -> str:
     if isinstance(v, str):
         return json.dumps(v)
     if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_repr(x) for x in v) + "]"
+        return "[" + ", ".join(toml_repr(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_repr(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{k} = {toml_repr(x)}" for k, x in v.items()) + " }"
     return json.dumps(str(v))
 
 
@@ -582,55 +582,55 @@ def _convert(key: str, value, meta: dict, problems: list) -> object:
     bad = None
     if kind == "float":
         if not _is_num(value):
-            bad = f"must be {_kind_name(kind)}{_unit(meta)}, got {_toml_repr(value)}"
+            bad = f"must be {_kind_name(kind)}{_unit(meta)}, got {toml_repr(value)}"
         else:
             value = float(value)
     elif kind == "int":
         if not (isinstance(value, int) and not isinstance(value, bool)):
-            bad = f"must be {_kind_name(kind)}, got {_toml_repr(value)}"
+            bad = f"must be {_kind_name(kind)}, got {toml_repr(value)}"
     elif kind == "bool":
         if not isinstance(value, bool):
-            bad = f"must be true or false, got {_toml_repr(value)}"
+            bad = f"must be true or false, got {toml_repr(value)}"
     elif kind == "str":
         if not isinstance(value, str):
-            bad = f"must be a string (in quotes), got {_toml_repr(value)}"
+            bad = f"must be a string (in quotes), got {toml_repr(value)}"
     elif kind in ("vec", "ivec", "vel"):
         if kind == "vel" and isinstance(value, str):
             if value != "fluid":
-                bad = f'must be "fluid" or a list of numbers, got {_toml_repr(value)}'
+                bad = f'must be "fluid" or a list of numbers, got {toml_repr(value)}'
         elif not (isinstance(value, list) and value):
-            bad = f"must be {_kind_name(kind)}{_unit(meta)}, got {_toml_repr(value)}"
+            bad = f"must be {_kind_name(kind)}{_unit(meta)}, got {toml_repr(value)}"
         elif kind == "ivec" and not all(
             isinstance(x, int) and not isinstance(x, bool) for x in value
         ):
-            bad = f"must be a list of integers, got {_toml_repr(value)}"
+            bad = f"must be a list of integers, got {toml_repr(value)}"
         elif not all(_is_num(x) for x in value):
-            bad = f"must be a list of numbers{_unit(meta)}, got {_toml_repr(value)}"
+            bad = f"must be a list of numbers{_unit(meta)}, got {toml_repr(value)}"
         elif kind != "ivec":
             value = [float(x) for x in value]
     if bad is None:
         nums = [value] if _is_num(value) else value if isinstance(value, list) else []
         if any(not math.isfinite(x) for x in nums):
-            bad = f"must be finite, got {_toml_repr(value)}: give a number"
+            bad = f"must be finite, got {toml_repr(value)}: give a number"
     if bad is None and "choices" in meta and value not in meta["choices"]:
         near = difflib.get_close_matches(str(value), [str(c) for c in meta["choices"]], 1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        bad = f"must be one of {list(meta['choices'])}, got {_toml_repr(value)}{hint}"
+        bad = f"must be one of {list(meta['choices'])}, got {toml_repr(value)}{hint}"
     if bad is None:
         nums = [value] if _is_num(value) else value if isinstance(value, list) else []
         for x in nums:
             if "gt" in meta and not x > meta["gt"]:
-                bad = f"must be > {meta['gt']}{_unit(meta)}, got {_toml_repr(value)}"
+                bad = f"must be > {meta['gt']}{_unit(meta)}, got {toml_repr(value)}"
             elif "ge" in meta and not x >= meta["ge"]:
-                bad = f"must be >= {meta['ge']}{_unit(meta)}, got {_toml_repr(value)}"
+                bad = f"must be >= {meta['ge']}{_unit(meta)}, got {toml_repr(value)}"
             elif "lt" in meta and not x < meta["lt"]:
-                bad = f"must be < {meta['lt']}{_unit(meta)}, got {_toml_repr(value)}"
+                bad = f"must be < {meta['lt']}{_unit(meta)}, got {toml_repr(value)}"
             elif "le" in meta and not x <= meta["le"]:
-                bad = f"must be <= {meta['le']}{_unit(meta)}, got {_toml_repr(value)}"
+                bad = f"must be <= {meta['le']}{_unit(meta)}, got {toml_repr(value)}"
             if bad:
                 break
         if kind == "ivec" and bad is None and any(x < 1 for x in value):
-            bad = f"must be integers >= 1, got {_toml_repr(value)}"
+            bad = f"must be integers >= 1, got {toml_repr(value)}"
     if bad is not None:
         problems.append(Problem(key, f"{bad} ({meta['doc']})"))
         return None
@@ -652,7 +652,7 @@ def _unknown(key: str, valid, what: str = "key") -> Problem:
 def _fill(cls, raw, prefix: str, problems: list, given: set, skip=()):
     """An instance of the section dataclass ``cls`` from the table ``raw``."""
     if not isinstance(raw, dict):
-        problems.append(Problem(prefix, f"must be a table ([{prefix}]), got {_toml_repr(raw)}"))
+        problems.append(Problem(prefix, f"must be a table ([{prefix}]), got {toml_repr(raw)}"))
         return cls()
     fields = {f.name: f for f in dataclasses.fields(cls)}
     values = {}
@@ -2170,7 +2170,7 @@ def case_to_toml(case: Case, comments: bool = False) -> str:
         lines.append(f"[{name}]")
         if name == "boundary":
             for tag, bc in sec.items():
-                lines.append(f"{tag} = {_toml_repr(_bc_dict(bc))}")
+                lines.append(f"{tag} = {toml_repr(_bc_dict(bc))}")
             lines.append("")
             continue
         for f in dataclasses.fields(sec):
@@ -2188,7 +2188,7 @@ def case_to_toml(case: Case, comments: bool = False) -> str:
                 if not applies:
                     only = f" (for {', '.join(f.metadata['applies'])})"
                 lines += _wrap(f"{f.metadata['doc']}{unit}{only}")
-            lines.append(("" if applies else "# ") + f"{f.name} = {_toml_repr(value)}")
+            lines.append(("" if applies else "# ") + f"{f.name} = {toml_repr(value)}")
         if name == "contacts":
             for mat in sec.material:
                 lines.append("")
@@ -2199,7 +2199,7 @@ def case_to_toml(case: Case, comments: bool = False) -> str:
                     if comments:
                         unit = f" ({f.metadata['unit']})" if f.metadata.get("unit") else ""
                         lines += _wrap(f"{f.metadata['doc']}{unit}")
-                    lines.append(f"{f.name} = {_toml_repr(getattr(mat, f.name))}")
+                    lines.append(f"{f.name} = {toml_repr(getattr(mat, f.name))}")
         lines.append("")
     return "\n".join(lines)
 

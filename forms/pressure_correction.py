@@ -96,7 +96,7 @@ def velocity_forms(
         dx_exchange: the measure of the exchange terms.
         tractions: ``[(g, ds)]`` prescribed outlet tractions (vectors) and their measures.
         backflow: ``[(c, ds)]``: the outlets' backflow stabilization ``c (w, z)_ds``
-            (``FluidSolver._backflow_coefficients``), the same for every component.
+            (``FluidSolver.backflow_coefficients``), the same for every component.
         tau_m: the SUPG parameter (e.g. its cell-wise values, a DG0 Function), or None
             for ``stabilization_parameters``' expression at every quadrature point.
 

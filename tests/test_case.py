@@ -54,7 +54,7 @@ def dump(d: dict) -> str:
     out = []
     for name, sec in d.items():
         if not isinstance(sec, dict):
-            out.append(f"{name} = {cs._toml_repr(sec)}")
+            out.append(f"{name} = {cs.toml_repr(sec)}")
             continue
         out.append(f"[{name}]")
         tables = []
@@ -62,10 +62,10 @@ def dump(d: dict) -> str:
             if isinstance(v, list) and v and isinstance(v[0], dict):
                 tables += [(k, t) for t in v]
             else:
-                out.append(f"{k} = {cs._toml_repr(v)}")
+                out.append(f"{k} = {cs.toml_repr(v)}")
         for k, t in tables:
             out.append(f"[[{name}.{k}]]")
-            out += [f"{a} = {cs._toml_repr(b)}" for a, b in t.items()]
+            out += [f"{a} = {cs.toml_repr(b)}" for a, b in t.items()]
     return "\n".join(out) + "\n"
 
 

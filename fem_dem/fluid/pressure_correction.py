@@ -195,7 +195,7 @@ class ProjectionStep:
         b = bdf.extrapolation(u_n, u_nm1)
         ds = ufl.Measure("ds", domain=s.mesh, subdomain_data=s.tmesh.facet_tags)
         x = ufl.SpatialCoordinate(s.mesh)
-        tractions = [(g(x, s.t_const), ds(tag)) for tag, g in s._tractions]
+        tractions = [(g(x, s.t_const), ds(tag)) for tag, g in s.tractions]
         # on outlets the step's natural condition takes the pressure its traction implies
         # at t^{n+1}, from the extrapolated velocity, instead of p^n (which is in the
         # volume term): mu grad(u*) n = g + p_est n, with O(dt^2) error
@@ -205,14 +205,14 @@ class ProjectionStep:
             tractions.append(((p_est - p_n) * n, ds(tag)))
         # the coupled scheme's coefficients (rho, mu, sigma, u_s, f, h, the switch)
         coeffs = dict(
-            s._residual_coefficients(),
+            s.residual_coefficients(),
             u_n=u_n,
             u_nm1=u_nm1,
             p_n=p_n,
             b=b,
             bdf=bdf,
             tractions=tractions,
-            backflow=s._backflow_coefficients(b),
+            backflow=s.backflow_coefficients(b),
         )
         # tau_M cell-wise (at the cell midpoints, refreshed each step): the SUPG terms
         # are then polynomials, integrated at 3k - 1 (exact for the Galerkin terms)
@@ -307,8 +307,8 @@ class ProjectionStep:
         from fem_dem.fluid.boundary import Outlet
 
         s = self.s
-        traction = dict(s._tractions)
-        tags = [t for t, c in s._conditions.items() if isinstance(c, Outlet)]
+        traction = dict(s.tractions)
+        tags = [t for t, c in s.conditions.items() if isinstance(c, Outlet)]
         return [(t, traction[t](x, s.t_const) if t in traction else None) for t in tags]
 
     def _outlet_pressure(self):
@@ -407,7 +407,7 @@ class ProjectionStep:
         s.t_const.value = d["t"]
         if s.exchange is not None and "beta_h" in d:
             s.beta_h.x.array[:] = d["beta_h"]
-            s._exchange_cells = d["exchange_cells"]
+            s.set_exchange_cells(d["exchange_cells"])
 
     def _rebuild_kept(self) -> bool:
         """Build the velocity preconditioner from the matrix of ``kept`` (a restored

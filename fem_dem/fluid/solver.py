@@ -400,7 +400,7 @@ class FluidSolver:
 
     def _kept_cells(self, kept: dict, n_own: int) -> dict:
         """``state_dict``'s ``fluid_pc_*`` entries: the projection scheme's kept velocity
-        preconditioner's ingredients (``ProjectionStep._ingredients``, this rank's
+        preconditioner's ingredients (``ProjectionStep.kept``, this rank's
         arrays) at the owned cells' dofs, and its scalars."""
         W_dofs = self.W.dofmap.list[:n_own]
         dg0 = self.chi.function_space.dofmap.list[:n_own, 0]
@@ -577,7 +577,23 @@ class FluidSolver:
             f = f + (s(ufl.SpatialCoordinate(msh), self.t_const) if callable(s) else s)
         return f
 
-    def _residual_coefficients(self) -> dict:
+    @property
+    def pressure_correction(self):
+        """The pressure-correction scheme's step (``ProjectionStep``) once the solver has
+        stepped with ``scheme="projection"``; None otherwise."""
+        return self._projection
+
+    @property
+    def conditions(self) -> dict:
+        """The boundary conditions by facet tag, as the solver was given them."""
+        return dict(self._conditions)
+
+    @property
+    def tractions(self) -> list:
+        """The outlets' prescribed tractions: ``[(tag, g)]``, ``g(x, t)`` a UFL vector."""
+        return list(self._tractions)
+
+    def residual_coefficients(self) -> dict:
         """The coefficients, stabilization switch and quadrature every residual takes."""
         return dict(
             rho=self.rho,
@@ -595,14 +611,14 @@ class FluidSolver:
         """The weak residual of ``forms.navier_stokes`` with this solver's coefficients,
         stabilization switch and quadrature (no outlet tractions)."""
         return navier_stokes_residual(
-            u, p, v, q, b=b, dudt=dudt, dt=dt, **self._residual_coefficients()
+            u, p, v, q, b=b, dudt=dudt, dt=dt, **self.residual_coefficients()
         )
 
     def _backflow_density(self):
         """The density in front of the convective term (VANS: times alpha)."""
         return self.rho
 
-    def _backflow_coefficients(self, b) -> list:
+    def backflow_coefficients(self, b) -> list:
         """``[(c, ds)]`` of the outlets' backflow stabilization (``Outlet.backflow``):
         ``c = -beta rho/2 min(b.n, 0) >= 0``, the term ``c (u, v)_ds``."""
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
@@ -636,7 +652,7 @@ class FluidSolver:
         b = self.bdf.extrapolation(u_n, u_nm1)
         dudt = self.bdf.time_derivative(u, u_n, u_nm1)
         F = self.residual(u, p, v, q, b=b, dudt=dudt, dt=self.bdf.dt) + self._traction_terms(v)
-        for c, ds in self._backflow_coefficients(b):
+        for c, ds in self.backflow_coefficients(b):
             F += c * ufl.inner(u, v) * ds
         self._a_form = fem.form(ufl.lhs(F))
         self._L_form = fem.form(ufl.rhs(F))

@@ -165,7 +165,7 @@ class VANSSolver(FluidSolver):
             alpha_rate=rate,
             g=self._g(),
             model=self.model,
-            **self._residual_coefficients(),
+            **self.residual_coefficients(),
         )
 
     def step(self, dt: float):

@@ -241,7 +241,7 @@ def test_projection_symmetry_half_channel_is_poiseuille():
     """With a symmetry plane the components have their own matrices; the flow settles
     to the half Poiseuille profile (its Dirichlet inflow carried downstream)."""
     s = half_channel_projection(MPI.COMM_WORLD, steps=60)
-    assert len(s._projection.groups) == 2
+    assert len(s.pressure_correction.groups) == 2
     X = s.V.tabulate_dof_coordinates()
     u = s.velocity_values()
     exact = 6.0 * X[:, 1] * (1.0 - X[:, 1])

@@ -72,7 +72,7 @@ def restored_steps_equal_kept_ones(comm, scheme):
             s.step(2e-3)
         np.testing.assert_array_equal(a.solution.x.array, b.solution.x.array, err_msg=f"{k}")
     if scheme == "projection":  # the kept preconditioner was in use
-        assert a._projection.kept is not None and a._projection.iterations["u"] > 0
+        assert a.pressure_correction.kept is not None and a.pressure_correction.iterations["u"] > 0
 
 
 @pytest.mark.parametrize("scheme", ["coupled", "projection"])
