@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import signal
 import sys
 
 import numpy as np
@@ -178,7 +179,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     rn.set_defaults(func=_run)
     args = parser.parse_args(argv)
-    return args.func(args)
+    # tools/run's mpirun turns Ctrl-C / SIGTERM into SIGUSR1 / SIGUSR2 for the ranks (Open
+    # MPI's cannot pass them on); until a command installs its own handling (fem-dem run
+    # does), they interrupt like Ctrl-C instead of killing the process
+    old = {sig: signal.signal(sig, _interrupted) for sig in (signal.SIGUSR1, signal.SIGUSR2)}
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print(f"fem-dem {args.command}: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _interrupted(signum, frame):
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

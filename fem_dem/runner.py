@@ -54,6 +54,7 @@ from fem_dem import case as cs
 from fem_dem import environment
 from fem_dem.checks import ParticleOutsideFluid
 from fem_dem.coupling.simulation import checkpoint_loads
+from fem_dem.dem.engine import StepTooLarge
 
 __all__ = ["Run", "run_command"]
 
@@ -584,36 +585,48 @@ def read_pvd(path: Path) -> list:
     return [(float(d.get("timestep")), d.get("file")) for d in root.iter("DataSet")]
 
 
-def write_fields_collection(out: Path, files: list) -> None:
-    """``fields.xdmf``: one temporal collection of the per-step XDMF files' grids."""
+def _field_grid(out: Path, rel: str):
+    """The grid of one per-step XDMF file (its mesh, time and attributes, paths relative
+    to ``out``) for the collection, or None if it does not parse."""
+    try:
+        root = ET.parse(out / rel).getroot()
+    except (ET.ParseError, FileNotFoundError):
+        return None
+    domain = root.find("Domain")
+    mesh = domain.find("Grid[@GridType='Uniform']")
+    prefix = str(Path(rel).parent) + "/"
+    g = ET.Element("Grid", Name="mesh", GridType="Uniform")
+    for child in mesh:
+        if child.tag in ("Topology", "Geometry"):
+            g.append(child)
+    time_value = None
+    for coll in domain.findall("Grid[@GridType='Collection']"):
+        for sub in coll.findall("Grid"):
+            tv = sub.find("Time")
+            if tv is not None:
+                time_value = tv.get("Value")
+            for a in sub.findall("Attribute"):
+                g.append(a)
+    if time_value is None:
+        return None
+    g.insert(0, ET.Element("Time", Value=time_value))
+    for item in g.iter("DataItem"):
+        item.text = prefix + item.text.strip()
+    return g
+
+
+def write_fields_collection(out: Path, files: list, cache: dict | None = None) -> None:
+    """``fields.xdmf``: one temporal collection of the per-step XDMF files' grids.
+    ``cache`` ({file: grid}) keeps the grids parsed before, so that a run's outputs parse
+    each file once."""
     xi = "https://www.w3.org/2001/XInclude"
+    cache = {} if cache is None else cache
     grids = []
     for rel in files:
-        try:
-            root = ET.parse(out / rel).getroot()
-        except (ET.ParseError, FileNotFoundError):
-            continue
-        domain = root.find("Domain")
-        mesh = domain.find("Grid[@GridType='Uniform']")
-        prefix = str(Path(rel).parent) + "/"
-        g = ET.Element("Grid", Name="mesh", GridType="Uniform")
-        for child in mesh:
-            if child.tag in ("Topology", "Geometry"):
-                g.append(child)
-        time_value = None
-        for coll in domain.findall("Grid[@GridType='Collection']"):
-            for sub in coll.findall("Grid"):
-                tv = sub.find("Time")
-                if tv is not None:
-                    time_value = tv.get("Value")
-                for a in sub.findall("Attribute"):
-                    g.append(a)
-        if time_value is None:
-            continue
-        g.insert(0, ET.Element("Time", Value=time_value))
-        for item in g.iter("DataItem"):
-            item.text = prefix + item.text.strip()
-        grids.append(g)
+        if cache.get(rel) is None:
+            cache[rel] = _field_grid(out, rel)
+        if cache[rel] is not None:
+            grids.append(cache[rel])
     root = ET.Element("Xdmf", Version="3.0")
     root.set("xmlns:xi", xi)
     domain = ET.SubElement(root, "Domain")
@@ -733,11 +746,9 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
     the deposit's metrics; with a filter, the clean filter's pressure drop (the last
     row before the first injection, the liquid alone), Darcy's ``mu U t / K_f`` for it,
     the clean channel's own loss between the sections (their difference), and the
-    deposit's share of the pressure drop (the mean minus the clean value)."""
+    deposit's share of the pressure drop (the mean minus the clean value). Reads the
+    file twice, row by row: its memory is the window's, however long the run."""
     import csv
-
-    with open(csv_path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
 
     def num(v):
         try:
@@ -745,36 +756,48 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
         except (TypeError, ValueError):
             return math.nan
 
-    if not rows:
-        return {}
-    t = np.array([num(r["t"]) for r in rows])
-    window = case.output.mean_window
-    last = t >= t[-1] - window + 1e-9 * case.time.dt
-    means = {}
-    for c in rows[0]:
-        if c.startswith("dp_") or c.startswith("deposit"):
-            v = np.array([num(r[c]) for r in rows])[last]
-            v = v[np.isfinite(v)]
-            means[c] = float(v.mean()) if len(v) else None
-    out = {"mean_window_s": float(min(window, t[-1] - t[0] + case.time.dt)), "means": means}
+    dt, window = case.time.dt, case.output.mean_window
     f, inj = case.filter, case.injection
-    if f.enabled and "dp_filter" in rows[0]:
+    t_clean = inj.t_start if inj.enabled else math.inf
+    with open(csv_path, newline="") as fh:  # the first and last times, the clean row
+        reader = csv.DictReader(fh)
+        columns = reader.fieldnames or []
+        t0 = t1 = None
+        clean = None  # (t, dp_filter) of the last row of the liquid alone
+        for r in reader:
+            t = num(r["t"])
+            t0 = t if t0 is None else t0
+            t1 = t
+            if "dp_filter" in r and t <= t_clean + 1e-9 * dt and num(r["particles"]) == 0:
+                clean = (t, num(r["dp_filter"]))
+    if t0 is None:
+        return {}
+    averaged = [c for c in columns if c.startswith("dp_") or c.startswith("deposit")]
+    window_values = {c: [] for c in averaged}
+    with open(csv_path, newline="") as fh:  # the last window's values
+        for r in csv.DictReader(fh):
+            if num(r["t"]) >= t1 - window + 1e-9 * dt:
+                for c in averaged:
+                    window_values[c].append(num(r[c]))
+    means = {}
+    for c in averaged:
+        v = np.array(window_values[c])
+        v = v[np.isfinite(v)]
+        means[c] = float(v.mean()) if len(v) else None
+    out = {"mean_window_s": float(min(window, t1 - t0 + dt)), "means": means}
+    if f.enabled and "dp_filter" in columns:
         inlets = [b for b in case.boundary.values() if b.type == "inlet"]
         if inlets and inlets[0].profile == "uniform":
             out["dp_darcy"] = (
                 case.fluid.viscosity * inlets[0].velocity * f.thickness / (f.permeability)
             )
-        # the liquid alone: before the first injection, and no particle in the liquid
-        before = t <= (inj.t_start if inj.enabled else t[-1]) + 1e-9 * case.time.dt
-        before &= np.array([num(r["particles"]) == 0 for r in rows])
-        if before.any():
-            clean = num(rows[int(np.flatnonzero(before)[-1])]["dp_filter"])
-            out["dp_filter_clean"] = clean
-            out["dp_filter_clean_t"] = float(t[before][-1])
+        if clean is not None:
+            out["dp_filter_clean"] = clean[1]
+            out["dp_filter_clean_t"] = float(clean[0])
             if "dp_darcy" in out:
-                out["dp_channel_loss"] = clean - out["dp_darcy"]
+                out["dp_channel_loss"] = clean[1] - out["dp_darcy"]
             if means.get("dp_filter") is not None:
-                out["dp_deposit"] = means["dp_filter"] - clean
+                out["dp_deposit"] = means["dp_filter"] - clean[1]
     return out
 
 
@@ -1287,7 +1310,8 @@ class Run:
                 fw.write(t)
             if self.rank0:
                 self.field_files = [f for f in self.field_files if f != rel] + [rel]
-                write_fields_collection(out, self.field_files)
+                self._grids.pop(rel, None)  # written again (a resumed step): parse it anew
+                write_fields_collection(out, self.field_files, self._grids)
         if self.rank0 and o.particles:
             rel = f"particles/particles_{step:08d}.vtp"
             (out / "particles").mkdir(exist_ok=True)
@@ -1333,7 +1357,7 @@ class Run:
                 else:
                     f.unlink()
                     f.with_suffix(".h5").unlink(missing_ok=True)
-            write_fields_collection(out, self.field_files)
+            write_fields_collection(out, self.field_files, self._grids)
             for f in out.glob("snapshot_*.png"):
                 if int(f.stem.split("_")[1]) > steps:
                     f.unlink()
@@ -1478,6 +1502,7 @@ class Run:
                     + cs.case_to_toml(self.case),
                 )
             self.field_files, self.pvd = [], []
+            self._grids: dict = {}  # the parsed grids of fields.xdmf
             restored = None
             if self.resume:
                 restored = restore_newest_valid(self.sim, self.out / "checkpoint", self.log)
@@ -1692,13 +1717,15 @@ class Run:
         try:
             while sim.t < t_end - 1e-6 * dt:
                 t0 = time.perf_counter()
-                nan, left = 0, None
+                nan, left, too_far = 0, None, None
                 try:
                     sim.step()
                 except FloatingPointError as e:
                     nan, self.message = 1, str(e)
                 except ParticleOutsideFluid as e:  # the step is complete: report it below
                     left = e
+                except StepTooLarge as e:  # every rank's DEM refuses alike; half a step
+                    too_far = e
                 step += 1
                 # the end: t reaches t_end up to the round-off of adding dt step by step
                 done = sim.t >= t_end - 1e-6 * dt
@@ -1712,6 +1739,8 @@ class Run:
                         + "; reduce time.dt or check the boundary conditions",
                         finite=False,
                     )
+                if too_far is not None:
+                    raise Stop(str(too_far), finite=False)
                 self.check_state()  # names the boundary the particle left through
                 if left is not None:
                     raise Stop(str(left))

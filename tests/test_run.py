@@ -187,8 +187,8 @@ def test_damaged_newest_checkpoint_falls_back_to_the_older(reference, case_file,
 def test_projection_run_resumed_equals_the_uninterrupted_run(tmp_path):
     """With the projection scheme, whose velocity preconditioner is kept from step to
     step: a run stopped at a checkpoint and resumed takes the same steps as the
-    uninterrupted one, to the last digit (each checkpoint makes the running solver
-    forget its kept preconditioners, as the resumed one starts without them)."""
+    uninterrupted one, to the last digit (the checkpoint holds what the kept
+    preconditioner was built from, and the resumed solver rebuilds it)."""
     case_file = tmp_path / "projection.toml"
     case_file.write_text(CASE + '\n[fluid]\nscheme = "projection"\n')
     ref, out = tmp_path / "reference", tmp_path / "resumed"
@@ -773,3 +773,22 @@ def test_a_second_ctrl_c_stops_both_ranks_at_once(case_file, tmp_path):
     assert time.time() - t0 < 10.0
     assert proc.returncode == 130, err
     stopped_at_once(out, err)
+
+
+def test_a_particle_too_fast_for_the_contacts_stops_the_run(case_file, tmp_path, capsys):
+    """A non-smooth DEM step that would carry a particle over more than 10 diameters is
+    refused by the DEM; the run stops through its running checks (exit 3, the reason,
+    no checkpoint of the half-done step), not through the catch-all (exit 1)."""
+    from fem_dem.runner import Run
+
+    case, problems = cs.load(case_file, ["time.t_end=0.01"])
+    assert not problems
+
+    def fling(run, restored):  # 5 m/s: 10 mm per 2 ms step, 16.7 diameters
+        run.sim.dem.state.v[:, 0] = 5.0
+
+    out = tmp_path / "fast"
+    assert Run(case, out, on_start=fling, quiet=True).execute() == 3
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "stopped" and "diameters in one DEM step" in s["message"]
+    assert not (out / "checkpoint" / "latest").exists()

@@ -26,7 +26,7 @@ from fem_dem.dem.neighbors import build_pairs, max_displacement, transfer_histor
 from fem_dem.dem.nonsmooth import nonsmooth_velocities
 from fem_dem.dem.state import Material, PairTable, ParticleState, rayleigh_time
 
-__all__ = ["DEM", "LAWS_2D", "RAYLEIGH_LIMIT", "RunningStats", "Timings"]
+__all__ = ["DEM", "LAWS_2D", "RAYLEIGH_LIMIT", "RunningStats", "StepTooLarge", "Timings"]
 
 # 2D contact laws (Hertz): "bead_row", each disk a row of beads at the spacing of their
 # diameter along the depth (the force per unit depth, consistent with the disk's mass
@@ -40,6 +40,11 @@ RAYLEIGH_LIMIT = 1.0
 # non-smooth contacts: the most diameters a particle may move in one DEM step (the contact
 # search reaches that far; beyond it a step is refused rather than searched O(N^2))
 REACH_LIMIT = 10.0
+
+
+class StepTooLarge(ValueError):
+    """A non-smooth step in which a particle would move more than ``REACH_LIMIT``
+    diameters: refused before anything moves (a running check, not a bad argument)."""
 
 
 @dataclass
@@ -535,7 +540,7 @@ class DEM:
                     "contacts): check the forces on the particles (f_ext) and the time step"
                 )
             if reach > REACH_LIMIT * 2.0 * s.r.max():
-                raise ValueError(
+                raise StepTooLarge(
                     f"a particle would move {reach / (2.0 * s.r.max()):.3g} diameters in one "
                     f"DEM step at t = {self.t:.6g} s (speed {reach / self.dt:.3g} m/s, dt "
                     f"{self.dt:.3g} s), more than {REACH_LIMIT}: the contacts would have to "
@@ -842,5 +847,6 @@ def _check_overlaps(state: ParticleState, tolerance: float) -> None:
         f"and {j} (ids {int(s.id[i])}, {int(s.id[j])}) at {_fmt(s.x[i], s.dim)} and "
         f"{_fmt(s.x[j], s.dim)} m, radii {s.r[i]:.3g} and {s.r[j]:.3g} m, overlap "
         f"{depth[k]:.3g} of the smaller radius. The contacts would push them apart "
-        "violently: place them apart (or raise overlap_tolerance for a settled bed)"
+        "violently: place them apart (for a settled bed from Python, a larger "
+        "DEM(overlap_tolerance=...))"
     )
