@@ -792,3 +792,29 @@ def test_a_particle_too_fast_for_the_contacts_stops_the_run(case_file, tmp_path,
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "stopped" and "diameters in one DEM step" in s["message"]
     assert not (out / "checkpoint" / "latest").exists()
+
+
+def test_sigint_at_an_arbitrary_step_and_resume_equal_the_uninterrupted_run(tmp_path):
+    """SIGINT at step 17 (no checkpoint step: they come every 5) writes a checkpoint
+    there and exits 130; the resumed run equals the uninterrupted one to the last digit,
+    with the projection scheme's kept preconditioner too."""
+    import os
+
+    from fem_dem.runner import Run
+
+    case_file = tmp_path / "projection.toml"
+    case_file.write_text(CASE + '\n[fluid]\nscheme = "projection"\n')
+    ref, out = tmp_path / "ref", tmp_path / "interrupted"
+    assert main(["run", str(case_file), "--out", str(ref)]) == 0
+    case, problems = cs.load(case_file, [])
+    assert not problems
+
+    def interrupt(run, step, output):
+        if step == 17:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    assert Run(case, out, on_step=interrupt, quiet=True).execute() == 130
+    assert (out / "checkpoint" / "latest").read_text() == "step_00000017"
+    assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
+    assert physics(rows(out)) == physics(rows(ref))  # every row, to the last digit
+    np.testing.assert_array_equal(final_particles(out), final_particles(ref))
