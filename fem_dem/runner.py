@@ -304,7 +304,7 @@ def deposited(case: cs.Case, dem) -> np.ndarray:
         return np.zeros(0, bool)
     slow = np.linalg.norm(s.v, axis=1) < f.deposit_speed
     dep = slow & (f.x - (s.x[:, 0] + s.r) < TOUCH * s.r)
-    pi, pj = dem.pi, dem.pj
+    pi, pj = dem.neighbour_pairs()
     if len(pi):
         gap = np.linalg.norm(s.x[pj] - s.x[pi], axis=1) - s.r[pi] - s.r[pj]
         touch = gap < TOUCH * np.minimum(s.r[pi], s.r[pj])
@@ -1222,15 +1222,6 @@ class Run:
         )
         self.injectors = injectors
         self.info = info
-        # the fluid's step report (assembly and solve times) for the time series
-        self.step_info = None
-        step = fluid.step
-
-        def timed_step(dt):
-            self.step_info = step(dt)
-            return self.step_info
-
-        fluid.step = timed_step
         lo, hi = info.lo, info.hi
         self.probes = {
             "dp_inlet_outlet": (
@@ -1293,7 +1284,7 @@ class Run:
         r["contact_iterations"] = (
             sim.dem.last_nonsmooth[0] if self.case.contacts.model == "nonsmooth" else ""
         )
-        si = self.step_info
+        si = sim.last_fluid_step  # the fluid's assembly and solve times
         r["fluid_assembly_s"] = si.t_assemble if si else ""
         r["fluid_solve_s"] = si.t_solve if si else ""
         r["step_wall_s"] = wall

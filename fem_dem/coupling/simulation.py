@@ -91,6 +91,7 @@ class Simulation:
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0
         self.last_report: ForceReport | None = None
+        self.last_fluid_step = None  # the fluid's StepInfo of the last step (its costs)
         # a particle outside the fluid would get no fluid force and fall on silently
         check_particles_in_fluid(fluid.mesh, dem.state)
         self.injectors: list[Injector] = []
@@ -122,7 +123,7 @@ class Simulation:
         s = self.dem.state
         new = ~np.isin(s.id, before) if s.n > len(before) else None
         sink = self.forces.prepare(s, new)  # with no particles: every sink field emptied
-        self.fluid.step(self.dt)
+        self.last_fluid_step = self.fluid.step(self.dt)
         if s.n > 0:
             F, T, self.last_report = self.forces.compute(s, sink)
             self.dem.set_external(F, T)

@@ -759,6 +759,14 @@ class DEM:
         self._rebuild()
         return ids
 
+    def neighbour_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate pairs of the neighbour list: particle indices ``(i, j)``, each of
+        shape (M,), every pair whose gap was below ``list_skin`` at the last rebuild
+        (a superset of the touching pairs; read-only views)."""
+        i, j = self.pi.view(), self.pj.view()
+        i.flags.writeable = j.flags.writeable = False
+        return i, j
+
     def overlaps_of(self, new: ParticleState) -> np.ndarray:
         """Indices of the particles of ``new`` that overlap one another, a particle of
         this DEM or a wall (by more than 1e-9 of their radius)."""
