@@ -292,7 +292,7 @@ def run(
     if fields is not None:
         fields.close()
         if comm.rank == 0:
-            from fem_dem.runner import write_vtp
+            from fem_dem.run import write_vtp
 
             write_vtp(out / f"particles_{tag}.vtp", st)
             snapshot(st, U, out / f"snapshot_{tag}.png")

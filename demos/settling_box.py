@@ -17,7 +17,7 @@ whose time step is the fluid's. Particles larger than two cells would be penaliz
     tools/run python3 demos/settling_box.py [--particles N] [--t-end T]
 
 The case is the case file demos/cases/settling_box.toml, run by the same code as
-``fem-dem run demos/cases/settling_box.toml`` (fem_dem.runner); this script sets its
+``fem-dem run demos/cases/settling_box.toml`` (fem_dem.run); this script sets its
 options as overrides (--particles: particles.count, --t-end: time.t_end, --every:
 output.every and output.checkpoint_every, --contact soft: contacts.model = "hertz") and
 adds the demo's own series and targets. A checkpoint is written at every output
@@ -48,7 +48,7 @@ from mpi4py import MPI
 
 from fem_dem.case import load_checked
 from fem_dem.io import TimeSeries
-from fem_dem.runner import Run
+from fem_dem.run import Run
 from fem_dem.verdict import report_targets
 
 CASE = Path(__file__).resolve().parent / "cases" / "settling_box.toml"

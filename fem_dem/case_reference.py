@@ -78,10 +78,10 @@ def markdown() -> str:
     out = [
         "# Case-file reference",
         "",
-        "Generated from the schema in `fem_dem/case/schema.py` by `python3 -m fem_dem.case_reference "
-        "--write` (`make docs`); do not edit by hand. `fem-dem defaults` prints the same keys "
-        "as a complete, commented case file. Units SI; a key marked *for ...* applies only to "
-        "those kinds.",
+        "Generated from the schema in `fem_dem/case/schema.py` by "
+        "`python3 -m fem_dem.case_reference --write` (`make docs`); do not edit by hand. "
+        "`fem-dem defaults` prints the same keys as a complete, commented case file. "
+        "Units SI; a key marked *for ...* applies only to those kinds.",
         "",
     ]
     for name, cls in cs.SECTIONS.items():

@@ -109,7 +109,7 @@ def _defaults(args) -> int:
 
 
 def _run(args) -> int:
-    from fem_dem.runner import run_command
+    from fem_dem.run import run_command
 
     return run_command(args)
 

@@ -12,7 +12,7 @@ from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.dem import DEM, Material, ParticleState
-from fem_dem.runner import deposit_metrics, deposit_region
+from fem_dem.run import deposit_metrics, deposit_region
 
 R, H, XF = 1e-3, 0.04, 0.15  # radius, channel height, filter face
 CASES = Path(__file__).resolve().parents[1] / "demos" / "filter_clogging"
@@ -100,7 +100,7 @@ def _blocked_channel(tmp_path, height_fraction, h=1e-3, comm=None):
     regime of Darcy's minimum-dissipation principle), with and without a penalized block
     (chi = 1) 5 mm thick against the filter face over the lower ``height_fraction`` of the
     channel. Returns the measured share of the block, the bound, and the clean values."""
-    from fem_dem.runner import Run, darcy_column_bound
+    from fem_dem.run import Run, darcy_column_bound
 
     case, problems = cs.load(
         CASES / "brinkman_4ml.toml",

@@ -13,7 +13,7 @@ import pytest
 from mpi4py import MPI
 
 from fem_dem import case as cs
-from fem_dem.runner import Run
+from fem_dem.run import Run
 
 from .conftest import on_rank0
 from .test_run import final_particles, physics, rows
@@ -63,7 +63,7 @@ def test_same_case_and_seed_give_the_same_answer_and_no_bead_passes(tmp_path):
 def test_brinkman_deposit_share_is_most_of_its_darcy_bound(tmp_path):
     """The Brinkman 4 mL case to 0.7 s (the deposit at rest from about 0.6 s): the
     deposit's share of the pressure drop (mean over 0.6-0.7 s less the clean filter's)
-    against its Darcy bound (runner.darcy_column_bound: the deposit's penalty in strips
+    against its Darcy bound (fem_dem.run.darcy_column_bound: the deposit's penalty in strips
     of uniform flux, an upper bound by Darcy's minimum-dissipation principle). The
     share must not exceed the bound (up to the free liquid's own losses, which the
     clean value takes out), and must be most of it: the study's full runs give 0.82 to

@@ -363,7 +363,7 @@ def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
     """Under mpirun -n 2 the case runs, writes its outputs once, and its pressure drop
     and particles agree with a serial run (rank 0, COMM_SELF) to 1e-8 relative; no
     collisions in 10 steps."""
-    from fem_dem.runner import Run
+    from fem_dem.run import Run
 
     comm = MPI.COMM_WORLD
     p = mpi_tmp_path / "channel.toml"
@@ -401,7 +401,7 @@ def test_a_run_resumes_on_another_number_of_ranks(mpi_tmp_path):
     """Started serially (rank 0, COMM_SELF) and resumed under mpirun -n 2, or started on
     2 ranks and resumed serially, the case gives the uninterrupted serial run's rows and
     particles to 1e-8 relative (no collisions in its 10 steps)."""
-    from fem_dem.runner import Run
+    from fem_dem.run import Run
 
     comm = MPI.COMM_WORLD
     p = mpi_tmp_path / "channel.toml"
@@ -442,9 +442,9 @@ def test_a_run_resumes_on_another_number_of_ranks(mpi_tmp_path):
 def test_a_contact_solver_at_its_cap_is_reported(case_file, tmp_path, monkeypatch):
     """Touching disks and a non-smooth solver capped at one iteration: after CAP_STEPS
     capped steps in a row the log says so, with the fix; the run goes on."""
-    from fem_dem import runner
+    from fem_dem.run import running_checks
 
-    monkeypatch.setattr(runner, "CAP_STEPS", 3)
+    monkeypatch.setattr(running_checks, "CAP_STEPS", 3)
     out = tmp_path / "capped"
     sets = ["contacts.max_iterations=1", "particles.jitter=0", "particles.spacing=1.0"]
     sets.append("time.t_end=0.012")
@@ -613,7 +613,7 @@ SLOW = [
 RUN_SLOW = (
     "import sys\n"
     "from fem_dem import case as cs\n"
-    "from fem_dem.runner import Run\n"
+    "from fem_dem.run import Run\n"
     "case, problems = cs.load(sys.argv[1], sys.argv[3:])\n"
     "assert not problems, problems\n"
     "sys.exit(Run(case, sys.argv[2], argv=sys.argv[3:]).execute())\n"
@@ -779,7 +779,7 @@ def test_a_particle_too_fast_for_the_contacts_stops_the_run(case_file, tmp_path,
     """A non-smooth DEM step that would carry a particle over more than 10 diameters is
     refused by the DEM; the run stops through its running checks (exit 3, the reason,
     no checkpoint of the half-done step), not through the catch-all (exit 1)."""
-    from fem_dem.runner import Run
+    from fem_dem.run import Run
 
     case, problems = cs.load(case_file, ["time.t_end=0.01"])
     assert not problems
@@ -800,7 +800,7 @@ def test_sigint_at_an_arbitrary_step_and_resume_equal_the_uninterrupted_run(tmp_
     with the projection scheme's kept preconditioner too."""
     import os
 
-    from fem_dem.runner import Run
+    from fem_dem.run import Run
 
     case_file = tmp_path / "projection.toml"
     case_file.write_text(CASE + '\n[fluid]\nscheme = "projection"\n')

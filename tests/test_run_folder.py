@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from fem_dem import runner
+from fem_dem import run as runner
 from fem_dem.cli import main
+from fem_dem.run import lifecycle
 
 from .test_run import CASE
 
@@ -88,17 +89,17 @@ def test_overwrite_replaces_the_earlier_run_once_set_up(finished, case_file, tmp
     (copy / "notes.txt").write_text("the user's own file\n")
     (copy / "snapshot_00000099.png").write_bytes(b"old")
     # interrupted during set-up (the mesh being built): nothing is touched
-    real = runner.build_mesh
+    real = lifecycle.build_mesh
 
     def interrupted(*args):
         os.kill(os.getpid(), signal.SIGINT)
         return real(*args)
 
-    runner.build_mesh = interrupted
+    lifecycle.build_mesh = interrupted
     try:
         code = main(["run", str(case_file), "--out", str(copy), "--overwrite"])
     finally:
-        runner.build_mesh = real
+        lifecycle.build_mesh = real
     assert code == 130
     assert (copy / "run.log").read_text() == "an earlier run\n"
     assert (copy / "snapshot_00000099.png").exists()

@@ -17,7 +17,7 @@ and writes ``OUT/study.csv``, ``OUT/study.md`` and the plots ``OUT/pressure_drop
 (pressure drop against time, every case) and, with ``--mesh``, ``OUT/mesh.png`` (pressure
 drop and deposit spread against h over the window 1.0-1.5 s, the finest mesh run to
 1.5 s only, with the observed orders). The table's "dp/Darcy bound" is the deposit's
-share over the bound its resistance field allows (``runner.darcy_column_bound``); runs
+share over the bound its resistance field allows (``fem_dem.run.darcy_column_bound``); runs
 older than that bound get it from their last checkpoint, written into their summary.
 
 The peer (optional): ``--peer DIR`` runs an OpenFOAM DPMFoam set-up of the same 4 mL case
@@ -133,11 +133,11 @@ def run_case(name, case, sets, args) -> int:
 
 
 def darcy_bound_of(out: Path) -> float | None:
-    """The deposit's Darcy bound (``runner.darcy_column_bound``) of a run that
+    """The deposit's Darcy bound (``fem_dem.run.darcy_column_bound``) of a run that
     finished before the summary carried it: from the state of its last checkpoint (the
     run's end), written into its summary's diagnostics."""
     from fem_dem import case as cs
-    from fem_dem.runner import Run, darcy_column_bound, restore_newest_valid
+    from fem_dem.run import Run, darcy_column_bound, restore_newest_valid
 
     s = out / "summary.json"
     d = json.loads(s.read_text())
@@ -205,7 +205,7 @@ def row_of(name: str, out: Path) -> dict | None:
         "status": d["status"],
     }
     # the deposit's share against its Darcy bound (an upper bound: the resistance field
-    # in strips of uniform flux; runner.darcy_column_bound)
+    # in strips of uniform flux; fem_dem.run.darcy_column_bound)
     bound = diag.get("dp_deposit_darcy_bound")
     if bound is None and d["status"] == "finished":
         bound = darcy_bound_of(out)

@@ -218,7 +218,7 @@ def check(case: Case) -> list[Problem]:
     # filter
     f = case.filter
     band = not _refused(case, "filter.enabled", "filter.x", "filter.thickness")
-    # the filter's particle wall: its face, normal upstream (runner.build_dem)
+    # the filter's particle wall: its face, normal upstream (fem_dem.run.build_dem)
     face = f.enabled and f.face_wall and band and not _refused(case, "filter.face_wall")
     if f.enabled and geo and band:
         if m.kind == "filter_channel":

@@ -56,7 +56,7 @@ def nonsmooth_velocities(
         (iterations, residual): the complementarity residual (m).
 
     The sweeps run in chunks, in Python between two (the module's docstring): a signal
-    handler raising there (a second SIGINT, ``fem_dem.runner``) stops the solve within a
+    handler raising there (a second SIGINT, ``fem_dem.run``) stops the solve within a
     chunk's time, leaving ``v`` and the forces part-way.
     """
     gap, nrm, ak, wgap, wact = _constraints(x, r, pi, pj, f_pair, wall_p, wall_n, f_wall, margin)

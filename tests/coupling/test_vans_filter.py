@@ -12,7 +12,7 @@ from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.dem import ParticleState
-from fem_dem.runner import Run
+from fem_dem.run import Run
 
 CASE = Path(__file__).resolve().parents[2] / "demos" / "filter_clogging" / "vans_4ml.toml"
 R, XF, T = 1e-3, 0.15, 5e-4  # bead radius, filter face, filter thickness

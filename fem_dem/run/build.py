@@ -1,0 +1,188 @@
+"""A case's objects: the mesh, boundary conditions, particles, DEM and injectors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fem_dem import case as cs
+from fem_dem.run.errors import CaseError
+
+
+# ----------------------------------------------------------------------- building
+def build_mesh(case: cs.Case, comm):
+    """The TaggedMesh, {boundary tag name: facet tag}, and the filter's cell tag (or None)."""
+    from dolfinx import mesh as dmesh
+
+    from fem_dem import mesh as fm
+
+    m, f = case.mesh, case.filter
+    names = {"inlet": fm.Tags.INLET, "outlet": fm.Tags.OUTLET, "wall": fm.Tags.WALL}
+    if m.kind == "rectangle":
+        tm = fm.rectangle(comm, m.lo, m.hi, tuple(m.cells), diagonal=m.diagonal)
+    elif m.kind == "box":
+        tm = fm.box(comm, m.lo, m.hi, tuple(m.cells))
+    elif m.kind == "filter_channel":
+        tm = fm.filter_channel(
+            comm,
+            length_up=f.x,
+            length_down=m.length - f.x - f.thickness,
+            height=m.height,
+            filter_thickness=f.thickness,
+            h_filter=m.h_filter,
+            h_coarse=m.h_coarse,
+            fine_width=m.fine_width,
+            fine_width_down=cs.fine_down(m),
+            h_band=m.h_band or None,
+        )
+        return tm, names, (fm.Tags.FILTER if f.enabled else None)
+    else:
+        from dolfinx.io import gmshio
+
+        info = cs.mesh_info(case)
+        msh, _, facet_tags = gmshio.read_from_msh(str(case.resolve(m.file)), comm, 0, info.dim)
+        msh.topology.create_connectivity(msh.topology.dim - 1, msh.topology.dim)
+        tm = fm.TaggedMesh(msh, facet_tags, None)
+        names = dict(info.tag_ids)
+    if not f.enabled:
+        return tm, names, None
+    # the band x in [x, x + thickness]: the cells whose midpoint lies in it
+    msh = tm.mesh
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local + msh.topology.index_map(tdim).num_ghosts
+    cells = np.arange(n, dtype=np.int32)
+    mid = dmesh.compute_midpoints(msh, tdim, cells)
+    inside = (mid[:, 0] >= f.x) & (mid[:, 0] <= f.x + f.thickness)
+    values = np.where(inside, fm.Tags.FILTER, fm.Tags.FLUID).astype(np.int32)
+    tm = fm.TaggedMesh(msh, tm.facet_tags, dmesh.meshtags(msh, tdim, cells, values))
+    return tm, names, fm.Tags.FILTER
+
+
+def boundary_conditions(case: cs.Case, names: dict) -> dict:
+    from fem_dem.fluid import Inlet, Outlet, Symmetry, Wall
+
+    out = {}
+    for tag, bc in case.boundary.items():
+        if bc.type == "inlet":
+            cond = Inlet(
+                U=bc.velocity,
+                profile=bc.profile,
+                ramp_time=bc.ramp_time,
+                exact_flow_rate=bc.exact_flow_rate,
+            )
+        elif bc.type == "outlet":
+            cond = Outlet(backflow=bc.backflow)
+        else:
+            cond = {"wall": Wall, "symmetry": Symmetry}[bc.type]()
+        out[names[tag]] = cond
+    return out
+
+
+def initial_particles(case: cs.Case):
+    """The ParticleState at t = 0 (lattice, file or none)."""
+    from fem_dem.dem import ParticleState
+
+    p, dim = case.particles, case.dim
+    if p.kind == "lattice":
+        x = lattice(p, dim)
+        d = np.full(len(x), p.diameter)
+    elif p.kind == "file":
+        rows, err = cs.read_particle_file(case)
+        if err:
+            raise CaseError(f"particles.file: {err}")
+        x = np.zeros((len(rows), 3))
+        x[:, :dim] = rows[:, :dim]
+        d = rows[:, -1]
+    else:
+        x, d = np.zeros((0, 3)), np.zeros(0)
+    return ParticleState(
+        x=x,
+        v=np.zeros_like(x),
+        w=np.zeros_like(x),
+        r=d / 2,
+        rho=p.density,
+        type=p.material,
+        dim=dim,
+    )
+
+
+def lattice(p: cs.ParticlesSection, dim: int) -> np.ndarray:
+    """``p.count`` centres on a jittered lattice of spacing ``p.spacing`` diameters in
+    the box [lo, hi]: columns from lo up along the first axes, rows from the top (hi) of
+    the last axis down, each centre shifted by up to ``p.jitter`` diameters, filled
+    column by column (the order of demos/settling_box.py's cloud)."""
+    rng = np.random.default_rng(p.seed)
+    d, s = p.diameter, p.spacing
+    lo, hi = np.asarray(p.lo, float), np.asarray(p.hi, float)
+    _, per = cs.lattice_capacity(p, lo, hi)
+    ntot = int(np.prod(per[:-1]))
+    per = per.copy()
+    per[-1] = max(1, math.ceil(p.count / max(ntot, 1)))
+    idx = np.meshgrid(*[np.arange(k) for k in per], indexing="ij")
+    m = int(np.prod(per))
+    x = np.zeros((m, 3))
+    for k in range(dim):
+        i = idx[k].ravel()
+        if k < dim - 1:
+            x[:, k] = (lo[k] + d / 2) + i * s * d + p.jitter * d * rng.random(m)
+        else:
+            x[:, k] = (hi[k] - d / 2) - i * s * d - p.jitter * d * rng.random(m)
+    return x[: p.count]
+
+
+def _face_tags(case: cs.Case) -> list:
+    """Built-in meshes: [(axis, side, tag name, coordinate)] of the box faces in the
+    order of DEM.add_box (x lo, x hi, y lo, y hi, ...)."""
+    info = cs.mesh_info(case)
+    out = []
+    for k in range(info.dim):
+        for side, coord in (("lo", info.lo[k]), ("hi", info.hi[k])):
+            tag = "wall" if k else ("inlet" if side == "lo" else "outlet")
+            out.append((k, side, tag, float(coord)))
+    return out
+
+
+def build_dem(case: cs.Case, state, n_sub: int):
+    from fem_dem.dem import DEM
+
+    c = case.contacts
+    soft = c.model != "nonsmooth"
+    kw = dict(
+        gravity=tuple(case.gravity),
+        dt=case.time.dt / n_sub,
+        contact="soft" if soft else "nonsmooth",
+        model=c.model if soft else "hertz",
+        rayleigh_fraction=c.rayleigh_fraction,
+        omega=c.omega,
+        tol=c.tol,
+        max_iterations=c.max_iterations,
+        rotation=c.rotation,
+        law_2d=c.law_2d,
+    )
+    if c.model == "linear":
+        kw["k_linear"] = c.k_linear
+    dem = DEM(state, cs.materials(case), **kw)
+    if case.mesh.kind != "gmsh":  # walls where the liquid has walls (symmetry too)
+        dim = case.dim
+        for k, side, tag, coord in _face_tags(case):
+            if case.boundary[tag].type in ("wall", "symmetry"):
+                p, n = np.zeros(dim), np.zeros(dim)
+                p[k] = coord
+                n[k] = 1.0 if side == "lo" else -1.0
+                dem.add_wall(p, n)
+    f = case.filter
+    if f.enabled and f.face_wall:
+        p, n = np.zeros(case.dim), np.zeros(case.dim)
+        p[0], n[0] = f.x, -1.0
+        dem.add_wall(p, n)
+    return dem
+
+
+def build_injectors(case: cs.Case) -> list:
+    inj = case.injection
+    if not inj.enabled:
+        return []
+    from fem_dem.coupling.injection import Injector
+
+    return [Injector(cs.injection_parameters(inj))]

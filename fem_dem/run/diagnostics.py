@@ -1,0 +1,277 @@
+"""The filter case's diagnostics: pressure drops across sections, the deposit (which
+particles, its spread and porosity) and its Darcy bound."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem import case as cs
+from fem_dem.run.errors import TOUCH
+
+
+# ----------------------------------------------------------------------- diagnostics
+class SectionProbe:
+    """Mean of the pressure over the cross-section x = x0 (a line of 201 points in 2D, a
+    41 x 41 grid in 3D, inside the bounding box); the cells are found once. Collective."""
+
+    def __init__(self, fluid, x0: float, lo, hi):
+        from fem_dem.fluid.probes import owned_cells
+
+        msh = fluid.mesh
+        dim = msh.geometry.dim
+        eps = 1e-9 * (np.asarray(hi) - np.asarray(lo))
+        axes = [
+            np.linspace(lo[k] + eps[k], hi[k] - eps[k], 201 if dim == 2 else 41)
+            for k in range(1, dim)
+        ]
+        grid = np.meshgrid(*axes, indexing="ij")
+        pts = np.zeros((grid[0].size, 3))
+        pts[:, 0] = x0
+        for k in range(1, dim):
+            pts[:, k] = grid[k - 1].ravel()
+        cells = owned_cells(msh, pts)
+        self.pts, self.cells, self.found = pts, cells, cells >= 0
+        self.comm = msh.comm
+        self.dim = dim
+        self.axis = axes[0]
+
+    def mean(self, p) -> float:
+        from fem_dem.fluid.probes import gather_from_owners
+
+        vals = np.zeros((len(self.pts), 1))
+        if self.found.any():
+            vals[self.found] = p.eval(self.pts[self.found], self.cells[self.found]).reshape(-1, 1)
+        v = gather_from_owners(vals, self.found, self.comm)[:, 0]
+        if self.dim == 2 and np.isfinite(v).all():
+            return float(np.trapezoid(v, self.axis) / (self.axis[-1] - self.axis[0]))
+        return float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+
+
+def deposited(case: cs.Case, dem) -> np.ndarray:
+    """The deposited particles (a mask): at rest (below ``filter.deposit_speed``) and
+    touching the filter face or another deposited particle (docs/method.md 7)."""
+    s = dem.state
+    f = case.filter
+    if s.n == 0:
+        return np.zeros(0, bool)
+    slow = np.linalg.norm(s.v, axis=1) < f.deposit_speed
+    dep = slow & (f.x - (s.x[:, 0] + s.r) < TOUCH * s.r)
+    pi, pj = dem.neighbour_pairs()
+    if len(pi):
+        gap = np.linalg.norm(s.x[pj] - s.x[pi], axis=1) - s.r[pi] - s.r[pj]
+        touch = gap < TOUCH * np.minimum(s.r[pi], s.r[pj])
+        pi, pj = pi[touch], pj[touch]
+        for _ in range(s.n):
+            new = dep.copy()
+            new[pj[dep[pi]]] = True
+            new[pi[dep[pj]]] = True
+            new &= slow
+            if (new == dep).all():
+                break
+            dep = new
+    return dep
+
+
+DEPOSIT_COLUMNS = (
+    "deposited",
+    "deposit_x",
+    "deposit_y",
+    "deposit_porosity",
+    "deposit_porosity_3d",
+)
+
+
+def deposit_region(x, r, x_face: float, y_lo: float, y_hi: float, cells_per_radius: int = 16):
+    """The area (m^2) of the region a 2D deposit occupies, and its porosity.
+
+    The region is the disks closed (morphologically) by a disk of their mean radius,
+    with the channel walls (``y = y_lo``, ``y = y_hi``) and the filter face
+    (``x = x_face``) counted as solid: it fills the pores between touching disks and
+    between the disks and the walls or the face, not the open liquid around the deposit
+    (a probe disk of that radius can reach no point of it from the liquid). Computed on
+    a raster of ``cells_per_radius`` pixels per smallest radius with two Euclidean
+    distance transforms. The porosity is one minus the disks' exact area over the
+    region's."""
+    from scipy.ndimage import distance_transform_edt
+
+    rho = float(r.mean())
+    h = float(r.min()) / cells_per_radius
+    m = 3.0 * rho
+    x0 = float((x[:, 0] - r).min()) - m
+    x1 = x_face + m
+    y0 = max(float((x[:, 1] - r).min()) - m, y_lo - m)
+    y1 = min(float((x[:, 1] + r).max()) + m, y_hi + m)
+    gx = x0 + h * (np.arange(int(np.ceil((x1 - x0) / h))) + 0.5)
+    gy = y0 + h * (np.arange(int(np.ceil((y1 - y0) / h))) + 0.5)
+    X, Y = np.meshgrid(gx, gy, indexing="ij")
+    channel = (Y >= y_lo) & (Y <= y_hi) & (X <= x_face)
+    solid = ~channel
+    for (cx, cy), rr in zip(x[:, :2], r, strict=True):
+        i0, i1 = np.searchsorted(gx, [cx - rr, cx + rr])
+        j0, j1 = np.searchsorted(gy, [cy - rr, cy + rr])
+        sub = (X[i0:i1, j0:j1] - cx) ** 2 + (Y[i0:i1, j0:j1] - cy) ** 2 <= rr * rr
+        solid[i0:i1, j0:j1] |= sub
+    dilated = distance_transform_edt(~solid) * h <= rho
+    closed = distance_transform_edt(dilated) * h > rho
+    area = float((closed & channel).sum()) * h * h
+    return area, 1.0 - np.pi * float((r**2).sum()) / area
+
+
+def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
+    """The deposit's count and shape (docs/method.md 7).
+
+    ``deposit_x``: from the filter face to the farthest deposited particle surface
+    upstream (m); ``deposit_y``: the deposit's extent across the channel (the highest
+    surface minus the lowest, along y); in 2D, when ``porosity``, the
+    ``deposit_porosity`` in the region the deposit occupies (``deposit_region``) and
+    ``deposit_porosity_3d``, its 3D equivalent (Hoomans et al., drag.void_fraction_3d).
+    Blank ("") where there is no deposit (or no porosity asked for)."""
+    s = dem.state
+    dep = deposited(case, dem)
+    out = dict.fromkeys(DEPOSIT_COLUMNS, "")
+    out["deposited"] = int(dep.sum())
+    if not dep.any():
+        return out
+    x, r = s.x[dep], s.r[dep]
+    out["deposit_x"] = float(case.filter.x - (x[:, 0] - r).min())
+    out["deposit_y"] = float((x[:, 1] + r).max() - (x[:, 1] - r).min())
+    if porosity and s.dim == 2:
+        from fem_dem.coupling.drag import void_fraction_3d
+
+        info = cs.mesh_info(case)
+        _, eps = deposit_region(x, r, case.filter.x, float(info.lo[1]), float(info.hi[1]))
+        out["deposit_porosity"] = eps
+        out["deposit_porosity_3d"] = float(void_fraction_3d(min(max(eps, 0.0), 1.0)))
+    return out
+
+
+def _area_below(ys: np.ndarray, area: np.ndarray, c: float) -> np.ndarray:
+    """The area of each triangle (vertex heights ``ys`` (n, 3), areas ``area``) below
+    the line y = c: exact (piecewise quadratic in c)."""
+    y0, y1, y2 = np.sort(ys, axis=1).T
+    out = np.where(c >= y2, area, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lower = area * (c - y0) ** 2 / ((y2 - y0) * (y1 - y0))
+        upper = area - area * (y2 - c) ** 2 / ((y2 - y0) * (y2 - y1))
+    out = np.where((c > y0) & (c <= y1) & (y1 > y0), lower, out)
+    return np.where((c > y1) & (c < y2), upper, out)
+
+
+def _cell_means(fluid, expr, n: int) -> np.ndarray:
+    """The exact mean of the UFL scalar ``expr`` over each owned cell (n,), in the cells'
+    order. Collective (the forms are compiled on every rank)."""
+    import ufl
+    from dolfinx import fem
+
+    V0 = fluid.chi.function_space
+    v = ufl.TestFunction(V0)
+    num = fem.assemble_vector(fem.form(expr * v * ufl.dx)).array
+    vol = fem.assemble_vector(fem.form(v * ufl.dx)).array
+    dofs = V0.dofmap.list[:n, 0]
+    return num[dofs] / vol[dofs]
+
+
+def _strip_resistances(fluid, case: cs.Case, columns: int):
+    """Each strip's ``int sigma dx`` summed over this rank's cells between the two
+    sections (with and without the particles' terms), and the strip edges."""
+    from dolfinx.mesh import entities_to_geometry
+
+    f = case.filter
+    msh = fluid.mesh
+    info = cs.mesh_info(case)
+    y_lo, y_hi = float(info.lo[1]), float(info.hi[1])
+    x0, x1 = f.x - f.probe_distance, f.x + f.thickness + cs.behind(f)
+    tdim = msh.topology.dim
+    n = msh.topology.index_map(tdim).size_local
+    g = entities_to_geometry(msh, tdim, np.arange(n, dtype=np.int32))
+    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles (the caller checks)
+    area = 0.5 * np.abs(
+        (xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
+        - (xy[:, 2, 0] - xy[:, 0, 0]) * (xy[:, 1, 1] - xy[:, 0, 1])
+    )
+    xm = xy[:, :, 0].mean(axis=1)
+    between = (xm > x0) & (xm < x1)
+    p = fluid.params
+
+    def cellwise(fn):  # a DG0 Function's value in each owned cell
+        return fn.x.array[fn.function_space.dofmap.list[:n, 0]]
+
+    sig_f = cellwise(fluid.filter_indicator) * p.mu / p.K_f
+    # the penalty, and the unresolved particles' drag beta_h u (its cell mean, frozen at
+    # this state: the steady flow solves the linear problem with it)
+    sig_p = np.clip(cellwise(fluid.chi), 0.0, 1.0) ** p.eta * p.mu / p.K
+    sig_x = cellwise(fluid.exchange_resistance)
+    alpha = getattr(fluid, "alpha", None)
+    if alpha is not None:
+        # VANS: on the interstitial velocity u = q / alpha and against alpha grad p
+        # (model A; grad p in model B), so on the flux q divided by alpha^2 (alpha); the
+        # filter's law holds on q already (VANSSolver)
+        w = _cell_means(fluid, 1.0 / alpha**2 if fluid.model == "A" else 1.0 / alpha, n)
+        sig_p, sig_x = sig_p * w, sig_x * w
+    elif fluid.exchange is not None and getattr(fluid, "pressure_fraction", None) is not None:
+        # the averaged sink's (1 - phi) grad p: the drag on the flux over 1 - phi
+        sig_x = sig_x * _cell_means(fluid, 1.0 / (1.0 - fluid.pressure_fraction), n)
+    sig = sig_f + sig_p + sig_x
+    edges = np.linspace(y_lo, y_hi, columns + 1)
+    ys, a = xy[between][:, :, 1], area[between]
+    below = np.array([_area_below(ys, a, c) for c in edges])  # (columns + 1, cells)
+    strip = np.diff(below, axis=0)  # each cell's area in each strip
+    return np.stack([strip @ sig[between], strip @ sig_f[between]]), edges
+
+
+def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
+    """An upper bound on the Darcy part of the pressure drop between the filter's two
+    sections, from the resistance field as it stands: ``sigma = chi^eta mu/K + mu/K_f +
+    beta`` (the Brinkman penalty, the filter's Darcy term, the unresolved particles' drag
+    coefficient; on the superficial flux: in VANS the particles' terms times the cell
+    mean of ``1/alpha^2``, model A, or ``1/alpha``, model B; with the averaged sink the
+    drag times that of ``1/(1 - phi)``), the channel between the sections cut into
+    ``columns`` horizontal strips, each carrying a uniform flux ``U_j`` along x, with a
+    common pressure drop and the inflow's total flux (docs/method.md 7).
+
+    The Darcy flow through a resistance field dissipates the least of all
+    divergence-free fields with its flux; strips of uniform flux are such fields, and
+    the best of them gives ``dp = U H / sum_j (dy_j / r_j)``, ``r_j`` the strip's mean of
+    ``int sigma dx`` (0 if a strip has no resistance at all). For a uniform filter it is
+    Darcy's law exactly; the deposit's bound is the difference with and without the
+    particles' terms. The liquid going round or between the particles is what the real
+    flow does better than the strips; the free liquid's own viscous and inertial losses
+    the bound ignores (the clean filter's value takes them out, as far as the deposit
+    does not change them).
+
+    Returns ``{"dp_bound", "dp_bound_clean", "dp_deposit_bound"}`` (Pa), the same on
+    every rank; {} in 3D, on other cells than affine triangles, without a filter or
+    without one uniform inlet, or if a rank failed to compute its part. Collective."""
+    from dolfinx.mesh import CellType
+
+    f = case.filter
+    msh = fluid.mesh
+    inlets = [b for b in case.boundary.values() if b.type == "inlet"]
+    if msh.geometry.dim != 2 or not f.enabled or len(inlets) != 1:
+        return {}
+    if inlets[0].profile != "uniform":
+        return {}
+    if msh.topology.cell_type != CellType.triangle or msh.geometry.cmap.degree != 1:
+        return {}
+    try:
+        loc, edges = _strip_resistances(fluid, case, columns)
+        ok = bool(np.all(np.isfinite(loc)))
+    except Exception:  # every rank learns it below: no rank is left in the Allreduce
+        loc, edges, ok = np.zeros((2, columns)), None, False
+    if not fluid.comm.allreduce(ok, op=MPI.LAND):
+        return {}
+    tot = np.empty_like(loc)
+    fluid.comm.Allreduce(loc, tot, op=MPI.SUM)
+    dy = np.diff(edges)
+    H = float(edges[-1] - edges[0])
+    U = float(inlets[0].velocity)
+    out = {}
+    for key, s_int in (("dp_bound", tot[0]), ("dp_bound_clean", tot[1])):
+        r = s_int / dy  # the strip's mean of int sigma dx (Pa s / m)
+        # a strip without resistance carries the flow at no cost: the bound is 0
+        out[key] = float(U * H / np.sum(dy / r)) if np.all(r > 0) else 0.0
+    out["dp_deposit_bound"] = out["dp_bound"] - out["dp_bound_clean"]
+    return out

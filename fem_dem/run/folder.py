@@ -1,0 +1,133 @@
+"""A run's output folder: whether it may be used, what an earlier run left in it, and
+its checkpoints."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from fem_dem import environment
+from fem_dem.coupling.simulation import checkpoint_loads
+from fem_dem.run.errors import CaseError
+from fem_dem.run.outputs import atomic_write
+
+
+# ----------------------------------------------------------------------- checkpoints
+def restore_newest_valid(sim, directory: Path, log) -> float:
+    """Restore the newest checkpoint in ``directory`` whose files all load; a damaged
+    newest one is skipped (and ``latest`` pointed at the one restored). Collective."""
+    comm = sim.fluid.comm
+    root = Path(directory)
+    subs = sorted(root.glob("step_*"), reverse=True)
+    latest = (root / "latest").read_text().strip() if (root / "latest").exists() else None
+    if latest in [s.name for s in subs]:  # the one 'latest' names first
+        subs.sort(key=lambda s: s.name != latest)
+    for sub in subs:
+        if checkpoint_loads(sub, comm):
+            if sub.name != latest:
+                log(
+                    f"checkpoint {latest or '(none)'} is damaged or incomplete: resuming from "
+                    f"{sub.name}"
+                )
+                comm.barrier()
+                if comm.rank == 0:
+                    atomic_write(root / "latest", sub.name)
+                comm.barrier()
+            return sim.restore(root)
+        log(f"checkpoint {sub.name} does not load (damaged or incomplete); trying an older one")
+    raise CaseError(f"--resume: no checkpoint in {root} loads (none written, or all damaged)")
+
+
+# ----------------------------------------------------------------------- the folder
+# what a run writes in its output folder (files and folders, glob patterns)
+RUN_OUTPUTS = (
+    "checkpoint",
+    "fields",
+    "particles",
+    "fields.xdmf",
+    "particles.pvd",
+    "timeseries.csv",
+    "timeseries.png",
+    "summary.json",
+    "case.toml",
+    "run.log",
+    "snapshot_*.png",
+)
+
+
+class SetupInterrupted(BaseException):
+    """SIGINT or SIGTERM while the run is being set up."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def interrupt_setup(signum, frame):
+    raise SetupInterrupted(signum)
+
+
+class NothingToDo(Exception):
+    """A resume whose checkpoint is at or past t_end already: nothing is run or written
+    (exit code 0)."""
+
+
+def earlier_outputs(out: Path) -> list[Path]:
+    """The outputs of an earlier run in the folder ``out`` (none if it does not exist)."""
+    if not out.is_dir():
+        return []
+    return sorted(p for pattern in RUN_OUTPUTS for p in out.glob(pattern))
+
+
+def fresh_folder_problem(out: Path, overwrite: bool) -> str | None:
+    """Why a fresh run cannot write into ``out`` (a message naming the fix), or None.
+    Creates ``out`` if missing and tries a file in it; deletes nothing."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out} is a file, not a folder: choose another --out"
+    earlier = earlier_outputs(out)
+    if earlier and not overwrite:
+        names = ", ".join(p.name for p in earlier[:5]) + (", ..." if len(earlier) > 5 else "")
+        return (
+            f"{out} holds the outputs of an earlier run ({names}); nothing was changed. "
+            "Continue that run with --resume, choose another --out, or pass --overwrite to "
+            "replace them"
+        )
+    for name in ("checkpoint", "fields", "particles"):
+        if (out / name).exists() and not (out / name).is_dir():
+            return f"{out / name} is a file where the run writes a folder: move it away"
+    for folder in (out, out / "checkpoint", out / "fields", out / "particles"):
+        if folder != out and not folder.exists():
+            continue
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".fem-dem-write-test-{os.getpid()}"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as e:
+            return f"cannot write in {folder} ({e.strerror}): choose another --out"
+    return None
+
+
+def outside_checkout(out: Path) -> str | None:
+    """Under ``tools/run``'s Debian 13 root only the checkout and /tmp are the host's: an
+    output folder elsewhere would be written inside the root, out of the user's sight.
+    The message saying so, or None (on the host itself, or in a shared folder)."""
+    if not environment.not_on_host(out, writable=True):
+        return None
+    shared = " and ".join(map(str, environment.host_folders(writable=True)))
+    return (
+        f"--out {out}: under tools/run only {shared} are shared with the host; a folder "
+        "elsewhere would be written inside the Debian 13 root, not where you look for it. "
+        "Give a folder inside the checkout (for example output/NAME)"
+    )
+
+
+def checkpoint_time(ck: Path) -> tuple[float | None, int | None]:
+    """The time and step of the checkpoint ``ck/latest`` names (None, None if unreadable)."""
+    try:
+        name = (ck / "latest").read_text().strip()
+        meta = json.loads((ck / name / "meta.json").read_text())
+        return float(meta["t"]), int(meta["steps"])
+    except (OSError, ValueError, KeyError):
+        return None, None

@@ -1,0 +1,661 @@
+"""One run of a case into an output folder (Run): set-up, the steps, outputs,
+checkpoints, running checks, the end."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import signal
+import sys
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fem_dem import case as cs
+from fem_dem.checks import ParticleOutsideFluid
+from fem_dem.dem.engine import StepTooLarge
+from fem_dem.run.build import (
+    boundary_conditions,
+    build_dem,
+    build_injectors,
+    build_mesh,
+    initial_particles,
+)
+from fem_dem.run.diagnostics import (
+    DEPOSIT_COLUMNS,
+    SectionProbe,
+    darcy_column_bound,
+    deposit_metrics,
+)
+from fem_dem.run.errors import (
+    END_TOL,
+    EXIT_CASE,
+    EXIT_ERROR,
+    EXIT_OK,
+    EXIT_SIGNAL,
+    EXIT_STOPPED,
+    SPEED_FACTOR,
+    CaseError,
+    Stop,
+)
+from fem_dem.run.folder import (
+    NothingToDo,
+    SetupInterrupted,
+    checkpoint_time,
+    earlier_outputs,
+    fresh_folder_problem,
+    interrupt_setup,
+    outside_checkout,
+    restore_newest_valid,
+)
+from fem_dem.run.outputs import (
+    atomic_write,
+    memory_mb,
+    plot_timeseries,
+    read_pvd,
+    series_summary,
+    snapshot,
+    versions,
+    write_fields_collection,
+    write_pvd,
+    write_vtp,
+)
+from fem_dem.run.report import fmt_eta, summary_lines
+from fem_dem.run.running_checks import RunningChecks
+from fem_dem.run.signals import (
+    FORWARDED,
+    STOP_SIGNALS,
+    SignalStops,
+    StopNow,
+    interrupt_setup_forwarded,
+    started_by_mpi_launcher,
+)
+
+
+# ----------------------------------------------------------------------- the run
+class Run(RunningChecks, SignalStops):
+    """One run of a case into an output folder.
+
+    Args:
+        case: a loaded, checked ``Case``.
+        out: the output folder.
+        resume: continue from its checkpoint (the same case, t_end may differ).
+        on_start: ``on_start(run, restored_time or None)`` once the simulation is set up.
+        on_step: ``on_step(run, step, output)`` after every step (``output``: this step
+            wrote the fields and particles).
+        argv: the command line, for the log and summary.
+        quiet: print only errors (the log file gets everything).
+        overwrite: a fresh run may replace an earlier run's outputs in ``out`` (removed
+            once the new run is set up); without it such a folder is refused.
+    """
+
+    def __init__(
+        self,
+        case,
+        out,
+        comm=MPI.COMM_WORLD,
+        resume=False,
+        on_start=None,
+        on_step=None,
+        argv=None,
+        quiet=False,
+        overwrite=False,
+    ):
+        self.case, self.out, self.comm = case, Path(out), comm
+        self.overwrite = overwrite
+        self._started = False  # the output folder has been taken over by this run
+        self._pending: list[str] = []  # log lines from before run.log is opened
+        self.resume, self.on_start, self.on_step = resume, on_start, on_step
+        self.argv = argv or []
+        self.quiet = quiet
+        self.rank0 = comm.rank == 0
+        self._signal = 0
+        self._logf = None
+        self.sim = None
+        self.status, self.message = "running", ""
+        self.rows = 0
+        self.last_row: dict = {}
+
+    # --------------------------------------------------------------- logging
+    def log(self, msg: str, err: bool = False) -> None:
+        if not self.rank0:
+            return
+        if not self.quiet or err:
+            print(msg, file=sys.stderr if err else sys.stdout, flush=True)
+        if self._logf is None:
+            self._pending.append(msg)
+            return
+        if self._pending:
+            self._logf.write("".join(m + "\n" for m in self._pending))
+            self._pending.clear()
+        self._logf.write(msg + "\n")
+        self._logf.flush()
+
+    def _showwarning(self, message, category, filename, lineno, file=None, line=None):
+        self.log(f"warning: {message}", err=True)
+
+    # --------------------------------------------------------------- set-up
+    def _check_folder(self) -> None:
+        """Decide, before anything is built or written, whether the run may use its output
+        folder: a resume needs a checkpoint of this case; a fresh run needs a folder that
+        holds no earlier run's outputs (unless ``overwrite``) and that can be written.
+        Nothing is deleted here. Raises CaseError (every rank) or NothingToDo."""
+        out = self.out
+        ck = out / "checkpoint"
+        if self.rank0:
+            error = outside_checkout(out)
+            if error is None and self.resume:
+                error = self._resume_problem(ck)
+            elif error is None:
+                error = fresh_folder_problem(out, self.overwrite)
+        else:
+            error = None
+        error = self.comm.bcast(error, root=0)
+        if isinstance(error, NothingToDo):
+            raise error
+        if error is not None:
+            raise CaseError(error)
+
+    def _resume_problem(self, ck: Path):
+        """What stops a resume from ``ck`` (a message), a NothingToDo when the checkpoint
+        is at or past t_end already, or None."""
+        if ck.exists() and not ck.is_dir():
+            return f"--resume: {ck} is not a folder; nothing to resume from"
+        if not (ck / "latest").exists() and not list(ck.glob("step_*")):
+            return f"--resume: no checkpoint in {ck}; run without --resume first"
+        stored = json.loads((ck / "case.json").read_text()) if (ck / "case.json").exists() else None
+        if stored is None:
+            return f"--resume: {ck} has no case.json: it was not written by fem-dem run"
+        now = cs.fingerprint_items(self.case)
+        if stored["fingerprint"] != cs.fingerprint(self.case):
+            was = stored["items"]
+            r = cs.toml_repr
+            diff = [
+                f"{k}: {r(was.get(k, '(none)'))} -> {r(now.get(k, '(none)'))}"
+                for k in sorted(set(was) | set(now))
+                if was.get(k) != now.get(k)
+            ]
+            return (
+                f"--resume: the checkpoint in {ck} belongs to another case; it differs in "
+                + "; ".join(diff)
+                + ". Resume with the case it was written by (only time.t_end, the running "
+                "checks and [output] may change), or start afresh without --resume"
+            )
+        t, step = checkpoint_time(ck)
+        t_end, dt = self.case.time.t_end, self.case.time.dt
+        if t is not None and t >= t_end - END_TOL * dt:
+            return NothingToDo(
+                f"nothing to do: the run in {self.out} is at t = {t:.6g} s (step {step}), "
+                f"at or past time.t_end = {t_end:g} s; its outputs are left as they are. To "
+                f"continue it, resume with a later end (--resume --set time.t_end=T, T > {t:.6g})"
+            )
+        return None
+
+    def _start_folder(self) -> None:
+        """Once the run is set up: the earlier run's outputs removed (only with
+        ``overwrite``), the checkpoint folder and the case's fingerprint written."""
+        out = self.out
+        ck = out / "checkpoint"
+        if self.rank0:
+            if self.overwrite:
+                for p in earlier_outputs(out):
+                    if p.is_dir():
+                        shutil.rmtree(p)
+                    else:
+                        p.unlink()
+            ck.mkdir(parents=True)
+            atomic_write(
+                ck / "case.json",
+                json.dumps(
+                    {
+                        "fingerprint": cs.fingerprint(self.case),
+                        "items": cs.fingerprint_items(self.case),
+                    },
+                    indent=1,
+                ),
+            )
+        self.comm.barrier()
+
+    def build(self):
+        from fem_dem.coupling import Simulation
+        from fem_dem.fluid import FluidSolver, VANSSolver
+
+        case = self.case
+        tm, names, filter_tag = build_mesh(case, self.comm)
+        # the VANS coupling needs the volume-averaged fluid
+        vans = case.coupling.unresolved_sink == "vans"
+        fluid = (VANSSolver if vans else FluidSolver)(
+            tm,
+            boundary_conditions(case, names),
+            cs.fluid_parameters(case),
+            filter_tag=filter_tag,
+            linear_solver=case.fluid.linear_solver,
+            **({"model": case.coupling.vans_model} if vans else {}),
+        )
+        self.n_sub = cs.substeps(case)
+        from fem_dem.checks import check_particles_in_fluid
+
+        try:  # what the case checker cannot see: overlaps, walls, holes of the mesh
+            state = initial_particles(case)
+            dem = build_dem(case, state, self.n_sub)
+            check_particles_in_fluid(fluid.mesh, state)
+        except ValueError as e:
+            raise CaseError(f"particles: {e}") from None
+        info = cs.mesh_info(case)
+        outlet_x = None
+        if any(b.type == "outlet" for b in case.boundary.values()):
+            if case.mesh.kind == "gmsh" or case.boundary["outlet"].type == "outlet":
+                outlet_x = float(info.hi[0])
+        self.outlet_x = outlet_x
+        kw = {}
+        injectors = build_injectors(case)
+        if injectors:
+            kw["injectors"] = injectors
+        self.sim = Simulation(
+            fluid,
+            dem,
+            case.time.dt,
+            n_sub=self.n_sub,
+            coupling=cs.coupling_parameters(case),
+            outlet_x=outlet_x,
+            **kw,
+        )
+        self.injectors = injectors
+        self.info = info
+        lo, hi = info.lo, info.hi
+        self.probes = {
+            "dp_inlet_outlet": (
+                SectionProbe(fluid, lo[0] + 1e-9 * (hi[0] - lo[0]), lo, hi),
+                SectionProbe(fluid, hi[0] - 1e-9 * (hi[0] - lo[0]), lo, hi),
+            )
+        }
+        f = case.filter
+        if f.enabled:
+            self.probes = {
+                "dp_filter": (
+                    SectionProbe(fluid, f.x - f.probe_distance, lo, hi),
+                    SectionProbe(fluid, f.x + f.thickness + cs.behind(f), lo, hi),
+                ),
+                **self.probes,
+            }
+        scale, _ = cs.velocity_scale(case)
+        self.speed_limit = case.time.speed_limit or SPEED_FACTOR * scale
+        self._capped = 0  # consecutive steps at the contact solver's cap
+        self.scale = scale
+        return self.sim
+
+    # --------------------------------------------------------------- outputs
+    def columns(self) -> list:
+        cols = ["t", "step", *self.probes, "particles", "injected", "removed"]
+        if self.case.filter.enabled:
+            cols += DEPOSIT_COLUMNS if self.case.dim == 2 else DEPOSIT_COLUMNS[:3]
+        cols += [
+            "kinetic_energy",
+            "max_particle_speed",
+            "max_fluid_speed",
+            "contact_iterations",
+            "fluid_assembly_s",
+            "fluid_solve_s",
+            "step_wall_s",
+        ]
+        return cols
+
+    def row(self, wall: float, output: bool = True) -> dict:
+        """One time-series row; the deposit's porosity (a raster computation) only on
+        ``output`` steps."""
+        sim, s = self.sim, self.sim.dem.state
+        p = sim.fluid.p
+        r = {"t": sim.t, "step": sim.fluid.n_steps}
+        for name, (a, b) in self.probes.items():
+            r[name] = a.mean(p) - b.mean(p)
+        r["particles"] = s.n
+        r["injected"] = sum(i.placed for i in self.injectors)
+        r["removed"] = sim.removed
+        if self.case.filter.enabled:
+            dm = deposit_metrics(self.case, sim.dem, porosity=output)
+            r.update({k: dm[k] for k in self.series.columns if k in dm})
+        r["kinetic_energy"] = s.kinetic_energy()
+        r["max_particle_speed"] = float(np.linalg.norm(s.v, axis=1).max(initial=0.0))
+        u = sim.fluid.velocity_values()
+        local = float(np.sqrt((u**2).sum(axis=1)).max(initial=0.0))
+        r["max_fluid_speed"] = self.comm.allreduce(
+            local if np.isfinite(local) else np.inf, op=MPI.MAX
+        )
+        r["contact_iterations"] = (
+            sim.dem.last_nonsmooth[0] if self.case.contacts.model == "nonsmooth" else ""
+        )
+        si = sim.last_fluid_step  # the fluid's assembly and solve times
+        r["fluid_assembly_s"] = si.t_assemble if si else ""
+        r["fluid_solve_s"] = si.t_solve if si else ""
+        r["step_wall_s"] = wall
+        return r
+
+    def write_output(self, step: int, final: bool = False) -> None:
+        from fem_dem.io import FieldWriter
+
+        o, out, sim = self.case.output, self.out, self.sim
+        t = sim.t
+        if o.fields:
+            rel = f"fields/fields_{step:08d}.xdmf"
+            with FieldWriter(sim.fluid, out / rel) as fw:
+                fw.write(t)
+            if self.rank0:
+                self.field_files = [f for f in self.field_files if f != rel] + [rel]
+                self._grids.pop(rel, None)  # written again (a resumed step): parse it anew
+                write_fields_collection(out, self.field_files, self._grids)
+        if self.rank0 and o.particles:
+            rel = f"particles/particles_{step:08d}.vtp"
+            (out / "particles").mkdir(exist_ok=True)
+            write_vtp(out / rel, sim.dem.state)
+            self.pvd = [e for e in self.pvd if e[1] != rel] + [(t, rel)]
+            write_pvd(out / "particles.pvd", self.pvd)
+        if o.snapshots and (final or step % (o.every * o.snapshot_every) == 0):
+            ok = 1
+            try:
+                snapshot(sim, out / f"snapshot_{step:08d}.png", self.comm)
+            except Exception as e:  # no display, no pyvista: the run goes on
+                self.log(f"warning: no snapshot ({e})", err=True)
+                ok = 0
+            if not self.comm.allreduce(ok, op=MPI.MIN):
+                o.snapshots = False
+        self.comm.barrier()
+
+    def _cut_outputs(self, t: float) -> None:
+        """After a restore at time t: drop what the interrupted run wrote after t."""
+        out, tol = self.out, 1e-9 * self.case.time.dt
+        if self.rank0:
+            ts = out / "timeseries.csv"
+            if ts.exists():
+                lines = ts.read_text().splitlines(keepends=True)
+                keep = []
+                for ln in lines[1:]:
+                    try:
+                        if float(ln.split(",")[0]) <= t + tol and ln.endswith("\n"):
+                            keep.append(ln)
+                    except ValueError:
+                        break  # a torn last line
+                atomic_write(ts, (lines[0] if lines else "") + "".join(keep))
+            self.pvd = [(tt, f) for tt, f in read_pvd(out / "particles.pvd") if tt <= t + tol]
+            write_pvd(out / "particles.pvd", self.pvd)
+            for f in (out / "particles").glob("*.vtp"):
+                if f"particles/{f.name}" not in [e[1] for e in self.pvd]:
+                    f.unlink()
+            steps = round(t / self.case.time.dt)
+            self.field_files = []
+            for f in sorted((out / "fields").glob("fields_*.xdmf")):
+                if int(f.stem.split("_")[1]) <= steps:
+                    self.field_files.append(f"fields/{f.name}")
+                else:
+                    f.unlink()
+                    f.with_suffix(".h5").unlink(missing_ok=True)
+            write_fields_collection(out, self.field_files, self._grids)
+            for f in out.glob("snapshot_*.png"):
+                if int(f.stem.split("_")[1]) > steps:
+                    f.unlink()
+        self.comm.barrier()
+
+    # --------------------------------------------------------------- the loop
+    def execute(self) -> int:
+        """Set up, run to t_end, write everything. Returns the exit code.
+
+        Nothing in the output folder changes before the run is set up (mesh, fluid,
+        particles built): a refused case, an error or a signal during set-up leaves an
+        earlier run's outputs as they were."""
+        t_wall0 = time.perf_counter()
+        old_handlers = {}
+        old_show = warnings.showwarning
+        code = EXIT_ERROR
+        for sig in STOP_SIGNALS:  # during set-up: stop at once
+            setup = interrupt_setup_forwarded if sig in FORWARDED else interrupt_setup
+            old_handlers[sig] = signal.signal(sig, setup)
+        try:
+            self._check_folder()
+            if self.resume and self.rank0:
+                self._logf = open(self.out / "run.log", "a")
+            warnings.showwarning = self._showwarning
+            self.log(f"fem-dem run {' '.join(self.argv)}".rstrip())
+            self.log(f"case {self.case.path} -> {self.out} ({self.comm.size} rank(s))")
+            self.build()
+            if not self.resume:
+                self._start_folder()
+                if self.rank0:
+                    self._logf = open(self.out / "run.log", "a")
+            self._started = True
+            self.memory_setup = memory_mb()[0]
+            if self.rank0:
+                atomic_write(
+                    self.out / "case.toml",
+                    f"# the case as run: {self.case.path}"
+                    + (f" with {' '.join(self.argv)}" if self.argv else "")
+                    + "\n"
+                    + cs.case_to_toml(self.case),
+                )
+            self.field_files, self.pvd = [], []
+            self._grids: dict = {}  # the parsed grids of fields.xdmf
+            restored = None
+            if self.resume:
+                restored = restore_newest_valid(self.sim, self.out / "checkpoint", self.log)
+                self._cut_outputs(restored)
+                self.log(f"resumed at t = {restored:.3f} s (step {self.sim.fluid.n_steps})")
+            self._running = self._stopping_now = False  # _on_signal's state
+            self._under_launcher = started_by_mpi_launcher()
+            if self._logf is not None and getattr(self, "_pending", None):
+                # run.log up to date before _on_signal appends to it with os.write
+                self._logf.write("".join(m + "\n" for m in self._pending))
+                self._logf.flush()
+                self._pending.clear()
+            self._exit_comm = self.comm.Dup() if self.comm.size > 1 else None  # _stop_now's
+            for sig in STOP_SIGNALS:
+                signal.signal(sig, self._on_signal)
+            code = self._loop(restored, t_wall0)
+        except NothingToDo as e:
+            self.log(f"fem-dem run: {e}")
+            self.status, self.message = "nothing to do", str(e)
+            return EXIT_OK
+        except CaseError as e:
+            self.log(f"fem-dem run: {e}", err=True)
+            self.status, self.message = "refused", str(e)
+            return EXIT_CASE
+        except SetupInterrupted as e:
+            name = signal.Signals(e.signum).name
+            kept = (
+                "the outputs written so far are kept"
+                if self._started
+                else "nothing was written and the output folder is as it was"
+            )
+            self.status, self.message = f"interrupted ({name})", f"{name} during set-up: {kept}"
+            self.log(f"fem-dem run: {self.message}", err=True)
+            return EXIT_SIGNAL.get(e.signum, EXIT_ERROR)
+        except Exception as e:  # unexpected: one line on stderr, the traceback in run.log
+            self.status, self.message = "error", f"{type(e).__name__}: {e}"
+            where = f"traceback in {self.out / 'run.log'}" if self._logf else "traceback below"
+            self.log(f"fem-dem run: error: {type(e).__name__}: {e} ({where})", err=True)
+            if self._logf is not None:
+                self._logf.write(traceback.format_exc())
+            elif self.rank0:
+                traceback.print_exc()
+            code = EXIT_ERROR
+            if self.sim is not None and self._started:
+                self._finish(code, t_wall0, checkpoint=False)
+        finally:
+            for sig, h in old_handlers.items():
+                signal.signal(sig, h)
+            warnings.showwarning = old_show
+            if self._logf is not None:
+                self._logf.close()
+                self._logf = None
+        return code
+
+    def _loop(self, restored, t_wall0) -> int:
+        """The steps (``_steps``); after a second signal, the stop at once (``_stop_now``)."""
+        self._running = True
+        self._start = (self.sim.t, self.sim.fluid.n_steps)  # _stop_now's, before a step
+        try:
+            return self._steps(restored, t_wall0)
+        except StopNow as e:
+            return self._stop_now(e, t_wall0)
+        finally:
+            self._running = False
+
+    def _steps(self, restored, t_wall0) -> int:
+        from fem_dem.io import TimeSeries
+
+        case, sim, comm = self.case, self.sim, self.comm
+        o = case.output
+        t_end, dt = case.time.t_end, case.time.dt
+        series = TimeSeries(
+            self.out / "timeseries.csv", self.columns(), comm, append=restored is not None
+        )
+        self.series = series
+        if self.on_start is not None:
+            self.on_start(self, restored)
+        if restored is None:
+            self.write_output(0)
+        step = sim.fluid.n_steps
+        first_step = step
+        t_loop0 = time.perf_counter()
+        last_progress = t_loop0
+        code, ckpt = EXIT_OK, True
+        self.status = "finished"
+        try:
+            while sim.t < t_end - 1e-6 * dt:
+                t0 = time.perf_counter()
+                nan, left, too_far = 0, None, None
+                try:
+                    sim.step()
+                except FloatingPointError as e:
+                    nan, self.message = 1, str(e)
+                except ParticleOutsideFluid as e:  # the step is complete: report it below
+                    left = e
+                except StepTooLarge as e:  # every rank's DEM refuses alike; half a step
+                    too_far = e
+                step += 1
+                # the end: t reaches t_end up to the round-off of adding dt step by step
+                done = sim.t >= t_end - 1e-6 * dt
+                output = step % o.every == 0 or done
+                row = self.row(time.perf_counter() - t0, output=output)
+                series.write(**row)
+                self.last_row = row
+                if comm.allreduce(nan, op=MPI.MAX):
+                    raise Stop(
+                        (self.message or f"a non-finite value at t = {sim.t:.6g} s")
+                        + "; reduce time.dt or check the boundary conditions",
+                        finite=False,
+                    )
+                if too_far is not None:
+                    raise Stop(str(too_far), finite=False)
+                self.check_state()  # names the boundary the particle left through
+                if left is not None:
+                    raise Stop(str(left))
+                if output:
+                    self.write_output(step, final=done)
+                if o.checkpoint_every and step % o.checkpoint_every == 0 and not done:
+                    sim.checkpoint(self.out / "checkpoint")
+                if self.on_step is not None:
+                    self.on_step(self, step, output)
+                now = time.perf_counter()
+                if now - last_progress >= o.progress_every or output or done:
+                    last_progress = now
+                    rate = (now - t_loop0) / max(step - first_step, 1)
+                    eta = rate * max(0, math.ceil((t_end - sim.t) / dt - 1e-9))
+                    self.log(self._progress(row, eta))
+                sig = comm.allreduce(self._signal, op=MPI.MAX)
+                if sig and not done:
+                    name = signal.Signals(sig).name
+                    self.status = f"interrupted ({name})"
+                    self.message = (
+                        f"{name} at t = {sim.t:.6g} s (step {step}): checkpoint "
+                        "written; continue with --resume"
+                    )
+                    code = EXIT_SIGNAL.get(sig, EXIT_ERROR)
+                    self.write_output(step)
+                    break
+        except Stop as e:
+            self.status, self.message = "stopped", str(e)
+            code, ckpt = EXIT_STOPPED, e.finite
+            self.log(f"fem-dem run: stopped: {e}", err=True)
+            try:
+                if ckpt:
+                    self.write_output(step)
+            except Exception as e2:  # keep what is there
+                self.log(f"warning: no output of the stopped state ({e2})", err=True)
+        self._finish(code, t_wall0, checkpoint=ckpt)
+        if code == EXIT_OK:
+            self.log(f"finished: t = {sim.t:.6g} s, {step} steps; outputs in {self.out}")
+        elif code != EXIT_STOPPED:
+            self.log(f"fem-dem run: {self.message}", err=True)
+        return code
+
+    def _progress(self, row, eta) -> str:
+        t_end = self.case.time.t_end
+        dps = [f"{k[3:]} {row[k]:.4g} Pa" for k in self.probes]
+        return (
+            f"t = {row['t']:.4f} / {t_end:g} s ({row['t'] / t_end:4.0%}), step {row['step']}, "
+            f"{row['particles']} particles, dp {', '.join(dps)}, max speed "
+            f"{row['max_particle_speed']:.3g} m/s, ETA {fmt_eta(eta)}"
+        )
+
+    def _finish(self, code: int, t_wall0: float, checkpoint: bool = True) -> None:
+        sim = self.sim
+        if checkpoint:
+            sim.checkpoint(self.out / "checkpoint")
+        if getattr(self, "series", None) is not None:
+            self.series.close()
+        now, peak = memory_mb()
+        memory = {  # the largest rank's, MB
+            "after_setup": self.comm.allreduce(getattr(self, "memory_setup", 0.0), op=MPI.MAX),
+            "end": self.comm.allreduce(now, op=MPI.MAX),
+            "peak": self.comm.allreduce(peak, op=MPI.MAX),
+        }
+        bound = {}
+        if checkpoint and self.case.filter.enabled:  # not after a failure: the state may
+            bound = darcy_column_bound(sim.fluid, self.case)  # be broken; collective
+        if self.rank0:
+            if self.case.output.plots and (self.out / "timeseries.csv").exists():
+                try:
+                    plot_timeseries(self.out / "timeseries.csv", self.out / "timeseries.png")
+                except Exception as e:  # a plot is a bonus
+                    self.log(f"warning: no plot ({e})", err=True)
+            final = {k: v for k, v in self.last_row.items() if v != ""}
+            diag = {}
+            if (self.out / "timeseries.csv").exists():
+                try:
+                    diag = series_summary(self.out / "timeseries.csv", self.case)
+                except Exception as e:  # the summary is written whatever happens
+                    self.log(f"warning: no diagnostics in the summary ({e})", err=True)
+            if bound:
+                diag["dp_darcy_bound_clean"] = bound["dp_bound_clean"]
+                diag["dp_deposit_darcy_bound"] = bound["dp_deposit_bound"]
+            summary = {
+                "status": self.status,
+                "exit_code": code,
+                "message": self.message,
+                "case_file": str(self.case.path),
+                "command": self.argv,
+                "fingerprint": cs.fingerprint(self.case),
+                "t": sim.t,
+                "steps": sim.fluid.n_steps,
+                "dem_steps": sim.dem.timings.steps,
+                "contact_retries": sim.dem.timings.contact_retries,
+                "substeps": self.n_sub,
+                "ranks": self.comm.size,
+                "wall_time_s": time.perf_counter() - t_wall0,
+                "dofs": sim.fluid.num_dofs,
+                "memory_mb": memory,
+                "final": final,
+                "diagnostics": diag,
+                "versions": versions(),
+                "case": self.case.to_dict(),
+            }
+            atomic_write(self.out / "summary.json", json.dumps(summary, indent=1, default=str))
+            try:  # a report, not a result: never let it fail the run
+                for line in summary_lines(summary, self.out):
+                    self.log(line)
+            except Exception as e:
+                self.log(f"warning: no summary report ({e})", err=True)
+        self.comm.barrier()
