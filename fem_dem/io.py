@@ -41,7 +41,7 @@ class FieldWriter:
         Qo = fem.functionspace(msh, basix.ufl.element("Lagrange", cell, deg))
         self.u_out = fem.Function(Vo, name="u")
         self.p_out = fem.Function(Qo, name="p")
-        vans = getattr(solver, "alpha", None) is not None
+        vans = solver.alpha is not None
         self.alpha_out = fem.Function(Qo, name="void_fraction") if vans else None
         self.file = XDMFFile(solver.comm, str(self.path), "a" if append else "w")
         if not append:

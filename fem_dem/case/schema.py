@@ -17,6 +17,7 @@ from fem_dem.cases.filter_geometry import (
     FilterGeometry,
 )
 from fem_dem.constants import G
+from fem_dem.coupling import sinks
 from fem_dem.coupling.parameters import KERNELS, SINKS, CouplingParameters, InjectionParameters
 from fem_dem.dem.engine import DEM, LAWS_2D
 from fem_dem.dem.state import Material
@@ -319,8 +320,7 @@ class CouplingSection:
     )
     unresolved_sink: str = K(
         _CP.unresolved_sink,
-        "drag (point forces), penalty, averaged (dense regions: spread over a ball), or "
-        "vans (the volume-averaged fluid and coupling)",
+        "the unresolved particles' method: " + sinks.describe(),
         choices=SINKS,
     )
     void_fraction_kernel: str = K(

@@ -26,6 +26,7 @@ import numpy as np
 from fem_dem.constants import WATER_DENSITY, WATER_VISCOSITY, G
 from fem_dem.coupling.drag import check_law, drag_coefficient, drag_law_ode, terminal_velocity
 from fem_dem.coupling.parameters import CouplingParameters
+from fem_dem.coupling.sinks import REGISTRY
 from fem_dem.dem.state import particle_volume
 
 __all__ = ["SettlingResult", "drag_law_ode", "run_settling", "terminal_velocity"]
@@ -142,7 +143,7 @@ def run_settling(
         tm = box(comm, (0, 0, 0), (L, L, L), (n_cells,) * 3)
     walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
     # the VANS coupling (unresolved_sink = "vans") needs the VANS liquid
-    solver = VANSSolver if coupling.unresolved_sink == "vans" else FluidSolver
+    solver = VANSSolver if REGISTRY[coupling.unresolved_sink].volume_averaged else FluidSolver
     fluid = solver(tm, walls, FluidParameters(rho=rho_f, mu=mu))
     state = ParticleState(
         x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim

@@ -12,9 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fem_dem.coupling.sinks import REGISTRY
+
 __all__ = ["KERNELS", "SINKS", "CouplingParameters", "InjectionParameters"]
 
-SINKS = ("drag", "penalty", "averaged", "vans")
+SINKS = tuple(REGISTRY)  # the unresolved-particle methods (fem_dem.coupling.sinks)
 KERNELS = ("ball", "centre", "overlap")
 
 
@@ -105,9 +107,9 @@ class CouplingParameters:
                 f"CouplingParameters.resolved_ratio must be a positive number (d/h), "
                 f"got {self.resolved_ratio!r}"
             )
-        if self.unresolved_sink not in SINKS:
+        if self.unresolved_sink not in REGISTRY:
             raise ValueError(
-                f"CouplingParameters.unresolved_sink must be one of {SINKS}, "
+                f"CouplingParameters.unresolved_sink must be one of {tuple(REGISTRY)}, "
                 f"got {self.unresolved_sink!r}"
             )
         if not (np.isfinite(self.smoothing_length) and self.smoothing_length >= 0):

@@ -85,7 +85,7 @@ class SchurApproximation:
         Q = solver.Q
         p, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
         msh = Q.mesh
-        bdf = getattr(solver, "bdf", None)
+        bdf = solver.bdf
         # viscosity seen by the pressure: mu + the grad-div coefficient tau_C
         nu_eff = solver.mu
         if pcd and bdf is not None:

@@ -155,7 +155,7 @@ class ProjectionStep:
         self.bm = fpetsc.create_vector(self.L_m[0])
         self._k_state = None
         self.iterations = {"u": 0, "p": 0, "m": 0}
-        self.restart(getattr(s, "_kept_restored", None))
+        self.restart(s.restored_preconditioner)
 
     # ----------------------------------------------------------------- set-up
     def _scalar_bcs(self):

@@ -68,6 +68,13 @@ class FluidSolver:
         degree: velocity degree k (pressure k - 1); 2 is Taylor-Hood P2/P1.
     """
 
+    # what only the volume-averaged fluid (VANSSolver) has: its P1 void fraction and its
+    # model ("A" or "B"); None here, the Brinkman fluid
+    alpha = None
+    model = None
+    pressure_fraction = None  # the averaged sink's P1 pressure fraction (enable_exchange)
+    bdf = None  # the transient step's BDF coefficients, once it has stepped
+
     def __init__(
         self,
         tmesh,
@@ -576,6 +583,12 @@ class FluidSolver:
             s = self.source
             f = f + (s(ufl.SpatialCoordinate(msh), self.t_const) if callable(s) else s)
         return f
+
+    @property
+    def restored_preconditioner(self) -> dict | None:
+        """What the kept velocity preconditioner was built from, as a checkpoint restored
+        it (``load_state_dict``), for the pressure-correction step to rebuild; None."""
+        return self._kept_restored
 
     @property
     def pressure_correction(self):

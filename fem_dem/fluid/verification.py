@@ -50,8 +50,8 @@ class MMSCase:
         """Body force f(x, t) (callable for FluidSolver's ``source``) making (u, p) exact.
         For a VANSSolver the volume-averaged momentum equation (its model, A or B) with
         the solver's own (discrete, P1) void fraction."""
-        a = getattr(solver, "alpha", 1.0)
-        s = a if getattr(solver, "model", "A") == "A" else 1.0  # model B: stress, grad p
+        a = 1.0 if solver.alpha is None else solver.alpha
+        s = a if solver.model != "B" else 1.0  # model B: stress, grad p
 
         def f(x, t):
             u, p = self.u_ufl(x, t), self.p_ufl(x, t)

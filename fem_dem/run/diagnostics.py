@@ -204,14 +204,14 @@ def _strip_resistances(fluid, case: cs.Case, columns: int):
     # this state: the steady flow solves the linear problem with it)
     sig_p = np.clip(cellwise(fluid.chi), 0.0, 1.0) ** p.eta * p.mu / p.K
     sig_x = cellwise(fluid.exchange_resistance)
-    alpha = getattr(fluid, "alpha", None)
+    alpha = fluid.alpha
     if alpha is not None:
         # VANS: on the interstitial velocity u = q / alpha and against alpha grad p
         # (model A; grad p in model B), so on the flux q divided by alpha^2 (alpha); the
         # filter's law holds on q already (VANSSolver)
         w = _cell_means(fluid, 1.0 / alpha**2 if fluid.model == "A" else 1.0 / alpha, n)
         sig_p, sig_x = sig_p * w, sig_x * w
-    elif fluid.exchange is not None and getattr(fluid, "pressure_fraction", None) is not None:
+    elif fluid.exchange is not None and fluid.pressure_fraction is not None:
         # the averaged sink's (1 - phi) grad p: the drag on the flux over 1 - phi
         sig_x = sig_x * _cell_means(fluid, 1.0 / (1.0 - fluid.pressure_fraction), n)
     sig = sig_f + sig_p + sig_x

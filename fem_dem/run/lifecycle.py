@@ -18,6 +18,7 @@ from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.checks import ParticleOutsideFluid
+from fem_dem.coupling.sinks import REGISTRY
 from fem_dem.dem.engine import StepTooLarge
 from fem_dem.run.build import (
     boundary_conditions,
@@ -228,7 +229,7 @@ class Run(RunningChecks, SignalStops):
         case = self.case
         tm, names, filter_tag = build_mesh(case, self.comm)
         # the VANS coupling needs the volume-averaged fluid
-        vans = case.coupling.unresolved_sink == "vans"
+        vans = REGISTRY[case.coupling.unresolved_sink].volume_averaged
         fluid = (VANSSolver if vans else FluidSolver)(
             tm,
             boundary_conditions(case, names),

@@ -74,3 +74,18 @@ def test_settling_parallel_equals_serial(dim):
     ser = run_settling(comm=MPI.COMM_SELF, **kw)
     np.testing.assert_allclose(par.v, ser.v, rtol=1e-8)
     assert par.fluid_speed == pytest.approx(ser.fluid_speed, rel=1e-8)
+
+
+@pytest.mark.parametrize("n_cells", [4, 16])
+def test_one_way_coupling_settles_at_the_drag_law_speed_at_any_d_over_h(n_cells):
+    """The one-way method (``sinks/one_way.py``, registered by one line) puts nothing
+    into the fluid: the liquid stays at rest to the last bit, so the particle's drag
+    sees the undisturbed slip at any d/h and it settles at the drag law's terminal
+    velocity (the explicit step's fixed point is exact), where the point forces' own
+    disturbance makes it settle faster (+12 % at d/h 0.028 in 2D)."""
+    one_way = CouplingParameters(unresolved_sink="one_way")
+    r = run_settling(dim=2, n_cells=n_cells, n_tau=16, coupling=one_way)
+    assert r.fluid_speed == 0.0
+    assert abs(r.error) < 1e-6, (r.d_over_h, r.error)
+    two_way = run_settling(dim=2, n_cells=n_cells, n_tau=16)
+    assert two_way.fluid_speed > 0 and two_way.error > 10 * abs(r.error)
