@@ -3,10 +3,9 @@ integrators and the non-smooth contact solver. Never imports dolfinx."""
 
 from __future__ import annotations
 
-import importlib
+from fem_dem import lazy
 
-# name -> module: imported on first use, so that a light part (the parameters) does
-# not pull in dolfinx, PETSc or numba (``fem-dem check`` needs none of them)
+# name -> module, imported on first use (fem_dem.lazy)
 _WHERE = {
     "DEM": "fem_dem.dem.engine",
     "Material": "fem_dem.dem.state",
@@ -26,13 +25,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_WHERE[name]), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy.exports(globals(), _WHERE)

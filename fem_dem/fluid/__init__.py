@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import importlib
+from fem_dem import lazy
 
-# name -> module: imported on first use, so that a light part (the parameters) does
-# not pull in dolfinx, PETSc or numba (``fem-dem check`` needs none of them)
+# name -> module, imported on first use (fem_dem.lazy)
 _WHERE = {
     "FluidParameters": "fem_dem.fluid.parameters",
     "FluidSolver": "fem_dem.fluid.solver",
@@ -29,13 +28,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_WHERE[name]), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy.exports(globals(), _WHERE)

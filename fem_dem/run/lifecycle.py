@@ -601,6 +601,31 @@ class Run(RunningChecks, SignalStops):
             f"{row['max_particle_speed']:.3g} m/s, ETA {fmt_eta(eta)}"
         )
 
+    def summary(self, code, t_wall0, t, steps, final, diag, memory=None) -> dict:
+        """What summary.json holds: how the run ended, at which time and step, its costs,
+        the last row (``final``), the time series' diagnostics, versions, the case."""
+        sim = self.sim
+        out = {
+            "status": self.status,
+            "exit_code": code,
+            "message": self.message,
+            "case_file": str(self.case.path),
+            "command": self.argv,
+            "fingerprint": cs.fingerprint(self.case),
+            "t": t,
+            "steps": steps,
+            "dem_steps": sim.dem.timings.steps,
+            "contact_retries": sim.dem.timings.contact_retries,
+            "substeps": self.n_sub,
+            "ranks": self.comm.size,
+            "wall_time_s": time.perf_counter() - t_wall0,
+            "dofs": sim.fluid.num_dofs,
+        }
+        if memory is not None:
+            out["memory_mb"] = memory
+        out.update(final=final, diagnostics=diag, versions=versions(), case=self.case.to_dict())
+        return out
+
     def _finish(self, code: int, t_wall0: float, checkpoint: bool = True) -> None:
         sim = self.sim
         if checkpoint:
@@ -632,27 +657,7 @@ class Run(RunningChecks, SignalStops):
             if bound:
                 diag["dp_darcy_bound_clean"] = bound["dp_bound_clean"]
                 diag["dp_deposit_darcy_bound"] = bound["dp_deposit_bound"]
-            summary = {
-                "status": self.status,
-                "exit_code": code,
-                "message": self.message,
-                "case_file": str(self.case.path),
-                "command": self.argv,
-                "fingerprint": cs.fingerprint(self.case),
-                "t": sim.t,
-                "steps": sim.fluid.n_steps,
-                "dem_steps": sim.dem.timings.steps,
-                "contact_retries": sim.dem.timings.contact_retries,
-                "substeps": self.n_sub,
-                "ranks": self.comm.size,
-                "wall_time_s": time.perf_counter() - t_wall0,
-                "dofs": sim.fluid.num_dofs,
-                "memory_mb": memory,
-                "final": final,
-                "diagnostics": diag,
-                "versions": versions(),
-                "case": self.case.to_dict(),
-            }
+            summary = self.summary(code, t_wall0, sim.t, sim.fluid.n_steps, final, diag, memory)
             atomic_write(self.out / "summary.json", json.dumps(summary, indent=1, default=str))
             try:  # a report, not a result: never let it fail the run
                 for line in summary_lines(summary, self.out):

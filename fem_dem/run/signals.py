@@ -10,7 +10,6 @@ import signal
 import time
 from pathlib import Path
 
-from fem_dem import case as cs
 from fem_dem.run.errors import (
     EXIT_ERROR,
     EXIT_SIGNAL,
@@ -21,7 +20,6 @@ from fem_dem.run.folder import (
 from fem_dem.run.outputs import (
     atomic_write,
     series_summary,
-    versions,
 )
 
 # ----------------------------------------------------------------------- signals
@@ -184,7 +182,7 @@ class SignalStops:
     def _stop_record(self, code: int, t_wall0: float) -> None:
         """``_stop_now``'s summary.json (no collective, no plot), the time series closed
         and an unfinished checkpoint write removed."""
-        sim, row = self.sim, self.last_row
+        row = self.last_row
         if getattr(self, "series", None) is not None:
             self.series.close()
         drop_unfinished_checkpoints(self.out / "checkpoint")
@@ -193,26 +191,10 @@ class SignalStops:
             diag = series_summary(self.out / "timeseries.csv", self.case)
         except Exception:  # the summary is written whatever happens
             pass
-        summary = {
-            "status": self.status,
-            "exit_code": code,
-            "message": self.message,
-            "case_file": str(self.case.path),
-            "command": self.argv,
-            "fingerprint": cs.fingerprint(self.case),
-            "t": row.get("t", self._start[0]),  # the last step done
-            "steps": row.get("step", self._start[1]),
-            "dem_steps": sim.dem.timings.steps,
-            "contact_retries": sim.dem.timings.contact_retries,
-            "substeps": self.n_sub,
-            "ranks": self.comm.size,
-            "wall_time_s": time.perf_counter() - t_wall0,
-            "dofs": sim.fluid.num_dofs,
-            "final": {k: v for k, v in row.items() if v != ""},
-            "diagnostics": diag,
-            "versions": versions(),
-            "case": self.case.to_dict(),
-        }
+        # the last step done
+        t, steps = row.get("t", self._start[0]), row.get("step", self._start[1])
+        final = {k: v for k, v in row.items() if v != ""}
+        summary = self.summary(code, t_wall0, t, steps, final, diag)
         atomic_write(self.out / "summary.json", json.dumps(summary, indent=1, default=str))
 
     def _stop_recorded(self) -> bool:

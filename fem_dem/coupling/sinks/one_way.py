@@ -7,25 +7,14 @@ hold, by design."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from fem_dem.coupling.sinks.base import UnresolvedSink
+from fem_dem.coupling.sinks.penalty import Penalty
 
 __all__ = ["OneWay"]
 
 
-class OneWay(UnresolvedSink):
+class OneWay(Penalty):
+    """The penalty method's forces on the particles (the drag law at ``u(x_i)``, the
+    pressure-gradient force), without their penalty in the fluid."""
+
     name = "one_way"
-
-    def prepare(self, state, idx, alpha, new=None, overlaps=None):
-        return None, None  # nothing enters the fluid
-
-    def forces(self, state, sink, u, gradp, F, Fx) -> None:
-        unres = ~sink.resolved & ~np.isnan(u[:, 0])  # inside the mesh
-        self.point_pressure_force(state, unres, gradp, F)
-        if unres.any():
-            s, g = self.solver, self.gdim
-            rho_f, mu = float(s.rho.value), float(s.mu.value)
-            slip = u[unres] - state.v[unres, :g]
-            a = sink.void_fraction[unres] if self.law.dense else None
-            Fx[unres, :g] = self.law.force(slip, state.r[unres], rho_f, mu, g, a)
+    penalizes_unresolved = False
