@@ -818,3 +818,15 @@ def test_sigint_at_an_arbitrary_step_and_resume_equal_the_uninterrupted_run(tmp_
     assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
     assert physics(rows(out)) == physics(rows(ref))  # every row, to the last digit
     np.testing.assert_array_equal(final_particles(out), final_particles(ref))
+
+
+def test_a_checkpoint_folder_without_latest_resumes_from_its_newest(reference, case_file, tmp_path):
+    """``latest`` is written last; a folder that lost it (a crash between a checkpoint's
+    files and its pointer, a copy without it) resumes from its newest checkpoint that
+    loads, and ``latest`` names it again."""
+    out = tmp_path / "no_latest"
+    assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.04"]) == 0
+    (out / "checkpoint" / "latest").unlink()
+    assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
+    assert "resumed at t = 0.040 s (step 20)" in (out / "run.log").read_text()
+    assert physics(rows(out)) == physics(rows(reference))

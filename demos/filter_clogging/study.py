@@ -151,7 +151,7 @@ def darcy_bound_of(out: Path) -> float | None:
         return None
     run = Run(case, out, quiet=True)
     sim = run.build()
-    t = restore_newest_valid(sim, out / "checkpoint", print)
+    t = restore_newest_valid(sim, out / "checkpoint")
     if abs(t - d["t"]) > 1e-6:
         return None  # the checkpoint is not the run's end
     sim.forces.prepare(sim.dem.state, None)  # the particles' penalty, as a step makes it

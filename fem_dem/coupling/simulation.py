@@ -222,29 +222,40 @@ class Simulation:
         """Continue from the newest checkpoint in ``directory`` (written by a run set up
         the same way, on any number of ranks; one of the older per-rank format on the
         same number). If the one ``latest`` names does not load (damaged, truncated), the
-        newest older one that does is used, with a warning. Returns its time.
-        Collective."""
+        newest older one that does is used, with a warning, and ``latest`` then names it.
+        Returns its time. Collective."""
         root = Path(directory)
-        latest = root / "latest"
-        if not latest.exists():
-            raise FileNotFoundError(f"no checkpoint in {root} (no 'latest' file)")
-        name = latest.read_text().strip()
-        older = sorted((s for s in root.glob("step_*") if s.name < name), reverse=True)
         comm = self.fluid.comm
-        for sub in [root / name, *older]:
+        steps = sorted(root.glob("step_*"), reverse=True)
+        latest = root / "latest"
+        name = latest.read_text().strip() if latest.exists() else None
+        if name is None and not steps:
+            raise FileNotFoundError(f"no checkpoint in {root} (none written)")
+        # the one 'latest' names first, then the older ones (without 'latest': all)
+        candidates = [root / name] if name else []
+        candidates += [s for s in steps if name is None or s.name < name]
+        for sub in candidates:
             if checkpoint_loads(sub, comm):
                 break
         else:
-            _refuse_other_rank_count(root / name, comm)
+            if name:
+                _refuse_other_rank_count(root / name, comm)
             raise ValueError(
-                f"no checkpoint in {root} loads: {name} and the {len(older)} older one(s) are "
-                "damaged or incomplete"
+                f"no checkpoint in {root} loads: the {len(candidates)} there are damaged or "
+                "incomplete"
             )
         if sub.name != name:
             warnings.warn(
-                f"checkpoint {name} in {root} is damaged or incomplete: restoring {sub.name}",
+                f"checkpoint {name or '(latest: none)'} does not load (damaged or incomplete) "
+                f"in {root}: restoring {sub.name}",
                 stacklevel=2,
             )
+            comm.barrier()
+            if comm.rank == 0:  # 'latest' names the checkpoint the run continues from
+                tmp = root / "latest.tmp"
+                tmp.write_text(sub.name)
+                os.replace(tmp, latest)
+            comm.barrier()
         per_rank = not (sub / "fluid.npz").exists()  # the format before fluid.npz
         with np.load(sub / "particles.npz") as d:
             particles = dict(d)

@@ -8,35 +8,18 @@ import os
 from pathlib import Path
 
 from fem_dem import environment
-from fem_dem.coupling.simulation import checkpoint_loads
 from fem_dem.run.errors import CaseError
-from fem_dem.run.outputs import atomic_write
 
 
 # ----------------------------------------------------------------------- checkpoints
-def restore_newest_valid(sim, directory: Path, log) -> float:
-    """Restore the newest checkpoint in ``directory`` whose files all load; a damaged
-    newest one is skipped (and ``latest`` pointed at the one restored). Collective."""
-    comm = sim.fluid.comm
-    root = Path(directory)
-    subs = sorted(root.glob("step_*"), reverse=True)
-    latest = (root / "latest").read_text().strip() if (root / "latest").exists() else None
-    if latest in [s.name for s in subs]:  # the one 'latest' names first
-        subs.sort(key=lambda s: s.name != latest)
-    for sub in subs:
-        if checkpoint_loads(sub, comm):
-            if sub.name != latest:
-                log(
-                    f"checkpoint {latest or '(none)'} is damaged or incomplete: resuming from "
-                    f"{sub.name}"
-                )
-                comm.barrier()
-                if comm.rank == 0:
-                    atomic_write(root / "latest", sub.name)
-                comm.barrier()
-            return sim.restore(root)
-        log(f"checkpoint {sub.name} does not load (damaged or incomplete); trying an older one")
-    raise CaseError(f"--resume: no checkpoint in {root} loads (none written, or all damaged)")
+def restore_newest_valid(sim, directory: Path) -> float:
+    """``Simulation.restore``: the newest checkpoint in ``directory`` whose files all load
+    (a damaged newest one skipped, with a warning); none that loads is a refused resume
+    (CaseError). Collective."""
+    try:
+        return sim.restore(directory)
+    except (ValueError, FileNotFoundError) as e:
+        raise CaseError(f"--resume: {e}") from None
 
 
 # ----------------------------------------------------------------------- the folder

@@ -440,7 +440,7 @@ class Run(RunningChecks, SignalStops):
             self._grids: dict = {}  # the parsed grids of fields.xdmf
             restored = None
             if self.resume:
-                restored = restore_newest_valid(self.sim, self.out / "checkpoint", self.log)
+                restored = restore_newest_valid(self.sim, self.out / "checkpoint")
                 self._cut_outputs(restored)
                 self.log(f"resumed at t = {restored:.3f} s (step {self.sim.fluid.n_steps})")
             self._running = self._stopping_now = False  # _on_signal's state
