@@ -104,7 +104,12 @@ def _check(args) -> int:
 def _defaults(args) -> int:
     from fem_dem.case import case_to_toml, default_case
 
-    sys.stdout.write(case_to_toml(default_case(), comments=True))
+    try:
+        sys.stdout.write(case_to_toml(default_case(), comments=True))
+        sys.stdout.flush()
+    except OSError as e:  # a full disk, a closed pipe: say so, no traceback
+        print(f"fem-dem defaults: cannot write the case ({e.strerror or e})", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -29,7 +29,7 @@ def not_on_host(path: Path, writable: bool = False) -> bool:
     folders = host_folders(writable)
     if folders is None:
         return False
-    p = Path(path).absolute()
+    p = Path(os.path.abspath(path))  # '..' resolved: ../x may leave a shared folder
     return not any(p == f or f in p.parents for f in folders)
 
 

@@ -830,3 +830,30 @@ def test_a_checkpoint_folder_without_latest_resumes_from_its_newest(reference, c
     assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
     assert "resumed at t = 0.040 s (step 20)" in (out / "run.log").read_text()
     assert physics(rows(out)) == physics(rows(reference))
+
+
+@pytest.mark.parametrize("damage", ["deleted", "cut", "torn"])
+def test_a_resume_over_a_damaged_time_series_says_what_is_missing(
+    reference, case_file, tmp_path, damage
+):
+    """The time series is not part of the checkpoint: a resume after it was deleted,
+    cut short or torn keeps its whole rows up to the checkpoint, and says which steps are
+    missing (they are not recomputed) instead of going on silently."""
+    out = tmp_path / damage
+    assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.04"]) == 0
+    ts = out / "timeseries.csv"
+    text = ts.read_text()
+    if damage == "deleted":
+        ts.unlink()
+    elif damage == "cut":
+        ts.write_text("".join(text.splitlines(keepends=True)[:11]))  # steps 1-10
+    else:
+        ts.write_text(text[: len(text) // 2])  # a row torn in the middle
+    assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
+    log = (out / "run.log").read_text()
+    assert "timeseries.csv lacks" in log
+    got = rows(out)
+    steps = [int(r["step"]) for r in got]
+    assert steps == sorted(set(steps)) and steps[-1] == 40  # whole rows, in order, to the end
+    ref = {r["step"]: r for r in physics(rows(reference))}
+    assert all(r == ref[r["step"]] for r in physics(got))  # the rows there are the run's

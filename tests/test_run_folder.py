@@ -144,3 +144,62 @@ def test_an_output_folder_the_host_cannot_see_is_refused(case_file, tmp_path, ca
     assert main(["run", str(case_file), "--out", str(target)]) == 2
     assert "only" in capsys.readouterr().err and not target.exists()
     assert runner.outside_checkout(tmp_path / "checkout" / "output" / "x") is None
+    # '..' leaves the shared folder however it is written
+    monkeypatch.setenv("FEM_DEM_SHARED", str(tmp_path / "checkout"))
+    assert runner.outside_checkout(tmp_path / "checkout" / ".." / "x") is not None
+
+
+def test_a_damaged_case_json_refuses_the_resume_with_a_message(finished, tmp_path, capsys):
+    out, _ = finished
+    copy = tmp_path / "copy"
+    for p in out.rglob("*"):
+        if p.is_file():
+            (copy / p.relative_to(out)).parent.mkdir(parents=True, exist_ok=True)
+            (copy / p.relative_to(out)).write_bytes(p.read_bytes())
+    (copy / "checkpoint" / "case.json").write_text("{")
+    case = copy / "case.toml"
+    later = ["--set", "time.t_end=0.012"]
+    assert main(["run", str(case), "--out", str(copy), "--resume", *later]) == 2
+    err = capsys.readouterr().err
+    assert "case.json is damaged" in err and "Traceback" not in err
+
+
+def test_the_internal_folder_of_another_run_is_refused_as_out(finished, case_file, capsys):
+    out, before = finished
+    assert main(["run", str(case_file), "--out", str(out / "checkpoint")]) == 2
+    assert "is the checkpoint/ folder of the run in" in capsys.readouterr().err
+    assert contents(out) == before
+
+
+def test_a_file_named_like_an_output_folder_is_named_first(case_file, tmp_path, capsys):
+    (tmp_path / "checkpoint").write_text("not mine")
+    assert main(["run", str(case_file), "--out", str(tmp_path)]) == 2
+    assert "is a file where the run writes a folder" in capsys.readouterr().err
+
+
+def test_a_refused_or_interrupted_fresh_run_leaves_no_folder(case_file, tmp_path, capsys):
+    target = tmp_path / "new" / "run"
+    real = lifecycle.build_mesh
+
+    def interrupted(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real(*args)
+
+    lifecycle.build_mesh = interrupted
+    try:
+        assert main(["run", str(case_file), "--out", str(target)]) == 130
+    finally:
+        lifecycle.build_mesh = real
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_finished_run_resumed_with_an_end_its_checks_refuse_does_nothing(finished, capsys):
+    """A shorter t_end that a check refuses (here: not a whole number of steps; an
+    injection that would start after it) on a resume of a finished run: still nothing
+    to do, exit 0, nothing changed."""
+    out, before = finished
+    case = out / "case.toml"
+    shorter = ["--set", "time.t_end=0.003"]
+    assert main(["run", str(case), "--out", str(out), "--resume", *shorter]) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    assert contents(out) == before

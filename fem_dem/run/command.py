@@ -8,13 +8,22 @@ from pathlib import Path
 from mpi4py import MPI
 
 from fem_dem import case as cs
-from fem_dem.run.errors import EXIT_CASE
+from fem_dem.run.errors import EXIT_CASE, EXIT_OK
+from fem_dem.run.folder import nothing_to_do
 from fem_dem.run.lifecycle import Run
 
 
 # ----------------------------------------------------------------------- the command
 def run_command(args, on_start=None, on_step=None) -> int:
     """``fem-dem run CASE [--out DIR] [--set ...] [--resume | --overwrite]``."""
+    if args.resume:  # a finished run resumed: nothing to do, whatever the case's checks say
+        case, _ = cs.load(args.case, args.set)
+        if case is not None:
+            done = nothing_to_do(case, Path(args.out) if args.out else Path("output") / case.name)
+            if done:
+                if MPI.COMM_WORLD.rank == 0:
+                    print(f"fem-dem run: {done}")
+                return EXIT_OK
     case, problems = cs.load_checked(args.case, args.set)
     if problems:
         return EXIT_CASE

@@ -7,8 +7,9 @@ import json
 import os
 from pathlib import Path
 
+from fem_dem import case as cs
 from fem_dem import environment
-from fem_dem.run.errors import CaseError
+from fem_dem.run.errors import END_TOL, CaseError
 
 
 # ----------------------------------------------------------------------- checkpoints
@@ -65,9 +66,18 @@ def earlier_outputs(out: Path) -> list[Path]:
 
 def fresh_folder_problem(out: Path, overwrite: bool) -> str | None:
     """Why a fresh run cannot write into ``out`` (a message naming the fix), or None.
-    Creates ``out`` if missing and tries a file in it; deletes nothing."""
+    Tries a file in it (and in its folders there); deletes nothing and leaves nothing:
+    a folder made for the try is removed again (the run makes it once set up)."""
     if out.exists() and not out.is_dir():
         return f"--out {out} is a file, not a folder: choose another --out"
+    if out.name in ("checkpoint", "fields", "particles") and earlier_outputs(out.parent):
+        return (
+            f"--out {out} is the {out.name}/ folder of the run in {out.parent}: choose a "
+            "folder of its own"
+        )
+    for name in ("checkpoint", "fields", "particles"):
+        if (out / name).exists() and not (out / name).is_dir():
+            return f"{out / name} is a file where the run writes a folder: move it away"
     earlier = earlier_outputs(out)
     if earlier and not overwrite:
         names = ", ".join(p.name for p in earlier[:5]) + (", ..." if len(earlier) > 5 else "")
@@ -76,19 +86,24 @@ def fresh_folder_problem(out: Path, overwrite: bool) -> str | None:
             "Continue that run with --resume, choose another --out, or pass --overwrite to "
             "replace them"
         )
-    for name in ("checkpoint", "fields", "particles"):
-        if (out / name).exists() and not (out / name).is_dir():
-            return f"{out / name} is a file where the run writes a folder: move it away"
-    for folder in (out, out / "checkpoint", out / "fields", out / "particles"):
-        if folder != out and not folder.exists():
-            continue
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            probe = folder / f".fem-dem-write-test-{os.getpid()}"
-            probe.write_text("")
-            probe.unlink()
-        except OSError as e:
-            return f"cannot write in {folder} ({e.strerror}): choose another --out"
+    made = [p for p in (out, *out.parents) if not p.exists()]  # what the try would make
+    try:
+        for folder in (out, out / "checkpoint", out / "fields", out / "particles"):
+            if folder != out and not folder.exists():
+                continue
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                probe = folder / f".fem-dem-write-test-{os.getpid()}"
+                probe.write_text("")
+                probe.unlink()
+            except OSError as e:
+                return f"cannot write in {folder} ({e.strerror}): choose another --out"
+    finally:
+        for p in made:  # innermost first
+            try:
+                p.rmdir()
+            except OSError:
+                pass
     return None
 
 
@@ -114,3 +129,23 @@ def checkpoint_time(ck: Path) -> tuple[float | None, int | None]:
         return float(meta["t"]), int(meta["steps"])
     except (OSError, ValueError, KeyError):
         return None, None
+
+
+def nothing_to_do(case: cs.Case, out: Path) -> str | None:
+    """The message of a resume with nothing to do: the checkpoint in ``out`` belongs to
+    this case and is at or past its t_end; None otherwise (also when the folder or its
+    case.json cannot tell)."""
+    ck = Path(out) / "checkpoint"
+    try:
+        stored = json.loads((ck / "case.json").read_text())["fingerprint"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    t, step = checkpoint_time(ck)
+    t_end, dt = case.time.t_end, case.time.dt
+    if stored != cs.fingerprint(case) or t is None or t < t_end - END_TOL * dt:
+        return None
+    return (
+        f"nothing to do: the run in {out} is at t = {t:.6g} s (step {step}), at or past "
+        f"time.t_end = {t_end:g} s; its outputs are left as they are. To continue it, "
+        f"resume with a later end (--resume --set time.t_end=T, T > {t:.6g})"
+    )

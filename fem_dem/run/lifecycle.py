@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import signal
 import sys
@@ -34,7 +35,6 @@ from fem_dem.run.diagnostics import (
     deposit_metrics,
 )
 from fem_dem.run.errors import (
-    END_TOL,
     EXIT_CASE,
     EXIT_ERROR,
     EXIT_OK,
@@ -47,10 +47,10 @@ from fem_dem.run.errors import (
 from fem_dem.run.folder import (
     NothingToDo,
     SetupInterrupted,
-    checkpoint_time,
     earlier_outputs,
     fresh_folder_problem,
     interrupt_setup,
+    nothing_to_do,
     outside_checkout,
     restore_newest_valid,
 )
@@ -169,9 +169,17 @@ class Run(RunningChecks, SignalStops):
             return f"--resume: {ck} is not a folder; nothing to resume from"
         if not (ck / "latest").exists() and not list(ck.glob("step_*")):
             return f"--resume: no checkpoint in {ck}; run without --resume first"
-        stored = json.loads((ck / "case.json").read_text()) if (ck / "case.json").exists() else None
-        if stored is None:
+        if not (ck / "case.json").exists():
             return f"--resume: {ck} has no case.json: it was not written by fem-dem run"
+        try:
+            stored = json.loads((ck / "case.json").read_text())
+            stored["fingerprint"], stored["items"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            return (
+                f"--resume: {ck / 'case.json'} is damaged ({type(e).__name__}: {e}), so the "
+                "case its checkpoints belong to is unknown; start afresh without --resume "
+                "(with --overwrite), or restore that file"
+            )
         now = cs.fingerprint_items(self.case)
         if stored["fingerprint"] != cs.fingerprint(self.case):
             was = stored["items"]
@@ -187,15 +195,8 @@ class Run(RunningChecks, SignalStops):
                 + ". Resume with the case it was written by (only time.t_end, the running "
                 "checks and [output] may change), or start afresh without --resume"
             )
-        t, step = checkpoint_time(ck)
-        t_end, dt = self.case.time.t_end, self.case.time.dt
-        if t is not None and t >= t_end - END_TOL * dt:
-            return NothingToDo(
-                f"nothing to do: the run in {self.out} is at t = {t:.6g} s (step {step}), "
-                f"at or past time.t_end = {t_end:g} s; its outputs are left as they are. To "
-                f"continue it, resume with a later end (--resume --set time.t_end=T, T > {t:.6g})"
-            )
-        return None
+        done = nothing_to_do(self.case, self.out)
+        return NothingToDo(done) if done else None
 
     def _start_folder(self) -> None:
         """Once the run is set up: the earlier run's outputs removed (only with
@@ -366,21 +367,49 @@ class Run(RunningChecks, SignalStops):
                 o.snapshots = False
         self.comm.barrier()
 
+    def _cut_series(self, ts: Path, t_max: float) -> None:
+        """The time series of a resumed run: its rows up to ``t_max`` (whole rows only,
+        read row by row), and a warning naming the steps that are missing (a damaged,
+        truncated or deleted file: they are not recomputed, and the summary's means
+        cover only the rows there). Rank 0."""
+        columns = self.columns()
+        header = ",".join(columns) + "\n"
+        k_step = columns.index("step")
+        done = self.sim.fluid.n_steps
+        have = np.zeros(done + 1, bool)
+        tmp = ts.with_name(ts.name + ".tmp")
+        with open(tmp, "w") as dst:
+            dst.write(header)
+            if ts.exists():
+                with open(ts) as src:
+                    first = src.readline()
+                    for ln in src if first == header else ():
+                        fields = ln.rstrip("\n").split(",")
+                        if not ln.endswith("\n") or len(fields) != len(columns):
+                            continue  # a torn or foreign row
+                        try:
+                            t, k = float(fields[0]), int(fields[k_step])
+                        except ValueError:
+                            continue
+                        if t <= t_max and 0 < k <= done and not have[k]:
+                            have[k] = True
+                            dst.write(ln)
+        os.replace(tmp, ts)
+        missing = np.flatnonzero(~have[1:]) + 1
+        if len(missing):
+            self.log(
+                f"warning: timeseries.csv lacks {len(missing)} of the {done} rows before the "
+                f"checkpoint (steps {missing[0]} to {missing[-1]}; the file was damaged, cut "
+                "or deleted): they are not recomputed, and the summary's means and clean-filter "
+                "values cover only the rows there",
+                err=True,
+            )
+
     def _cut_outputs(self, t: float) -> None:
         """After a restore at time t: drop what the interrupted run wrote after t."""
         out, tol = self.out, 1e-9 * self.case.time.dt
         if self.rank0:
-            ts = out / "timeseries.csv"
-            if ts.exists():
-                lines = ts.read_text().splitlines(keepends=True)
-                keep = []
-                for ln in lines[1:]:
-                    try:
-                        if float(ln.split(",")[0]) <= t + tol and ln.endswith("\n"):
-                            keep.append(ln)
-                    except ValueError:
-                        break  # a torn last line
-                atomic_write(ts, (lines[0] if lines else "") + "".join(keep))
+            self._cut_series(out / "timeseries.csv", t + tol)
             self.pvd = [(tt, f) for tt, f in read_pvd(out / "particles.pvd") if tt <= t + tol]
             write_pvd(out / "particles.pvd", self.pvd)
             for f in (out / "particles").glob("*.vtp"):
@@ -500,6 +529,10 @@ class Run(RunningChecks, SignalStops):
             return self._steps(restored, t_wall0)
         except StopNow as e:
             return self._stop_now(e, t_wall0)
+        except SystemError as e:  # a StopNow raised in a callback of a compiled call
+            if isinstance(e.__cause__, StopNow):
+                return self._stop_now(e.__cause__, t_wall0)
+            raise
         finally:
             self._running = False
 

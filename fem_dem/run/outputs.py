@@ -288,8 +288,17 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
             out["dp_filter_clean_t"] = float(clean[0])
             if "dp_darcy" in out:
                 out["dp_channel_loss"] = clean[1] - out["dp_darcy"]
-            if means.get("dp_filter") is not None:
+            # the deposit's share: only from means after the last injection (before it,
+            # the window holds the clean filter and the deposit still building up)
+            t_last = inj.t_start + (inj.count - 1) / inj.rate if inj.enabled else -math.inf
+            if means.get("dp_filter") is not None and t1 - window >= t_last - 1e-9 * dt:
                 out["dp_deposit"] = means["dp_filter"] - clean[1]
+            elif means.get("dp_filter") is not None:
+                out["dp_deposit_note"] = (
+                    f"no deposit share: the means' window (the last {window:g} s of "
+                    f"{t1:.6g} s) reaches back into the injection (until {t_last:.6g} s); "
+                    f"set output.mean_window below {t1 - t_last:.6g} s"
+                )
     return out
 
 

@@ -29,6 +29,8 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
                     txt += f", {d['dp_deposit'] / d['dp_filter_clean']:+.2%}"
             txt += ")"
         lines.append(txt)
+        if d.get("dp_deposit_note"):
+            lines.append(f"  ({d['dp_deposit_note']})")
     if d.get("dp_deposit_darcy_bound") is not None:
         b = d["dp_deposit_darcy_bound"]
         ratio = (

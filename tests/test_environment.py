@@ -1,0 +1,38 @@
+"""The environment's own tools: ``tools/bin/with-display`` (tools/run puts it in front
+of every command) gives the command a display, passes SIGTERM sent to it on to the
+command and exits with the command's status."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+WITH_DISPLAY = Path(__file__).resolve().parents[1] / "tools" / "bin" / "with-display"
+
+CHILD = (
+    "import os, signal, sys, time\n"
+    "signal.signal(signal.SIGTERM, lambda *a: sys.exit(42))\n"
+    "print(os.environ['DISPLAY'], flush=True)\n"
+    "time.sleep(60)\n"
+)
+
+
+@pytest.mark.skipif(
+    not any((Path(d) / "Xvfb").exists() for d in os.environ.get("PATH", "").split(":")),
+    reason="no Xvfb",
+)
+def test_with_display_passes_sigterm_on_and_keeps_the_exit_status():
+    p = subprocess.Popen(
+        [str(WITH_DISPLAY), sys.executable, "-c", CHILD], stdout=subprocess.PIPE, text=True
+    )
+    display = p.stdout.readline().strip()
+    assert display.startswith(":")
+    p.send_signal(signal.SIGTERM)  # to the wrapper alone, as kill PID or timeout send it
+    assert p.wait(timeout=20) == 42  # the command got it and its status came back
+    n = display[1:]
+    assert not Path(f"/tmp/.X{n}-lock").exists()  # its Xvfb stopped
