@@ -1,6 +1,6 @@
 """The environment's own tools: ``tools/bin/with-display`` (tools/run puts it in front
-of every command) gives the command a display, passes SIGTERM sent to it on to the
-command and exits with the command's status."""
+of every command) gives the command a display and its standard input, passes SIGTERM
+sent to it on to the command and exits with the command's status."""
 
 from __future__ import annotations
 
@@ -36,3 +36,16 @@ def test_with_display_passes_sigterm_on_and_keeps_the_exit_status():
     assert p.wait(timeout=20) == 42  # the command got it and its status came back
     n = display[1:]
     assert not Path(f"/tmp/.X{n}-lock").exists()  # its Xvfb stopped
+
+
+def test_with_display_keeps_the_commands_stdin():
+    """``tools/run python3 - <<EOF``, ``tools/run bash``: the command reads tools/run's
+    standard input (a command put in the background would read /dev/null)."""
+    r = subprocess.run(
+        [str(WITH_DISPLAY), sys.executable, "-c", "import sys; print(sys.stdin.read())"],
+        input="from the pipe",
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 0 and r.stdout.strip() == "from the pipe"
