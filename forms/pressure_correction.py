@@ -74,8 +74,6 @@ def velocity_forms(
     dx,
     stabilization=True,
     tau_resistance=None,
-    exchange=None,
-    dx_exchange=None,
     tractions=(),
     tau_m=None,
     backflow=(),
@@ -92,8 +90,6 @@ def velocity_forms(
         dx: the measure of the solver's terms.
         stabilization: SUPG on the momentum residual (no grad-div term).
         tau_resistance: a further resistance the SUPG scale sees (the exchange's mean).
-        exchange: an ``Exchange`` (``beta u - m - phi_u grad p``, with ``p^n``), or None.
-        dx_exchange: the measure of the exchange terms.
         tractions: ``[(g, ds)]`` prescribed outlet tractions (vectors) and their measures.
         backflow: ``[(c, ds)]``: the outlets' backflow stabilization ``c (w, z)_ds``
             (``FluidSolver.backflow_coefficients``), the same for every component.
@@ -112,8 +108,6 @@ def velocity_forms(
         + mu * ufl.inner(ufl.grad(w), ufl.grad(z)) * dx
         + sigma * w * z * dx
     )
-    if exchange is not None:
-        a += exchange.resistance * w * z * dx_exchange
     for c, ds in backflow:
         a += c * w * z * ds
     if stabilization:
@@ -128,10 +122,6 @@ def velocity_forms(
         L = (hist + src) * z * dx + p_n * z.dx(k) * dx
         for g, ds in tractions:
             L += g[k] * z * ds
-        if exchange is not None:
-            L += exchange.momentum[k] * z * dx_exchange
-            if exchange.pressure_fraction is not None:
-                L += exchange.pressure_fraction * p_n.dx(k) * z * dx_exchange
         if stabilization:
             L += supg * (hist + src - p_n.dx(k)) * dx
         Ls.append(L)

@@ -221,10 +221,6 @@ class FluidSolver:
         """The newest velocity at this rank's V nodes (owned + ghosts), (n, gdim)."""
         return self.solution.x.array[self._V_to_W].reshape(-1, self.mesh.geometry.dim)
 
-    def pressure_values(self) -> np.ndarray:
-        """The newest pressure at this rank's Q nodes (owned + ghosts), (n,)."""
-        return self.solution.x.array[self._Q_to_W]
-
     @property
     def ksp(self):
         """The PETSc KSP of the transient step (None before the first step)."""
