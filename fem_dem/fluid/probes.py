@@ -8,13 +8,15 @@ ranks), which evaluates it (``Function.eval``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from dolfinx import geometry
 from mpi4py import MPI
 
 from fem_dem.locate import CellLocator, unique_owner
 
-__all__ = ["cross_section_mean", "evaluate", "gather_from_owners", "owned_cells"]
+__all__ = ["SectionProbe", "cross_section_mean", "evaluate", "gather_from_owners", "owned_cells"]
 
 
 def owned_cells(msh, pts: np.ndarray) -> np.ndarray:
@@ -85,13 +87,42 @@ def gather_from_owners(vals: np.ndarray, found: np.ndarray, comm) -> np.ndarray:
     return out
 
 
-def cross_section_mean(f, x0: float, y0: float, y1: float, n: int = 201) -> float:
-    """Mean of a scalar field over the vertical line ``x = x0``, ``y in [y0, y1]`` (2D).
+class SectionProbe:
+    """Mean of a scalar field over the cross-section x = x0 of the box [lo, hi] (a line
+    of ``n`` points in 2D, default 201, by the trapezoidal rule; an n x n grid in 3D,
+    default 41); the end points pulled in by 1e-9 of the box so that they lie inside
+    the mesh, the cells found once. Collective."""
 
-    Trapezoidal rule on ``n`` points (the end points are pulled in by 1e-9 of the
-    height so that they lie inside the mesh).
-    """
-    eps = 1e-9 * (y1 - y0)
-    y = np.linspace(y0 + eps, y1 - eps, n)
-    v = evaluate(f, np.column_stack([np.full(n, x0), y]))[:, 0]
-    return float(np.trapezoid(v, y) / (y[-1] - y[0]))
+    def __init__(self, msh, x0: float, lo, hi, n: int | None = None):
+        dim = msh.geometry.dim
+        eps = 1e-9 * (np.asarray(hi) - np.asarray(lo))
+        axes = [
+            np.linspace(lo[k] + eps[k], hi[k] - eps[k], n or (201 if dim == 2 else 41))
+            for k in range(1, dim)
+        ]
+        grid = np.meshgrid(*axes, indexing="ij")
+        pts = np.zeros((grid[0].size, 3))
+        pts[:, 0] = x0
+        for k in range(1, dim):
+            pts[:, k] = grid[k - 1].ravel()
+        cells = owned_cells(msh, pts)
+        self.pts, self.cells, self.found = pts, cells, cells >= 0
+        self.comm = msh.comm
+        self.dim = dim
+        self.axis = axes[0]
+
+    def mean(self, p) -> float:
+        """The mean of ``p`` (a scalar Function on the mesh) over the section."""
+        vals = np.zeros((len(self.pts), 1))
+        if self.found.any():
+            vals[self.found] = p.eval(self.pts[self.found], self.cells[self.found]).reshape(-1, 1)
+        v = gather_from_owners(vals, self.found, self.comm)[:, 0]
+        if self.dim == 2 and np.isfinite(v).all():
+            return float(np.trapezoid(v, self.axis) / (self.axis[-1] - self.axis[0]))
+        return float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+
+
+def cross_section_mean(f, x0: float, y0: float, y1: float, n: int = 201) -> float:
+    """Mean of a scalar field over the vertical line ``x = x0``, ``y in [y0, y1]`` (2D):
+    ``SectionProbe`` of that line, trapezoidal rule on ``n`` points."""
+    return SectionProbe(f.function_space.mesh, x0, (x0, y0), (x0, y1), n).mean(f)

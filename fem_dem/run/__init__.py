@@ -52,7 +52,6 @@ from fem_dem.run.build import (
 from fem_dem.run.command import run_command
 from fem_dem.run.diagnostics import (
     DEPOSIT_COLUMNS,
-    SectionProbe,
     darcy_column_bound,
     deposit_metrics,
     deposit_region,
@@ -101,7 +100,6 @@ __all__ = [
     "CaseError",
     "NothingToDo",
     "Run",
-    "SectionProbe",
     "Stop",
     "boundary_conditions",
     "build_dem",

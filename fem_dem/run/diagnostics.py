@@ -3,8 +3,6 @@ particles, its spread and porosity) and its Darcy bound."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from mpi4py import MPI
 
@@ -13,43 +11,6 @@ from fem_dem.run.errors import TOUCH
 
 
 # ----------------------------------------------------------------------- diagnostics
-class SectionProbe:
-    """Mean of the pressure over the cross-section x = x0 (a line of 201 points in 2D, a
-    41 x 41 grid in 3D, inside the bounding box); the cells are found once. Collective."""
-
-    def __init__(self, fluid, x0: float, lo, hi):
-        from fem_dem.fluid.probes import owned_cells
-
-        msh = fluid.mesh
-        dim = msh.geometry.dim
-        eps = 1e-9 * (np.asarray(hi) - np.asarray(lo))
-        axes = [
-            np.linspace(lo[k] + eps[k], hi[k] - eps[k], 201 if dim == 2 else 41)
-            for k in range(1, dim)
-        ]
-        grid = np.meshgrid(*axes, indexing="ij")
-        pts = np.zeros((grid[0].size, 3))
-        pts[:, 0] = x0
-        for k in range(1, dim):
-            pts[:, k] = grid[k - 1].ravel()
-        cells = owned_cells(msh, pts)
-        self.pts, self.cells, self.found = pts, cells, cells >= 0
-        self.comm = msh.comm
-        self.dim = dim
-        self.axis = axes[0]
-
-    def mean(self, p) -> float:
-        from fem_dem.fluid.probes import gather_from_owners
-
-        vals = np.zeros((len(self.pts), 1))
-        if self.found.any():
-            vals[self.found] = p.eval(self.pts[self.found], self.cells[self.found]).reshape(-1, 1)
-        v = gather_from_owners(vals, self.found, self.comm)[:, 0]
-        if self.dim == 2 and np.isfinite(v).all():
-            return float(np.trapezoid(v, self.axis) / (self.axis[-1] - self.axis[0]))
-        return float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
-
-
 def deposited(case: cs.Case, dem) -> np.ndarray:
     """The deposited particles (a mask): at rest (below ``filter.deposit_speed``) and
     touching the filter face or another deposited particle (docs/method.md 7)."""

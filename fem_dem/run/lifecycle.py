@@ -21,6 +21,7 @@ from fem_dem import case as cs
 from fem_dem.checks import ParticleOutsideFluid
 from fem_dem.coupling.sinks import REGISTRY
 from fem_dem.dem.engine import StepTooLarge
+from fem_dem.fluid.probes import SectionProbe
 from fem_dem.run.build import (
     boundary_conditions,
     build_dem,
@@ -30,7 +31,6 @@ from fem_dem.run.build import (
 )
 from fem_dem.run.diagnostics import (
     DEPOSIT_COLUMNS,
-    SectionProbe,
     darcy_column_bound,
     deposit_metrics,
 )
@@ -272,16 +272,16 @@ class Run(RunningChecks, SignalStops):
         lo, hi = info.lo, info.hi
         self.probes = {
             "dp_inlet_outlet": (
-                SectionProbe(fluid, lo[0] + 1e-9 * (hi[0] - lo[0]), lo, hi),
-                SectionProbe(fluid, hi[0] - 1e-9 * (hi[0] - lo[0]), lo, hi),
+                SectionProbe(fluid.mesh, lo[0] + 1e-9 * (hi[0] - lo[0]), lo, hi),
+                SectionProbe(fluid.mesh, hi[0] - 1e-9 * (hi[0] - lo[0]), lo, hi),
             )
         }
         f = case.filter
         if f.enabled:
             self.probes = {
                 "dp_filter": (
-                    SectionProbe(fluid, f.x - f.probe_distance, lo, hi),
-                    SectionProbe(fluid, f.x + f.thickness + cs.behind(f), lo, hi),
+                    SectionProbe(fluid.mesh, f.x - f.probe_distance, lo, hi),
+                    SectionProbe(fluid.mesh, f.x + f.thickness + cs.behind(f), lo, hi),
                 ),
                 **self.probes,
             }
