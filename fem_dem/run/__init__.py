@@ -52,6 +52,7 @@ from fem_dem.run.build import (
 from fem_dem.run.command import run_command
 from fem_dem.run.diagnostics import (
     DEPOSIT_COLUMNS,
+    FilterDiagnostics,
     darcy_column_bound,
     deposit_metrics,
     deposit_region,
@@ -96,6 +97,7 @@ __all__ = [
     "EXIT_OK",
     "EXIT_SIGNAL",
     "EXIT_STOPPED",
+    "FilterDiagnostics",
     "RUN_OUTPUTS",
     "CaseError",
     "NothingToDo",

@@ -236,3 +236,49 @@ def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
         out[key] = float(U * H / np.sum(dy / r)) if np.all(r > 0) else 0.0
     out["dp_deposit_bound"] = out["dp_bound"] - out["dp_bound_clean"]
     return out
+
+
+# ----------------------------------------------------------------------- the plug-in
+class FilterDiagnostics:
+    """The filter case's diagnostics as a plug-in of the generic run (``Run`` calls
+    ``sections``, ``columns``, ``values`` and ``summary`` of each plug-in it has): the
+    pressure drop across filter and deposit, the deposit (count, spread, porosity) in
+    every row, and at the end the deposit's Darcy bound."""
+
+    def __init__(self, case: cs.Case):
+        self.case = case
+
+    def sections(self, fluid, lo, hi) -> dict:
+        """Pressure drops: name -> (upstream, downstream) ``SectionProbe``."""
+        from fem_dem.fluid.probes import SectionProbe
+
+        f = self.case.filter
+        return {
+            "dp_filter": (
+                SectionProbe(fluid.mesh, f.x - f.probe_distance, lo, hi),
+                SectionProbe(fluid.mesh, f.x + f.thickness + cs.behind(f), lo, hi),
+            )
+        }
+
+    def columns(self) -> list:
+        """The time series' columns of the deposit (its porosity in 2D only)."""
+        return list(DEPOSIT_COLUMNS if self.case.dim == 2 else DEPOSIT_COLUMNS[:3])
+
+    def values(self, sim, output: bool) -> dict:
+        """This step's deposit (its porosity, a raster computation, on ``output`` steps)."""
+        dm = deposit_metrics(self.case, sim.dem, porosity=output)
+        return {k: dm[k] for k in self.columns() if k in dm}
+
+    def summary(self, sim) -> dict:
+        """The summary's diagnostics at the end: the clean filter's and the deposit's
+        Darcy bounds. Collective."""
+        bound = darcy_column_bound(sim.fluid, self.case)
+        return {
+            "dp_darcy_bound_clean": bound["dp_bound_clean"],
+            "dp_deposit_darcy_bound": bound["dp_deposit_bound"],
+        }
+
+
+def diagnostics_of(case: cs.Case) -> list:
+    """The diagnostics plug-ins a case's run carries."""
+    return [FilterDiagnostics(case)] if case.filter.enabled else []

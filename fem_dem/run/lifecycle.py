@@ -29,11 +29,7 @@ from fem_dem.run.build import (
     build_mesh,
     initial_particles,
 )
-from fem_dem.run.diagnostics import (
-    DEPOSIT_COLUMNS,
-    darcy_column_bound,
-    deposit_metrics,
-)
+from fem_dem.run.diagnostics import diagnostics_of
 from fem_dem.run.errors import (
     EXIT_CASE,
     EXIT_ERROR,
@@ -270,21 +266,14 @@ class Run(RunningChecks, SignalStops):
         self.injectors = injectors
         self.info = info
         lo, hi = info.lo, info.hi
-        self.probes = {
-            "dp_inlet_outlet": (
-                SectionProbe(fluid.mesh, lo[0] + 1e-9 * (hi[0] - lo[0]), lo, hi),
-                SectionProbe(fluid.mesh, hi[0] - 1e-9 * (hi[0] - lo[0]), lo, hi),
-            )
-        }
-        f = case.filter
-        if f.enabled:
-            self.probes = {
-                "dp_filter": (
-                    SectionProbe(fluid.mesh, f.x - f.probe_distance, lo, hi),
-                    SectionProbe(fluid.mesh, f.x + f.thickness + cs.behind(f), lo, hi),
-                ),
-                **self.probes,
-            }
+        self.plugins = diagnostics_of(case)
+        self.probes = {}  # pressure drops: the plug-ins' first, then inlet - outlet
+        for plugin in self.plugins:
+            self.probes.update(plugin.sections(fluid, lo, hi))
+        self.probes["dp_inlet_outlet"] = (
+            SectionProbe(fluid.mesh, lo[0] + 1e-9 * (hi[0] - lo[0]), lo, hi),
+            SectionProbe(fluid.mesh, hi[0] - 1e-9 * (hi[0] - lo[0]), lo, hi),
+        )
         scale, _ = cs.velocity_scale(case)
         self.speed_limit = case.time.speed_limit or SPEED_FACTOR * scale
         self._capped = 0  # consecutive steps at the contact solver's cap
@@ -294,8 +283,8 @@ class Run(RunningChecks, SignalStops):
     # --------------------------------------------------------------- outputs
     def columns(self) -> list:
         cols = ["t", "step", *self.probes, "particles", "injected", "removed"]
-        if self.case.filter.enabled:
-            cols += DEPOSIT_COLUMNS if self.case.dim == 2 else DEPOSIT_COLUMNS[:3]
+        for plugin in self.plugins:
+            cols += plugin.columns()
         cols += [
             "kinetic_energy",
             "max_particle_speed",
@@ -318,9 +307,8 @@ class Run(RunningChecks, SignalStops):
         r["particles"] = s.n
         r["injected"] = sum(i.placed for i in self.injectors)
         r["removed"] = sim.removed
-        if self.case.filter.enabled:
-            dm = deposit_metrics(self.case, sim.dem, porosity=output)
-            r.update({k: dm[k] for k in self.series.columns if k in dm})
+        for plugin in self.plugins:
+            r.update(plugin.values(sim, output))
         r["kinetic_energy"] = s.kinetic_energy()
         r["max_particle_speed"] = float(np.linalg.norm(s.v, axis=1).max(initial=0.0))
         u = sim.fluid.velocity_values()
@@ -671,9 +659,10 @@ class Run(RunningChecks, SignalStops):
             "end": self.comm.allreduce(now, op=MPI.MAX),
             "peak": self.comm.allreduce(peak, op=MPI.MAX),
         }
-        bound = {}
-        if checkpoint and self.case.filter.enabled:  # not after a failure: the state may
-            bound = darcy_column_bound(sim.fluid, self.case)  # be broken; collective
+        extra = {}
+        if checkpoint:  # not after a failure: the state may be broken; collective
+            for plugin in self.plugins:
+                extra.update(plugin.summary(sim))
         if self.rank0:
             if self.case.output.plots and (self.out / "timeseries.csv").exists():
                 try:
@@ -687,9 +676,7 @@ class Run(RunningChecks, SignalStops):
                     diag = series_summary(self.out / "timeseries.csv", self.case)
                 except Exception as e:  # the summary is written whatever happens
                     self.log(f"warning: no diagnostics in the summary ({e})", err=True)
-            if bound:
-                diag["dp_darcy_bound_clean"] = bound["dp_bound_clean"]
-                diag["dp_deposit_darcy_bound"] = bound["dp_deposit_bound"]
+            diag.update(extra)
             summary = self.summary(code, t_wall0, sim.t, sim.fluid.n_steps, final, diag, memory)
             atomic_write(self.out / "summary.json", json.dumps(summary, indent=1, default=str))
             try:  # a report, not a result: never let it fail the run
