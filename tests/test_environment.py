@@ -49,3 +49,14 @@ def test_with_display_keeps_the_commands_stdin():
         timeout=30,
     )
     assert r.returncode == 0 and r.stdout.strip() == "from the pipe"
+
+
+def test_with_display_starts_the_command_with_sigint_at_its_default():
+    """A Ctrl-C must reach the command and what it starts: a shell's background job
+    would start with SIGINT ignored, and a shell it runs (tools/bin/mpirun) could then
+    not trap it."""
+    probe = "import signal; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
+    r = subprocess.run(
+        [str(WITH_DISPLAY), sys.executable, "-c", probe], capture_output=True, text=True
+    )
+    assert r.returncode == 0 and r.stdout.strip() == "True"
