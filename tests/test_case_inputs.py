@@ -420,3 +420,219 @@ def test_soft_sub_steps_that_make_a_step_take_minutes_are_refused(tmp_path, caps
     refused(capsys, write(tmp_path, d), "contacts.substeps: soft contacts take 100000000 DEM")
     d = {**BASE, "contacts": {"model": "hertz", "rayleigh_fraction": 1e-9}}
     refused(capsys, write(tmp_path, d), "contacts.rayleigh_fraction: soft contacts take")
+
+
+# ------------------------------------------------------------ 11. a second probe
+CASES = ROOT / "demos" / "cases"
+SMALL = CASES / "filter_small.toml"
+SETTLING = CASES / "settling_box.toml"
+
+
+def test_a_mesh_beyond_the_machine_memory_is_refused(capsys):
+    # millimetres typed as metres: a 30 m x 12 m channel at 0.5-2 mm cells, 1.4e9 dofs
+    err = refused(
+        capsys,
+        SMALL,
+        "mesh.length: the mesh would not fit this machine's memory",
+        "1354387500 dofs",
+        "MemTotal",
+        "a 30 x 12 m channel",
+        "lengths in millimetres typed as metres",
+        extra=("--set", "mesh.length=30", "--set", "mesh.height=12"),
+    )
+    assert "expected wall time" not in err
+    refused(
+        capsys,
+        SETTLING,
+        "mesh.cells: the mesh would not fit",
+        "7200000000 dofs",
+        "cells far too small",
+        extra=("--set", "mesh.cells=[20000,40000]", "--set", "time.dt=5e-6"),
+    )
+
+
+def test_the_memory_bound_is_the_machine_memory(tmp_path, capsys, monkeypatch):
+    from fem_dem.case import checks
+
+    p = write(tmp_path, BASE)  # 3600 dofs: 7 MB + 250 MB for the libraries
+    monkeypatch.setattr(checks, "machine_memory", lambda: 2e8)
+    refused(capsys, p, "mesh.cells: the mesh would not fit", "the machine has 200 MB")
+    monkeypatch.setattr(checks, "machine_memory", lambda: 3e8)
+    assert run_check(capsys, p)[0] == 0
+    monkeypatch.setattr(checks, "machine_memory", lambda: None)  # unknown: no bound
+    assert run_check(capsys, p)[0] == 0
+
+
+def test_long_wall_times_read_in_days_and_years():
+    assert cs.estimates.fmt_time(90) == "90 s"
+    assert cs.estimates.fmt_time(3 * 3600) == "3.0 h"
+    assert cs.estimates.fmt_time(3 * 86400) == "3.0 days"
+    assert cs.estimates.fmt_time(43380.7 * 3600) == "4.95 years"
+
+
+def test_an_inlet_without_an_outlet_is_refused(tmp_path, capsys):
+    bc = BASE["boundary"]
+    d = {**BASE, "boundary": {**bc, "outlet": {"type": "wall"}}}
+    refused(
+        capsys,
+        write(tmp_path, d),
+        "boundary: liquid comes in through boundary.inlet (type inlet) and no boundary is "
+        "an outlet (the others: boundary.wall (wall), boundary.outlet (wall))",
+        "has nowhere to go",
+        'outlet = { type = "outlet" }',
+    )
+    # an inlet on the outlet's side: its inflow rescaled to come in, against the other
+    d = {**BASE, "boundary": {**bc, "outlet": {"type": "inlet", "velocity": 0.01}}}
+    refused(capsys, write(tmp_path, d), "pushes along -x against boundary.inlet's inflow")
+    # an inlet on the built-in mesh's sides, parallel to the inflow: nothing comes in
+    d = {**BASE, "boundary": {**bc, "wall": {"type": "inlet", "velocity": 0.01}}}
+    refused(capsys, write(tmp_path, d), "boundary.wall: is an inlet", "parallel to the inflow")
+    # a closed box without inflow is fine (the settling box)
+    d = {**BASE, "boundary": {t: {"type": "wall"} for t in bc}}
+    assert run_check(capsys, write(tmp_path, d))[0] == 0
+
+
+def test_a_filter_channel_without_a_filter_section_is_refused(tmp_path, capsys):
+    import tomllib
+
+    from .test_case import dump
+
+    d = tomllib.loads(SMALL.read_text())
+    del d["filter"]
+    d["injection"]["enabled"] = False
+    err = refused(
+        capsys,
+        write(tmp_path, dump(d)),
+        "mesh.kind: the filter_channel mesh is built around the [filter] band",
+        "the case has no [filter]: the band falls back to the default x = 0.15 m",
+        "outside the 0.03 m channel",
+        "Add a [filter] section with x inside the channel",
+        'mesh.kind = "rectangle"',
+    )
+    assert "1 problem:" in err
+    d["filter"] = {"enabled": False, "x": 0.022, "thickness": 5e-4}  # a plain band: fine
+    assert run_check(capsys, write(tmp_path, dump(d)))[0] == 0
+
+
+BUOYANT = [
+    "particles.density=500.0",
+    "particles.count=20",
+    "particles.lo=[0.0005,0.0005]",
+    "particles.hi=[0.0195,0.02]",
+]
+
+
+def test_buoyant_particles_count_their_rising_speed():
+    case, problems = cs.load(SETTLING, BUOYANT)
+    assert not problems and not cs.check(case)
+    scale, parts = cs.velocity_scale(case)
+    assert 0.05 < parts["rising"] == scale < 0.1  # 1 mm disks at 500 kg/m^3: 7 cm/s
+    rows = dict(cs.derived(case))
+    assert "rising speed 0.0713 m/s (lighter than the liquid)" in rows["initial particles"]
+    assert "from rising 0.0713" in rows["CFL"]
+    # as heavy as the liquid: no terminal speed
+    case, _ = cs.load(SETTLING, [*BUOYANT[1:], "particles.density=998.0"])
+    assert cs.velocity_scale(case)[1]["settling"] == 0.0
+
+
+def test_the_rayleigh_fraction_is_bounded(capsys):
+    refused(
+        capsys,
+        SETTLING,
+        "contacts.rayleigh_fraction: must be <= 0.5, got 5.0",
+        "blows up at 1",
+        extra=("--set", "contacts.rayleigh_fraction=5.0"),
+    )
+    code, _, err = run_check(capsys, SETTLING, "--set", "contacts.rayleigh_fraction=0.5")
+    assert code == 0, err
+
+
+def test_an_injection_count_beyond_reach_is_not_reported_as_injected(capsys):
+    from fem_dem.case.adapters import injection_parameters
+
+    sets = ["injection.count=100", "injection.rate=10.0"]
+    case, problems = cs.load(SMALL, sets)
+    assert not problems and not cs.check(case)
+    # what the injector places: those due at each step's start, t = k dt, k < steps
+    params = injection_parameters(case.injection)
+    steps = round(case.time.t_end / case.time.dt)
+    due = max(params.due(k * case.time.dt) for k in range(steps))
+    assert dict(cs.derived(case))["particles"].startswith("2 (0 at t = 0, 2 of 100 injected")
+    assert due == 2 == cs.particle_count(case) == cs.estimates.injected_count(case)
+    # a count of a billion: the 91 the rate brings in by t_end cost nothing
+    code, out, err = run_check(capsys, SMALL, "--set", "injection.count=1000000000")
+    assert code == 0, err
+    assert "91 of 1000000000 injected by t_end" in out
+    # none at all by t_end: refused
+    refused(
+        capsys,
+        SMALL,
+        "injection.rate: (1 particles/s) injects nothing by time.t_end",
+        "t_start + 1/rate = 1.02 s",
+        extra=("--set", "injection.rate=1.0"),
+    )
+
+
+def test_a_gmsh_file_without_a_cell_group_is_refused_once(tmp_path, capsys):
+    import gmsh
+
+    gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    r = gmsh.model.occ.addRectangle(0, 0, 0, 0.02, 0.01)
+    gmsh.model.occ.synchronize()
+    for i, (_, c) in enumerate(gmsh.model.getBoundary([(2, r)], oriented=False)):
+        name = ("wall", "outlet", "wall", "inlet")[i]
+        gmsh.model.setPhysicalName(1, gmsh.model.addPhysicalGroup(1, [c]), f"{name}{i}")
+    gmsh.option.setNumber("Mesh.MeshSizeMax", 2e-3)
+    gmsh.model.mesh.generate(2)
+    gmsh.write(str(tmp_path / "m.msh"))
+    gmsh.finalize()
+    d = {
+        "mesh": {"kind": "gmsh", "file": "m.msh"},
+        "boundary": {"inlet": {"type": "inlet", "velocity": 0.01}, "outlet": {"type": "outlet"}},
+        "time": {"dt": 1e-3, "t_end": 0.003},
+    }
+    err = refused(
+        capsys,
+        write(tmp_path, d),
+        "1 problem:",
+        "mesh.file:",
+        "has no physical group of dimension 2, the fluid's cells",
+        "wall0 (dimension 1)",
+        'Physical Surface("fluid")',
+    )
+    assert "boundary tag" not in err
+
+
+def test_t_end_off_a_whole_step_count_by_little_prints_enough_digits(capsys):
+    refused(
+        capsys,
+        SETTLING,
+        "time.t_end: (0.6000000001 s) is not a whole number of steps",
+        "(300.00000005 steps)",
+        "Use t_end = 0.6 or 0.602 s",
+        extra=("--set", "time.t_end=0.6000000001"),
+    )
+
+
+def test_a_smoothing_length_beyond_the_domain_is_refused(capsys):
+    refused(
+        capsys,
+        SETTLING,
+        "coupling.smoothing_length: (1 m) is larger than the domain's smallest extent "
+        "(0.02 m, along x)",
+        "usually 2 d = 0.002 m",
+        extra=("--set", "coupling.smoothing_length=1.0"),
+    )
+    code, _, err = run_check(capsys, SETTLING, "--set", "coupling.smoothing_length=2e-3")
+    assert code == 0, err
+
+
+def test_a_missing_relative_case_path_under_tools_run_names_the_checkout(capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setenv("FEM_DEM_SHARED", f"{ROOT}:/tmp")
+    err = refused(capsys, "cases/filter_small.toml", "no such case file")
+    assert f"tools/run runs commands from the checkout ({ROOT})" in err
+    assert "relative path starts there" in err
+    monkeypatch.delenv("FEM_DEM_SHARED")  # not under tools/run: no such hint
+    assert "tools/run" not in refused(capsys, "cases/filter_small.toml", "no such case file")

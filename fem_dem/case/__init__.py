@@ -38,11 +38,15 @@ from fem_dem.case.adapters import (
 from fem_dem.case.checks import check, lattice_capacity, steps_of
 from fem_dem.case.estimates import (
     derived,
+    estimate_memory,
     estimate_wall_time,
+    injected_count,
     particle_count,
     rayleigh,
+    rising_velocity,
     settling_velocity,
     substeps,
+    terminal_speed,
     velocity_scale,
 )
 from fem_dem.case.fingerprint import fingerprint, fingerprint_items
@@ -106,12 +110,14 @@ __all__ = [
     "coupling_parameters",
     "default_case",
     "derived",
+    "estimate_memory",
     "estimate_wall_time",
     "fine_down",
     "fingerprint",
     "fingerprint_items",
     "fluid_parameters",
     "from_dict",
+    "injected_count",
     "injection_parameters",
     "lattice_capacity",
     "load",
@@ -123,9 +129,11 @@ __all__ = [
     "particle_header",
     "rayleigh",
     "read_particle_file",
+    "rising_velocity",
     "settling_velocity",
     "steps_of",
     "substeps",
+    "terminal_speed",
     "toml_repr",
     "velocity_scale",
 ]

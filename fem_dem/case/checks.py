@@ -9,8 +9,22 @@ import math
 
 import numpy as np
 
+from fem_dem import environment
 from fem_dem.case.adapters import coupling_values, fluid_parameters, injection_parameters
-from fem_dem.case.estimates import fmt_time, particle_count, rayleigh, substeps, velocity_scale
+from fem_dem.case.estimates import (
+    MEMORY_PER_DOF,
+    MEMORY_PER_RANK,
+    estimate_memory,
+    fmt_bytes,
+    fmt_time,
+    injected_count,
+    machine_memory,
+    particle_count,
+    rayleigh,
+    step_count,
+    substeps,
+    velocity_scale,
+)
 from fem_dem.case.geometry import MeshInfo, behind, mesh_info
 from fem_dem.case.particle_file import particle_file_rows
 from fem_dem.case.schema import (
@@ -214,12 +228,36 @@ def check(case: Case) -> list[Problem]:
                         f'add {tag} = {{ type = "wall" }} (or inlet, outlet, symmetry)',
                     )
                 )
+        if not problems:
+            problems += _check_flow(case)
+    if geo:
+        problems += _check_memory(case, info)
     # fluid parameters (FluidParameters.validate has the last word)
     # filter
     f = case.filter
     band = not _refused(case, "filter.enabled", "filter.x", "filter.thickness")
     # the filter's particle wall: its face, normal upstream (fem_dem.run.build_dem)
     face = f.enabled and f.face_wall and band and not _refused(case, "filter.face_wall")
+    if m.kind == "filter_channel" and not f.enabled and geo and band:
+        if not (0 < f.x and f.x + f.thickness < m.length):
+            section = any(k.startswith("filter.") for k in case.given)
+            problems.append(
+                Problem(
+                    "filter.x" if section else "mesh.kind",
+                    "the filter_channel mesh is built around the [filter] band (its fine "
+                    "cells about it), even with no filter, and "
+                    + (
+                        f"the band [{f.x:g}, {f.x + f.thickness:g}] m lies"
+                        if section
+                        else "the case has no [filter]: the band falls back to the default "
+                        f"x = {f.x:g} m, which lies"
+                    )
+                    + f" outside the {m.length:g} m channel. "
+                    + ("Move filter.x" if section else "Add a [filter] section with x")
+                    + " inside the channel (enabled = false: the band is plain liquid), or "
+                    'use mesh.kind = "rectangle" (with lo, hi, cells)',
+                )
+            )
     if f.enabled and geo and band:
         if m.kind == "filter_channel":
             ok = 0 < f.x and f.x + f.thickness < m.length
@@ -428,12 +466,28 @@ def check(case: Case) -> list[Problem]:
                 problems.append(
                     Problem("injection", str(e).replace("InjectionParameters.", "injection."))
                 )
+        timing = ("injection.t_start", "injection.rate", "injection.count", "time")
         if inj.t_start >= case.time.t_end and not _refused(case, "injection.t_start", "time.t_end"):
             problems.append(
                 Problem(
                     "injection.t_start",
                     f"({inj.t_start:g} s) is not before time.t_end "
                     f"({case.time.t_end:g} s): nothing would be injected",
+                )
+            )
+        elif (
+            injected_count(case) == 0
+            and case.time.t_end > case.time.dt  # (else a problem of its own)
+            and not _refused(case, *timing)
+        ):
+            t_last = (step_count(case) - 1) * case.time.dt
+            problems.append(
+                Problem(
+                    "injection.rate",
+                    f"({inj.rate:g} particles/s) injects nothing by time.t_end: the first "
+                    f"particle is due at t_start + 1/rate = {inj.t_start + 1 / inj.rate:.6g} s, "
+                    f"after the last step's start ({t_last:.6g} s). Raise the rate, start "
+                    "earlier (injection.t_start) or run longer (time.t_end)",
                 )
             )
     # contacts
@@ -447,6 +501,25 @@ def check(case: Case) -> list[Problem]:
             problems.append(Problem(f"contacts.material.{i}", str(e)))
     # coupling: CouplingParameters' own validation, key by key
     problems += _check_coupling(case.coupling)
+    L = case.coupling.smoothing_length
+    ext = info.hi - info.lo
+    if (
+        L > float(ext.min())
+        and geo
+        and not _refused(case, "coupling.smoothing_length")
+        and not any(q.key == "coupling.smoothing_length" for q in problems)
+    ):
+        k = int(np.argmin(ext))
+        usual = f"usually 2 d = {2 * max(diameters):g} m" if diameters else "usually 2 d"
+        problems.append(
+            Problem(
+                "coupling.smoothing_length",
+                f"({L:g} m) is larger than the domain's smallest extent ({float(ext[k]):g} m, "
+                f"along {'xyz'[k]}): the averaging ball, of that radius, would spread a "
+                f"particle over more than the whole domain. Give it in metres, {usual} "
+                "(twice the particles' diameter)",
+            )
+        )
     # fluid: FluidParameters' own validation
     try:
         fluid_parameters(case).validate()
@@ -475,8 +548,8 @@ def check(case: Case) -> list[Problem]:
             problems.append(
                 Problem(
                     "time.t_end",
-                    f"({t_end:g} s) is not a whole number of steps of time.dt = {dt:g} s "
-                    f"({t_end / dt:.6g} steps): the run would go on to {hi_t} s. Use "
+                    f"({t_end:.12g} s) is not a whole number of steps of time.dt = {dt:.12g} "
+                    f"s ({t_end / dt:.12g} steps): the run would go on to {hi_t} s. Use "
                     f"t_end = {lo_t} or {hi_t} s (the nearest whole numbers of steps, {n} "
                     f"and {n + 1}), or a dt that divides t_end",
                 )
@@ -521,6 +594,106 @@ def check(case: Case) -> list[Problem]:
                 )
             )
     return problems
+
+
+def _check_flow(case: Case) -> list[Problem]:
+    """Where the liquid comes in it must go out (it is incompressible): an inlet needs an
+    outlet; on the built-in meshes an inlet on their sides (the 'wall' tag, parallel to
+    the inflow along +x) lets nothing in."""
+    out = []
+    bcs = case.boundary
+    tags = [r for r in case.refused if r == "boundary" or r.startswith("boundary.")]
+    if any(r.count(".") <= 1 or r.endswith(".type") for r in tags):
+        return out  # a boundary condition refused: its type is unknown
+    inlets = [t for t, bc in bcs.items() if bc.type == "inlet"]
+    builtin = case.mesh.kind != "gmsh"
+    if builtin and "wall" in inlets:
+        sides = "y = const" if case.dim == 2 else "y and z = const"
+        out.append(
+            Problem(
+                "boundary.wall",
+                f"is an inlet, but the built-in {case.mesh.kind} mesh's 'wall' tag is its "
+                f"sides ({sides}), parallel to the inflow, which is along +x: no liquid "
+                "would flow in through them (they would be walls sliding along +x, and with "
+                "exact_flow_rate the run stops on a division by their zero flux). The inflow "
+                "comes in through the 'inlet' tag (x = min): make wall = "
+                '{ type = "wall" }, or use a gmsh mesh with an inlet where you want it',
+            )
+        )
+    if not inlets or any(bc.type == "outlet" for bc in bcs.values()):
+        return out
+    names = ", ".join(f"boundary.{t}" for t in inlets)
+    others = ", ".join(f"boundary.{t} ({bc.type})" for t, bc in bcs.items() if bc.type != "inlet")
+    against = ""
+    if builtin and "outlet" in inlets and "inlet" in inlets:
+        against = " boundary.outlet, the channel's x = max end, is an inlet too: " + (
+            "its flux is rescaled to flow in (exact_flow_rate), so it pushes along -x "
+            "against boundary.inlet's inflow."
+            if bcs["outlet"].exact_flow_rate
+            else "with exact_flow_rate = false its velocity along +x forces an outflow "
+            "there, which would have to match the inflow exactly; an outlet takes what comes."
+        )
+    fix = "outlet" if builtin and "outlet" in bcs else "<tag>"
+    out.append(
+        Problem(
+            "boundary",
+            f"liquid comes in through {names} (type inlet) and no boundary is an outlet "
+            f"(the others: {others or 'none'}): the velocity is prescribed all around, so "
+            f"the incompressible liquid that comes in has nowhere to go, and the flow has "
+            f"no solution.{against} Make the boundary where it leaves an outlet: "
+            f'{fix} = {{ type = "outlet" }}',
+        )
+    )
+    return out
+
+
+def _check_memory(case: Case, info: MeshInfo) -> list[Problem]:
+    """The mesh must fit this machine's memory: refused if even the least memory its
+    dofs need (``estimate_memory``, a lower bound) exceeds MemTotal."""
+    total = machine_memory()
+    ranks = environment.launched_size()
+    need, dofs = estimate_memory(case, ranks)
+    if total is None or need <= total:
+        return []
+    m = case.mesh
+    ext = info.hi - info.lo
+    size = " x ".join(f"{e:g}" for e in ext) + " m"
+    if m.kind == "filter_channel":
+        key, cells = (
+            "mesh.length",
+            (
+                f"a {size} channel (mesh.length, mesh.height) with cells of "
+                f"{info.h_min:g} to {m.h_coarse:g} m (mesh.h_filter, mesh.h_band, mesh.h_coarse)"
+            ),
+        )
+    elif m.kind in BOX:
+        key, cells = (
+            "mesh.cells",
+            (
+                f"a {size} box (mesh.lo, mesh.hi) cut into {' x '.join(map(str, m.cells))} "
+                f"(mesh.cells), cells of {info.h_min:g} m"
+            ),
+        )
+    else:
+        key, cells = "mesh.file", f"the {size} mesh of {m.file!r} with {info.cells} cells"
+    cause = (
+        "lengths in millimetres typed as metres (the domain is "
+        f"{float(ext.max()):g} m long: 0.001 times that?) or cells far too small"
+        if ext.max() > 1.0
+        else "cells far too small for the domain"
+    )
+    on = f" on {ranks} ranks" if ranks > 1 else ""
+    return [
+        Problem(
+            key,
+            f"the mesh would not fit this machine's memory: ~{dofs} dofs need at least "
+            f"{fmt_bytes(need)}{on} ({MEMORY_PER_DOF / 1e3:g} kB per dof, half the least "
+            f"measured, + {fmt_bytes(MEMORY_PER_RANK)} per rank), and the machine has "
+            f"{fmt_bytes(total)} (MemTotal of /proc/meminfo). It is {cells}: likely "
+            f"{cause}. Give the lengths in metres and cells that give at most about "
+            f"{int((total - MEMORY_PER_RANK * ranks) / MEMORY_PER_DOF):.3g} dofs",
+        )
+    ]
 
 
 def _check_particle_file(case, info, face, geo, problems, diameters, d_small) -> None:

@@ -4,6 +4,7 @@ Reynolds numbers, d/h, the CFL number, the DEM step, an estimate of the wall tim
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -60,25 +61,39 @@ def _particle_kinds(case):
     return d, rho, mats
 
 
-def settling_velocity(case: Case, d: float, rho_p: float) -> float:
-    """Terminal settling speed of one particle (drag-law ODE's root, m/s); 0 if it is
-    not heavier than the liquid."""
+def terminal_speed(case: Case, d: float, rho_p: float) -> float:
+    """Terminal speed of one particle under its weight less its buoyancy (drag-law
+    ODE's root, m/s), sinking or rising: the speed a drag of |rho_p - rho_f| V g holds
+    (the drag does not depend on the particle's density); 0 if it is as dense as the
+    liquid, or without gravity."""
     from fem_dem.coupling.drag import LAWS, terminal_velocity
 
     law = case.coupling.drag_law
     if law not in LAWS or LAWS[law].dense:
         law = CouplingParameters.drag_law  # a single-particle law for one particle
     g = float(np.linalg.norm(case.gravity))
-    if rho_p <= case.fluid.density or g == 0:
+    rho_f = case.fluid.density
+    if rho_p == rho_f or g == 0:
         return 0.0
-    # terminal_velocity takes g = 9.81; scale the buoyant weight to this gravity
-    rho_eff = case.fluid.density + (rho_p - case.fluid.density) * g / G
-    return terminal_velocity(d, rho_eff, case.fluid.density, case.fluid.viscosity, case.dim, law)
+    # terminal_velocity takes g = 9.81 and a heavy particle: the same net force
+    rho_eff = rho_f + abs(rho_p - rho_f) * g / G
+    return terminal_velocity(d, rho_eff, rho_f, case.fluid.viscosity, case.dim, law)
+
+
+def settling_velocity(case: Case, d: float, rho_p: float) -> float:
+    """Terminal settling speed of one particle (m/s); 0 if it is not heavier than the
+    liquid (``rising_velocity``: a lighter one's)."""
+    return terminal_speed(case, d, rho_p) if rho_p > case.fluid.density else 0.0
+
+
+def rising_velocity(case: Case, d: float, rho_p: float) -> float:
+    """Terminal rising speed of a particle lighter than the liquid (m/s); else 0."""
+    return terminal_speed(case, d, rho_p) if rho_p < case.fluid.density else 0.0
 
 
 def velocity_scale(case: Case) -> tuple[float, dict]:
-    """The case's velocity scale (m/s): the largest of peak inflow, settling and
-    injection speeds; and each of them."""
+    """The case's velocity scale (m/s): the largest of peak inflow, settling, rising
+    (particles lighter than the liquid) and injection speeds; and each of them."""
     parts = {}
     peak = {"uniform": 1.0, "parabolic": 1.5 if case.dim == 2 else 2.25}
     inl = [b.velocity * peak[b.profile] for b in case.boundary.values() if b.type == "inlet"]
@@ -86,7 +101,8 @@ def velocity_scale(case: Case) -> tuple[float, dict]:
         parts["inflow"] = max(inl)
     d, rho, _ = _particle_kinds(case)
     for dd, rr in zip(d, rho, strict=True):
-        parts["settling"] = max(parts.get("settling", 0.0), settling_velocity(case, dd, rr))
+        kind = "rising" if rr < case.fluid.density else "settling"
+        parts[kind] = max(parts.get(kind, 0.0), terminal_speed(case, dd, rr))
     inj = case.injection
     if inj.enabled and not isinstance(inj.velocity, str):
         parts["injection"] = float(np.linalg.norm(inj.velocity))
@@ -103,16 +119,77 @@ def velocity_scale(case: Case) -> tuple[float, dict]:
 # plus 5 s of start-up; the fluid part divided by ranks^0.7. Within about 2x.
 def estimate_wall_time(case: Case, ranks: int = 1) -> tuple[float, int, int]:
     """Rough wall time (s), number of dofs and of steps."""
-    info = mesh_info(case)
-    dofs = int(info.cells * (4.5 if info.dim == 2 else 4.2))
-    steps = math.ceil(case.time.t_end / case.time.dt - 1e-9)
+    dofs = estimate_dofs(case)
+    steps = step_count(case)
     n = particle_count(case)
     fluid = 1.5e-5 * dofs * (dofs / 7.6e4) ** 0.35 / max(ranks, 1) ** 0.7 + 5e-3
     per_step = fluid + 1e-5 * n + 3e-7 * n * substeps(case)
     return 5.0 + per_step * steps, dofs, steps
 
 
+def estimate_dofs(case: Case) -> int:
+    """The fluid's degrees of freedom (Taylor-Hood P2-P1: about 4.5 per triangle, 4.2
+    per tetrahedron), from the mesh's cells (estimated for the filter channel)."""
+    info = mesh_info(case)
+    return int(info.cells * (4.5 if info.dim == 2 else 4.2))
+
+
+# Memory: the least a run needs, a lower bound (check refuses a case above the machine's
+# memory; a case near it may still not fit). Measured (summary.json's memory_mb, the
+# largest rank's peak, less the ~270 MB each rank holds after importing dolfinx, PETSc,
+# numba): filter_small 6418 dofs +27 MB (4.2 kB per dof), brinkman_4ml 122951 dofs on 2
+# ranks 2 x +352 MB (5.7 kB), vans_2ml 13208 dofs +290 MB (22 kB); the direct solver's
+# factors grow faster than the dofs. Half the least of them per dof, plus the libraries:
+MEMORY_PER_DOF = 2e3  # bytes
+MEMORY_PER_RANK = 2.5e8  # bytes
+
+
+def estimate_memory(case: Case, ranks: int = 1) -> tuple[float, int]:
+    """The least memory the run needs (bytes, a lower bound: ``MEMORY_PER_DOF``), and
+    the dofs it is from."""
+    dofs = estimate_dofs(case)
+    return MEMORY_PER_DOF * dofs + MEMORY_PER_RANK * max(ranks, 1), dofs
+
+
+def machine_memory() -> float | None:
+    """This machine's memory (bytes: MemTotal of /proc/meminfo), None if unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal:"):
+                return float(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def fmt_bytes(b: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{b / 1e3:.3g} kB"
+
+
+def step_count(case: Case) -> int:
+    """The run's steps: as many as ``Simulation.run`` takes to reach t_end."""
+    return max(1, math.ceil(case.time.t_end / case.time.dt - 1e-6))
+
+
+def injected_count(case: Case) -> int:
+    """The particles injected by t_end: ``injection.count``, or fewer if the rate does
+    not bring them all in time. The injector places those due at the start of each step
+    (t = k dt, the last at t_end - dt): ``floor(rate (t - t_start) + 1e-9)``, up to the
+    count (``InjectionParameters.due``). 0 without [injection]."""
+    inj = case.injection
+    if not inj.enabled:
+        return 0
+    t_last = (step_count(case) - 1) * case.time.dt
+    if t_last < inj.t_start:
+        return 0
+    return min(inj.count, int(math.floor(inj.rate * (t_last - inj.t_start) + 1e-9)))
+
+
 def particle_count(case: Case) -> int:
+    """The most particles the run has: those at t = 0 and those injected by t_end."""
     n = 0
     p = case.particles
     if p.kind == "lattice":
@@ -120,9 +197,7 @@ def particle_count(case: Case) -> int:
     elif p.kind == "file":
         pts, err = read_particle_file(case)
         n += 0 if err else len(pts)
-    if case.injection.enabled:
-        n += case.injection.count
-    return n
+    return n + injected_count(case)
 
 
 def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
@@ -130,13 +205,17 @@ def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
     info = mesh_info(case)
     fl = case.fluid
     out = []
-    n0 = (
-        case.particles.count
-        if case.particles.kind == "lattice"
-        else (particle_count(case) - (case.injection.count if case.injection.enabled else 0))
-    )
-    ninj = case.injection.count if case.injection.enabled else 0
-    out.append(("particles", f"{n0 + ninj} ({n0} at t = 0, {ninj} injected)"))
+    ninj = injected_count(case)
+    n0 = particle_count(case) - ninj
+    inj = case.injection
+    if inj.enabled and ninj < inj.count:
+        what = (
+            f"{ninj} of {inj.count} injected by t_end: {inj.rate:g} per second from "
+            f"t_start = {inj.t_start:g} s"
+        )
+    else:
+        what = f"{ninj} injected"
+    out.append(("particles", f"{n0 + ninj} ({n0} at t = 0, {what})"))
     scale, parts = velocity_scale(case)
     # channel Reynolds number: inflow x height (extent across the flow)
     height = float(info.hi[1] - info.lo[1])
@@ -153,11 +232,13 @@ def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
         inj = case.injection
         regions.append(("injected particles", inj.diameter, inj.density, inj.lo, inj.hi))
     for label, d, rho, lo, hi in regions:
-        v = settling_velocity(case, d, rho)
+        v = terminal_speed(case, d, rho)
         re_p = fl.density * v * d / fl.viscosity
         h = info.h_at(case, lo, hi)
         reg = "resolved" if d / h > case.coupling.resolved_ratio else "unresolved"
-        out.append((f"{label}", f"d = {d:g} m, settling speed {v:.3g} m/s, Re_p = {re_p:.3g}"))
+        how = "rising" if rho < fl.density else "settling"
+        note = " (lighter than the liquid)" if rho < fl.density else ""
+        out.append((label, f"d = {d:g} m, {how} speed {v:.3g} m/s{note}, Re_p = {re_p:.3g}"))
         out.append(("  d/h where they start", f"{d / h:.3g} ({reg}; h = {h:.3g} m)"))
         if case.filter.enabled and case.mesh.kind != "gmsh":
             hf = info.h_fine
@@ -198,9 +279,17 @@ def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
     return out
 
 
+YEAR = 365.25 * 86400  # s
+
+
 def fmt_time(s: float) -> str:
+    """A duration for people: s, min, h, days or years (of 365.25 days)."""
     if s < 120:
         return f"{s:.0f} s"
     if s < 7200:
         return f"{s / 60:.0f} min"
-    return f"{s / 3600:.1f} h"
+    if s < 2 * 86400:
+        return f"{s / 3600:.1f} h"
+    if s < 2 * YEAR:
+        return f"{s / 86400:.1f} days"
+    return f"{s / YEAR:.3g} years"

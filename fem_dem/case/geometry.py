@@ -106,7 +106,22 @@ def _gmsh_info(path: Path | None) -> MeshInfo:
         if not groups:
             bad.error = f"{path} has no physical groups: name the boundaries and the domain"
             return bad
-        dim = max(d for d, _ in groups)
+        dim = gmsh.model.getDimension()  # the mesh's: its highest entities'
+        if dim < 2 or not any(d == dim for d, _ in groups):
+            have = ", ".join(
+                f"{gmsh.model.getPhysicalName(d, t) or t!s} (dimension {d})" for d, t in groups
+            )
+            top = "2 or 3" if dim < 2 else str(dim)
+            what = "Physical Volume" if dim == 3 else "Physical Surface"
+            bad.error = (
+                f"{path} has no physical group of dimension {top}, the fluid's cells (its "
+                f"physical groups: {have}): gmsh saves only the elements of physical groups, "
+                "so the boundary groups alone are no mesh, and their tags are not found. "
+                f'Add one in gmsh, e.g. {what}("fluid") = {{...}}; '
+                f"(gmsh.model.addPhysicalGroup({max(dim, 2)}, [...]) in Python), and save the "
+                "mesh again"
+            )
+            return bad
         ids = {gmsh.model.getPhysicalName(d, t) or str(t): t for d, t in groups if d == dim - 1}
         tags = list(ids)
         box = gmsh.model.getBoundingBox(-1, -1)

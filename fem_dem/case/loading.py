@@ -217,7 +217,7 @@ def load(path, overrides=()) -> tuple[Case | None, list[Problem]]:
         tomls = sorted(q.name for q in path.glob("*.toml"))[:3]
         if tomls:
             fix = f"give one of its case files ({', '.join(tomls)}, ...)"
-    err = file_problem(path, "case file", fix)
+    err = file_problem(path, "case file", fix, from_cwd=True)
     if err is not None:
         return None, [Problem(str(path), err)]
     try:

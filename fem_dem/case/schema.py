@@ -276,7 +276,12 @@ class ContactsSection:
         ge=0,
     )
     rayleigh_fraction: float = K(
-        DEM_DEFAULTS["rayleigh_fraction"], "soft contacts: largest DEM step / Rayleigh time", gt=0
+        DEM_DEFAULTS["rayleigh_fraction"],
+        "soft contacts: largest DEM step / Rayleigh time (at most 0.5: the DEM warns above "
+        "0.2; velocity Verlet on a Hertz contact gains energy from about 0.8 and blows up "
+        "at 1, and 0.5 keeps a margin below that)",
+        gt=0,
+        le=0.5,
     )
     k_linear: float = K(0.0, "linear model: spring stiffness", "N/m", ge=0)
     omega: float = K(DEM_DEFAULTS["omega"], "non-smooth solver relaxation", gt=0, lt=2)
@@ -389,7 +394,7 @@ class TimeSection:
     speed_limit: float = K(
         0.0,
         "the run stops if a particle or the liquid goes faster (0: 20 x the case's velocity "
-        "scale, the larger of inflow, settling and injection speeds)",
+        "scale, the largest of inflow, settling, rising and injection speeds)",
         "m/s",
         ge=0,
     )
