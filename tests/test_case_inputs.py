@@ -636,3 +636,14 @@ def test_a_missing_relative_case_path_under_tools_run_names_the_checkout(capsys,
     assert "relative path starts there" in err
     monkeypatch.delenv("FEM_DEM_SHARED")  # not under tools/run: no such hint
     assert "tools/run" not in refused(capsys, "cases/filter_small.toml", "no such case file")
+
+
+def test_set_reaches_an_entry_of_an_array_of_tables_the_file_does_not_give(tmp_path):
+    """``--set contacts.material.0.E=1e8`` on a case without ``[[contacts.material]]``:
+    that entry of defaults gets the value (it was "contacts.material.0.0: unknown key")."""
+    path = tmp_path / "case.toml"
+    path.write_text('[mesh]\nkind = "rectangle"\n')
+    case, problems = cs.load(path, ["contacts.material.0.E=1e8"])
+    assert not problems, problems
+    assert case.contacts.material[0].E == 1e8
+    assert case.contacts.material[0].nu == cs.MaterialSection().nu  # the rest: defaults

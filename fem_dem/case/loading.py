@@ -196,6 +196,9 @@ def _set_override(raw: dict, text: str, problems: list) -> None:
                 return
             d = d[int(p)]
             continue
+        nxt = parts[i + 1]
+        if p not in d and nxt.isdigit():  # an array of tables the file does not give:
+            d[p] = [{} for _ in range(int(nxt) + 1)]  # entries of defaults up to the index
         d = d.setdefault(p, {})
         if not isinstance(d, dict | list):
             problems.append(Problem(f"--set {key}", f"{'.'.join(parts[: i + 1])} is not a table"))
