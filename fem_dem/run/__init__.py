@@ -70,9 +70,9 @@ from fem_dem.run.errors import (
 from fem_dem.run.folder import (
     RUN_OUTPUTS,
     NothingToDo,
-    checkpoint_time,
     earlier_outputs,
     fresh_folder_problem,
+    kept_checkpoint,
     outside_checkout,
     restore_newest_valid,
 )
@@ -107,7 +107,7 @@ __all__ = [
     "build_dem",
     "build_injectors",
     "build_mesh",
-    "checkpoint_time",
+    "kept_checkpoint",
     "darcy_column_bound",
     "deposit_metrics",
     "deposit_region",

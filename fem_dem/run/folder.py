@@ -121,14 +121,14 @@ def outside_checkout(out: Path) -> str | None:
     )
 
 
-def checkpoint_time(ck: Path) -> tuple[float | None, int | None]:
-    """The time and step of the checkpoint ``ck/latest`` names (None, None if unreadable)."""
+def kept_checkpoint(ck: Path) -> tuple[str, float, int] | None:
+    """The complete checkpoint ``ck/latest`` names: (folder name, t, step), or None."""
     try:
         name = (ck / "latest").read_text().strip()
         meta = json.loads((ck / name / "meta.json").read_text())
-        return float(meta["t"]), int(meta["steps"])
+        return name, float(meta["t"]), int(meta["steps"])
     except (OSError, ValueError, KeyError):
-        return None, None
+        return None
 
 
 def nothing_to_do(case: cs.Case, out: Path) -> str | None:
@@ -140,10 +140,11 @@ def nothing_to_do(case: cs.Case, out: Path) -> str | None:
         stored = json.loads((ck / "case.json").read_text())["fingerprint"]
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    t, step = checkpoint_time(ck)
+    kept = kept_checkpoint(ck)
     t_end, dt = case.time.t_end, case.time.dt
-    if stored != cs.fingerprint(case) or t is None or t < t_end - END_TOL * dt:
+    if stored != cs.fingerprint(case) or kept is None or kept[1] < t_end - END_TOL * dt:
         return None
+    _, t, step = kept
     return (
         f"nothing to do: the run in {out} is at t = {t:.6g} s (step {step}), at or past "
         f"time.t_end = {t_end:g} s; its outputs are left as they are. To continue it, "

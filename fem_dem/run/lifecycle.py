@@ -107,6 +107,7 @@ class Run(RunningChecks, SignalStops):
         self.overwrite = overwrite
         self._started = False  # the output folder has been taken over by this run
         self._pending: list[str] = []  # log lines from before run.log is opened
+        self.memory_setup = 0.0  # MB, measured once set up
         self.resume, self.on_start, self.on_step = resume, on_start, on_step
         self.argv = argv or []
         self.quiet = quiet
@@ -655,7 +656,7 @@ class Run(RunningChecks, SignalStops):
             self.series.close()
         now, peak = memory_mb()
         memory = {  # the largest rank's, MB
-            "after_setup": self.comm.allreduce(getattr(self, "memory_setup", 0.0), op=MPI.MAX),
+            "after_setup": self.comm.allreduce(self.memory_setup, op=MPI.MAX),
             "end": self.comm.allreduce(now, op=MPI.MAX),
             "peak": self.comm.allreduce(peak, op=MPI.MAX),
         }

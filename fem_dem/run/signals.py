@@ -16,6 +16,7 @@ from fem_dem.run.errors import (
 )
 from fem_dem.run.folder import (
     SetupInterrupted,
+    kept_checkpoint,
 )
 from fem_dem.run.outputs import (
     atomic_write,
@@ -61,16 +62,6 @@ def started_by_mpi_launcher() -> bool:
 def interrupt_setup_forwarded(signum, frame):
     """SIGUSR1 / SIGUSR2 during set-up: what SIGINT / SIGTERM do there."""
     raise SetupInterrupted(FORWARDED[signum])
-
-
-def kept_checkpoint(ck: Path) -> tuple[str, float, int] | None:
-    """The complete checkpoint ``ck/latest`` names: (folder name, t, step), or None."""
-    try:
-        name = (ck / "latest").read_text().strip()
-        meta = json.loads((ck / name / "meta.json").read_text())
-        return name, float(meta["t"]), int(meta["steps"])
-    except (OSError, ValueError, KeyError):
-        return None
 
 
 def drop_unfinished_checkpoints(ck: Path) -> None:

@@ -25,12 +25,14 @@ fluid solver.
 
 from __future__ import annotations
 
+import abc
+
 import numpy as np
 
 __all__ = ["UnresolvedSink"]
 
 
-class UnresolvedSink:
+class UnresolvedSink(abc.ABC):
     """Base of the methods. ``forces``: the ``HydrodynamicForces`` it serves (its solver,
     projector, probe, parameters, drag law and cell helpers)."""
 
@@ -49,15 +51,21 @@ class UnresolvedSink:
 
     def adjust_regimes(self, state, resolved: np.ndarray, ratio: np.ndarray) -> None:
         """Change ``resolved`` in place if the method decides the regimes itself."""
+        return  # by default: the d/h classification stands
 
+    @abc.abstractmethod
     def prepare(self, state, idx, alpha, new=None, overlaps=None):
-        raise NotImplementedError
+        """Before the fluid step: the exchange of the unresolved particles ``idx`` into
+        the fluid; returns (lagged coefficients (N,) or None, kernel or None)."""
 
+    @abc.abstractmethod
     def forces(self, state, sink, u, gradp, F, Fx) -> None:
-        raise NotImplementedError
+        """After the fluid step: the unresolved particles' forces added to F and their
+        exchange part to Fx ((N, 3) each), from the new u and grad p at the particles."""
 
     def remove_from_void_fraction_history(self, state, sink, leaving) -> None:
         """Nothing to do, but for a method whose fluid keeps a void-fraction history."""
+        return
 
     # shared by the methods that push on points
     def point_pressure_force(self, state, unres, gradp, F) -> None:
