@@ -2,7 +2,7 @@
 
 For three meshes of the filter channel (docs/method.md section 7, U = 0.885 m/s, dt = 1 ms)
 and each solver (the coupled scheme with MUMPS "direct", gathered onto one rank when
-parallel, today's baseline; "direct-distributed", MUMPS across the ranks; the
+parallel, the baseline; "direct-distributed", MUMPS across the ranks; the
 Schur-fieldsplit "iterative"; and the "projection" scheme), serial and with 2 MPI
 ranks, it runs a few BDF2 steps in a fresh process and prints per step: the assembly
 time, the linear-solve time, the Krylov iterations (projection: velocity components +

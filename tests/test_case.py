@@ -418,10 +418,10 @@ def test_fingerprint_names_what_defines_the_state(tmp_path):
 
 
 def test_keys_added_later_leave_the_fingerprint_at_their_old_behaviour(tmp_path):
-    """coupling.vans_model and coupling.void_fraction_kernel came after runs had been
-    fingerprinted: at the values that behave as before (A, ball) a case keeps the
-    fingerprint it had, so its finished runs stay finished and resumable; other values
-    change it."""
+    """coupling.vans_model and coupling.void_fraction_kernel are missing from the
+    fingerprints of runs made by a version without them: at the values that behave as a
+    case without them (A, ball) a case keeps the fingerprint it has without them, so such
+    runs stay finished and resumable; other values change it."""
     vans = {**BASE, "coupling": {"method": "vans", "smoothing_length": 2e-3}}
     p = write(tmp_path, vans)
     a, pa = cs.load(p)
@@ -436,8 +436,9 @@ def test_keys_added_later_leave_the_fingerprint_at_their_old_behaviour(tmp_path)
 
 
 def test_lattice_capacity_matches_the_settling_box_demo():
-    """The lattice fills the box like demos/settling_box.py did: 14 columns of 1 mm disks
-    at 1.3 d in a 20 mm box, 15 rows for 200 disks in its upper half."""
+    """The lattice fills the box of demos/cases/settling_box.toml (demos/settling_box.py):
+    14 columns of 1 mm disks at 1.3 d in a 20 mm box, 15 rows for 200 disks in its upper
+    half."""
     p = cs.ParticlesSection(kind="lattice", count=200, diameter=1e-3, spacing=1.3, jitter=0.2)
     cap, per = cs.lattice_capacity(p, [0.0005, 0.02], [0.0195, 0.0395])
     assert per[0] == 14 and per[1] >= 15 and cap >= 200

@@ -1,6 +1,6 @@
-"""Bad inputs a probe of ``fem-dem check`` / ``run`` found (issue 25), and their
-neighbours: each refused before anything is computed, with a problem that names it and
-the fix (exit code 2, no traceback). Fast: nothing here builds a mesh or runs a step."""
+"""Bad inputs to ``fem-dem check`` / ``run``, edge cases and their neighbours: each
+refused before anything is computed, with a problem that names it and the fix (exit
+code 2, no traceback). Fast: nothing here builds a mesh or runs a step."""
 
 from __future__ import annotations
 
@@ -185,7 +185,7 @@ def test_the_injection_warning_says_a_wall_leaves_no_room():
     inj = Injector(InjectionParameters(lo=(0.0298, 0.002), hi=(0.0305, 0.008), **kw))
     with pytest.warns(UserWarning, match=r"lies against \(within a radius of\) the DEM wall"):
         assert inj.inject_dem(dem, 1.0) == 0
-    # a region in front of it that particles fill: "full", as before
+    # a region in front of it that particles fill: the plain "full" warning, no wall named
     inj = Injector(InjectionParameters(lo=(0.02, 0.002), hi=(0.021, 0.003), **kw))
     with pytest.warns(UserWarning, match=r"is full at t = 1 s"):
         assert 1 <= inj.inject_dem(dem, 1.0) < 12
@@ -640,7 +640,8 @@ def test_a_missing_relative_case_path_under_tools_run_names_the_checkout(capsys,
 
 def test_set_reaches_an_entry_of_an_array_of_tables_the_file_does_not_give(tmp_path):
     """``--set contacts.material.0.E=1e8`` on a case without ``[[contacts.material]]``:
-    that entry of defaults gets the value (it was "contacts.material.0.0: unknown key")."""
+    that entry, of defaults, gets the value (not the problem "contacts.material.0.0:
+    unknown key")."""
     path = tmp_path / "case.toml"
     path.write_text('[mesh]\nkind = "rectangle"\n')
     case, problems = cs.load(path, ["contacts.material.0.E=1e8"])

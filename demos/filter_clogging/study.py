@@ -17,8 +17,8 @@ and writes ``OUT/study.csv``, ``OUT/study.md`` and the plots ``OUT/pressure_drop
 (pressure drop against time, every case) and, with ``--mesh``, ``OUT/mesh.png`` (pressure
 drop and deposit spread against h over the window 1.0-1.5 s, the finest mesh run to
 1.5 s only, with the observed orders). The table's "dp/Darcy bound" is the deposit's
-share over the bound its resistance field allows (``fem_dem.run.darcy_column_bound``); runs
-older than that bound get it from their last checkpoint, written into their summary.
+share over the bound its resistance field allows (``fem_dem.run.darcy_column_bound``); a run
+whose summary lacks the bound gets it from its last checkpoint, written into its summary.
 
 The peer (optional): ``--peer DIR`` runs an OpenFOAM DPMFoam set-up of the same 4 mL case
 (a ``run.sh`` in DIR that leaves a ``results.txt`` in ``$OF_FILTER_WORK``, such as the one
@@ -133,9 +133,9 @@ def run_case(name, case, sets, args) -> int:
 
 
 def darcy_bound_of(out: Path) -> float | None:
-    """The deposit's Darcy bound (``fem_dem.run.darcy_column_bound``) of a run that
-    finished before the summary carried it: from the state of its last checkpoint (the
-    run's end), written into its summary's diagnostics."""
+    """The deposit's Darcy bound (``fem_dem.run.darcy_column_bound``) of a finished run
+    whose summary lacks it: from the state of its last checkpoint (the run's end),
+    written into its summary's diagnostics."""
     from fem_dem import case as cs
     from fem_dem.run import Run, darcy_column_bound, restore_newest_valid
 

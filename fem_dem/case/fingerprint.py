@@ -10,9 +10,9 @@ from fem_dem.case.schema import Case
 
 # ------------------------------------------------------------------------ fingerprint
 _NOT_STATE = {"time.t_end", "time.speed_limit", "time.cfl_max"}
-# keys added after runs had been fingerprinted, each at the value that gives the
-# behaviour before it existed: left out of the fingerprint at that value, so that a
-# run of an earlier version stays finished and resumable
+# keys that a stored fingerprint may lack (a run fingerprinted by a version without
+# them), each at the value that behaves as a case without the key: left out of the
+# fingerprint at that value, so that such a run stays finished and resumable
 _LATER_KEYS = {"coupling.vans_model": "A", "coupling.void_fraction_kernel": "ball"}
 
 

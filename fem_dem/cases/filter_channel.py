@@ -2,9 +2,9 @@
 
 A 2D channel of height H = 40 mm, a uniform inflow U (0.885 m/s in the rig), no-slip
 top and bottom, a traction-free outlet, and a porous band of thickness t
-(0.5 mm) and permeability K_f (1e-10 m^2) across it, at x = length_up. Until the
-particles come (issue: Brinkman coupling), this is the clean filter: its pressure
-drop is Darcy's ``mu U t / K_f`` once the flow is steady.
+(0.5 mm) and permeability K_f (1e-10 m^2) across it, at x = length_up. The case holds
+no particles (the coupling, ``fem_dem.coupling``, adds them), so this is the clean
+filter: its pressure drop is Darcy's ``mu U t / K_f`` once the flow is steady.
 """
 
 from __future__ import annotations

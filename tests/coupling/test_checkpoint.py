@@ -116,9 +116,9 @@ def test_restore_into_another_mesh_is_refused(tmp_path):
 
 
 def test_per_rank_checkpoints_still_restore(tmp_path):
-    """A checkpoint of the format before fluid.npz (one fluid_rank{r}.npz of this rank's
-    dof arrays per rank) restores on the number of ranks that wrote it, exactly, and is
-    refused on another, naming it."""
+    """A checkpoint in the per-rank format (no fluid.npz: one fluid_rank{r}.npz of that
+    rank's dof arrays per rank, as earlier versions wrote) restores on the number of ranks
+    that wrote it, exactly, and is refused on another, naming it."""
     ref = make(MPI.COMM_SELF, "nonsmooth")
     sub = ref.checkpoint(tmp_path / "ck")
     state = ref.fluid.state_dict()

@@ -250,7 +250,8 @@ def test_di_felice_independent_points(Re, alpha, dim):
 
 
 def test_dense_closures_independent_points():
-    """The former spot checks (3D, alpha = 0.45 and 0.9)."""
+    """Spot checks in 3D at alpha = 0.45 and 0.9: Di Felice's force and Gidaspow's beta
+    against this file's own formulas (di_felice_force, gidaspow_beta_volume)."""
     for alpha, w in ((0.45, 0.05), (0.9, 0.2)):
         got = drag_force(
             np.array([[w, 0, 0]]), np.array([R]), RHO, MU, 3, "di-felice", np.array([alpha])

@@ -234,7 +234,7 @@ def test_vans_forces_balance_the_sink(dim, kernel, filt, model):
     forces (drag and pressure-gradient force) sum to the fluid's sink, the exchange
     ``R u - M`` plus the reaction ``(1 - alpha) grad p`` of model A's ``-alpha grad p``,
     to round-off (the pressure-gradient force is the adjoint of the void fraction's
-    projection; before, the cell mean of grad p missed it by 0.7 % in a fixed bed). One
+    projection; the cell mean of grad p would miss it by 0.7 % in a fixed bed). One
     particle is cut by the outlet: with ``"overlap"`` it counts with its part inside.
     Model B: the fluid carries -grad p itself, and the particles' whole force (the drag
     over the void fraction) is the exchange alone."""

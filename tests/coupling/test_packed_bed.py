@@ -43,7 +43,7 @@ def test_random_bed_follows_ergun(random_bed, method, model):
     (the drag over alpha, -grad p in the liquid) -2.9 %. The Brinkman method's averaged
     sink (superficial velocity, the pressure fraction phi_u projected onto P1 as the
     closures' void fraction, the pressure-gradient force its adjoint) -2.9 % (-5.1 %
-    when phi_u was the raw cell-wise solid fraction)."""
+    with the raw cell-wise solid fraction as phi_u)."""
     assert random_bed.porosity == pytest.approx(0.406, abs=0.002)
     r = run(0.1, random_bed, method=method, kernel="overlap", vans_model=model)
     assert r["void"] == pytest.approx(random_bed.porosity, abs=0.01)
@@ -56,8 +56,8 @@ def test_vans_bed_interior_follows_ergun():
     """The same bed in VANS (the spread solid fraction as the fluid's void fraction, P1;
     the drag at the interstitial slip; -alpha grad p in the fluid): the interior within
     5 % of Ergun (measured -2.4 %); the momentum balance holds to the P1 projection of
-    the void fraction's adjoint (measured 2e-5, the sections' sampling: 0.7 % before
-    the pressure-gradient force was the adjoint of the P1 projection)."""
+    the void fraction's adjoint (measured 2e-5, the sections' sampling; a pressure-gradient
+    force that is not the adjoint of the P1 projection misses it by 0.7 %)."""
     r = run(0.1, method="vans")
     assert r["dp_bulk"] == pytest.approx(r["ergun_bulk"], rel=0.05)
     assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=1e-3)

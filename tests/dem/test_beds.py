@@ -172,10 +172,10 @@ LARGE_STEPS = [(0.9, 2e-4), (0.9, 1e-3), (1.4, 1e-3), (1.4, 2e-3)]
 def test_nonsmooth_fast_impact_on_a_wall_is_perfectly_inelastic(v0, dt, offset):
     """A sphere at v0 onto a wall, moving several neighbour-list skins per step: it stops
     at first touch (no penetration beyond the solver's tolerance, no rebound), whatever
-    part of a step the touch falls in. Before the constraints took in every gap the
-    step's motion can close, a sphere at 0.9 m/s and 1 ms starting its last step
-    0.275 d from the wall (outside the 0.2 d skin) ran 0.175 d into it and came back
-    out at 0.35 m/s."""
+    part of a step the touch falls in. This needs the constraints to take in every gap
+    the step's motion can close, not only those within the skin: with the skin alone, a
+    sphere at 0.9 m/s and 1 ms starting its last step 0.275 d from the wall (outside the
+    0.2 d skin) runs 0.175 d into it and comes back out at 0.35 m/s."""
     mat = Material(E=1e7, nu=0.25, restitution=0.5, friction=0.3)
     gap0 = (5 + offset) * v0 * dt
     s = ParticleState(

@@ -1,5 +1,5 @@
 """Bad input to ParticleState, Material and DEM is refused where the object is made,
-with a ValueError/TypeError that names the field (issue 10); nothing is stepped."""
+with a ValueError/TypeError that names the field; nothing is stepped."""
 
 from __future__ import annotations
 

@@ -50,9 +50,9 @@ def test_projection_traction_outlet_bdf2_rate():
     (its tangential form, with the end-of-step correction implicit) and the velocity
     step's outlet condition from the extrapolated velocity: second order in u and p
     (measured 1.89, 1.93 and 2.19, 2.08 from dt = 0.05 to 0.0125; u 1.3 times the coupled
-    scheme's error at the smallest step, p 0.44 times). The earlier outlet pressure
-    (``mu n.grad(u*) n - g.n``) only repeated the step's own ``p^n``: a floor of 1e-3 in u,
-    1.7e-2 in p, falling with neither dt nor h."""
+    scheme's error at the smallest step, p 0.44 times). An outlet pressure from the normal
+    derivative (``mu n.grad(u*) n - g.n``) would only repeat the step's own ``p^n``: a floor
+    of 1e-3 in u, 1.7e-2 in p, falling with neither dt nor h."""
     dts = np.array([0.05, 0.025, 0.0125])
     E = np.array([transient_errors(dt, scheme="projection") for dt in dts])
     ru, rp = convergence_rates(E[:, 0], dts), convergence_rates(E[:, 2], dts)
@@ -64,7 +64,7 @@ def test_projection_traction_outlet_bdf2_rate():
 
 def test_projection_traction_outlet_stable_at_large_viscous_steps():
     """The outlet pressure's tangential correction is implicit: at mu dt / (rho h^2) = 5
-    (32 x 32 cells, dt = 0.05), where the explicit one blew up (it is stable only below
+    (32 x 32 cells, dt = 0.05), where an explicit one blows up (it is stable only below
     about 0.2), the errors are the coupled scheme's within 1.5x (measured u 1.19x, p 0.48x;
     20 at 64 x 64 cells gave the same errors)."""
     e = transient_errors(0.05, N=32, scheme="projection")
@@ -98,9 +98,9 @@ def test_projection_steady_state_spatial_rates_2d():
     """The projection scheme's steady state (SUPG without grad-div, its outlet pressure
     from the traction) has Taylor-Hood's rates: measured 3.09, 3.07 (u L2), 2.05, 2.03
     (u H1), 2.26, 2.05 (p L2) on 8, 16, 32 cells, the errors within 7 % of Newton's
-    coupled ones at 8 and 16 cells (110-600 steps of 0.2, CFL 1.6 at N = 8). Before the
-    outlet pressure came from the tangential derivatives it converged to u L2 errors of
-    0.065 and 0.024: first order."""
+    coupled ones at 8 and 16 cells (110-600 steps of 0.2, CFL 1.6 at N = 8). The outlet
+    pressure must come from the tangential derivatives: from the normal one the scheme
+    converges to u L2 errors of 0.065 and 0.024, first order."""
     Ns = [8, 16, 32]
     E = np.array([projection_steady_errors(2, N) for N in Ns])
     assert_rates(Ns, E, (2.8, 1.8, 1.8))
@@ -112,7 +112,7 @@ def test_projection_steady_state_spatial_rates_2d():
 @pytest.mark.slow
 def test_projection_steady_state_spatial_rates_3d():
     """As in 2D on 3, 5, 8 cells per side (measured 3.05, 3.14; 1.91, 2.04; 2.28, 2.20;
-    76 s)."""
+    slow: about 76 s)."""
     Ns = [3, 5, 8]
     E = np.array([projection_steady_errors(3, N) for N in Ns])
     assert_rates(Ns, E, (2.8, 1.8, 1.8))

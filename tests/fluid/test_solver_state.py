@@ -22,8 +22,8 @@ def channel():
 
 def test_step_after_steady_solve_equals_clean_solver():
     """step -> solve_steady -> step gives what a solver that never ran the Newton solve
-    gives from the same state (the steady solve once replaced the step's right-hand
-    side by the Newton residual)."""
+    gives from the same state (the steady solve must not leave its Newton residual in
+    place of the step's right-hand side)."""
     a = channel()
     a.step(2e-3)
     a.solve_steady()

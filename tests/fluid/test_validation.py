@@ -1,5 +1,5 @@
 """Bad input to FluidSolver, its boundary conditions and FluidParameters is refused in
-the constructor with a ValueError/TypeError that names it (issue 10); a particle
+the constructor with a ValueError/TypeError that names it; a particle
 outside the fluid mesh is named by ``fem_dem.checks``; no step is taken."""
 
 from __future__ import annotations
