@@ -18,10 +18,11 @@ naming the key and what to do (``Problem``). Nothing here imports dolfinx, PETSc
 gmsh file is read with gmsh's API.
 
 The parts: ``schema`` (sections, ``Case``, ``Problem``), ``loading`` (TOML, overrides,
-conversion), ``files`` (paths), ``geometry`` (the mesh without building it), ``checks``,
-``particle_file`` (the particle CSV), ``adapters`` (to the Python API's parameters),
-``estimates`` (``derived``), ``writing`` (TOML out), ``fingerprint`` (what a resume must
-match).
+conversion), ``files`` (paths), ``geometry`` (the mesh without building it), ``checks``
+(with ``particle_checks``, of the particles and the injection, and ``check_context``,
+what they share), ``particle_file`` (the particle CSV), ``adapters`` (to the Python
+API's parameters), ``estimates`` (``derived``), ``writing`` (TOML out), ``fingerprint``
+(what a resume must match).
 """
 
 from __future__ import annotations
