@@ -14,6 +14,7 @@ from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from fem_dem.cases.filter_geometry import FilterGeometry
+from fem_dem.tags import Tags
 from meshes import geometries
 
 __all__ = [
@@ -27,17 +28,6 @@ __all__ = [
 ]
 
 _RIG = FilterGeometry()  # the rig's channel: the filter channel's defaults
-
-
-class Tags:
-    """Named boundary (facet) and cell markers used across fem-dem."""
-
-    INLET = geometries.INLET  # x = x_min
-    OUTLET = geometries.OUTLET  # x = x_max
-    WALL = geometries.WALL  # y = y_min, y = y_max (and z in 3D)
-    CYLINDER = geometries.CYLINDER
-    FLUID = geometries.FLUID
-    FILTER = geometries.FILTER
 
 
 @dataclass

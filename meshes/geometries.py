@@ -1,7 +1,7 @@
 """gmsh geometry scripts: the filter channel (docs/method.md section 7) and DFG 2D-1.
 
 Each function builds a meshed gmsh model on the calling rank (``gmsh`` must be
-initialized) with physical groups named and numbered as in ``fem_dem.mesh.Tags``.
+initialized) with physical groups named and numbered as in ``fem_dem.tags``.
 They are called by ``fem_dem.mesh`` on rank 0 only; ``python3 meshes/geometries.py``
 writes both meshes to ``.msh`` files for inspection in gmsh.
 """
@@ -11,10 +11,10 @@ from __future__ import annotations
 import gmsh
 
 from fem_dem.cases.filter_geometry import FilterGeometry
+from fem_dem.tags import NAMES, Tags
 
-# Physical group numbers (the same as fem_dem.mesh.Tags).
-INLET, OUTLET, WALL, CYLINDER = 1, 2, 3, 4
-FLUID, FILTER = 10, 11
+INLET, OUTLET, WALL, CYLINDER = Tags.INLET, Tags.OUTLET, Tags.WALL, Tags.CYLINDER
+FLUID, FILTER = Tags.FLUID, Tags.FILTER
 
 
 def _boundary_groups(dim_tags_of_curve, x_min, x_max, y_min, y_max, tol):
@@ -48,12 +48,11 @@ def dfg_channel(h_cylinder: float = 0.005, h_max: float = 0.04, order: int = 2) 
     fluid, _ = gmsh.model.occ.cut([(2, rect)], [(2, disk)])
     gmsh.model.occ.synchronize()
     surf = [s for _, s in fluid]
-    gmsh.model.addPhysicalGroup(2, surf, FLUID, name="fluid")
+    gmsh.model.addPhysicalGroup(2, surf, FLUID, name=NAMES[FLUID])
     curves = gmsh.model.getBoundary(fluid, oriented=False)
     groups = _boundary_groups(curves, 0.0, L, 0.0, H, 1e-8)
-    names = {INLET: "inlet", OUTLET: "outlet", WALL: "wall", CYLINDER: "cylinder"}
     for tag, cs in groups.items():
-        gmsh.model.addPhysicalGroup(1, cs, tag, name=names[tag])
+        gmsh.model.addPhysicalGroup(1, cs, tag, name=NAMES[tag])
 
     # Fine near the cylinder, growing linearly with distance; a wake band kept finer.
     f_dist = gmsh.model.mesh.field.add("Distance")
@@ -111,13 +110,12 @@ def filter_channel(
     gmsh.model.occ.synchronize()
     band_surfs = [s for _, s in out_map[2]]
     fluid_surfs = [s for _, s in out if s not in band_surfs]
-    gmsh.model.addPhysicalGroup(2, fluid_surfs, FLUID, name="fluid")
-    gmsh.model.addPhysicalGroup(2, band_surfs, FILTER, name="filter")
+    gmsh.model.addPhysicalGroup(2, fluid_surfs, FLUID, name=NAMES[FLUID])
+    gmsh.model.addPhysicalGroup(2, band_surfs, FILTER, name=NAMES[FILTER])
     curves = gmsh.model.getBoundary(out, oriented=False, combined=True)
     groups = _boundary_groups(curves, 0.0, L, 0.0, height, 1e-9)
-    names = {INLET: "inlet", OUTLET: "outlet", WALL: "wall"}
     for tag in (INLET, OUTLET, WALL):
-        gmsh.model.addPhysicalGroup(1, groups[tag], tag, name=names[tag])
+        gmsh.model.addPhysicalGroup(1, groups[tag], tag, name=NAMES[tag])
 
     f_box = gmsh.model.mesh.field.add("Box")
     gmsh.model.mesh.field.setNumber(f_box, "VIn", h_filter)

@@ -81,36 +81,10 @@ def run_settling(
     from fem_dem.mesh import Tags, box, rectangle
 
     comm = MPI.COMM_WORLD if comm is None else comm
-    if coupling is not None and not isinstance(coupling, CouplingParameters):
-        raise TypeError(f"coupling must be CouplingParameters, got {type(coupling).__name__}")
-    coupling = coupling or CouplingParameters()
-    check_law(coupling.drag_law, allow_dense=False)  # one particle: no void fraction
+    coupling = _checked_arguments(
+        dim, d, rho_p, box_size, n_cells, n_tau, steps_per_tau, rho_f, mu, coupling
+    )
     drag_law = coupling.drag_law
-    if isinstance(dim, bool) or dim not in (2, 3):
-        raise ValueError(f"dim must be 2 or 3, got {dim}")
-    for name, v, unit in (
-        ("d", d, "m"),
-        ("rho_p", rho_p, "kg/m^3"),
-        ("box_size", box_size, "m"),
-        ("n_tau", n_tau, "response times"),
-        ("steps_per_tau", steps_per_tau, "steps"),
-        ("rho_f", rho_f, "kg/m^3"),
-        ("mu", mu, "Pa s"),
-    ):
-        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-            raise TypeError(f"{name} must be a number ({unit}), got {v!r}")
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {v!r}")
-    if isinstance(n_cells, bool) or not isinstance(n_cells, int | np.integer) or n_cells < 1:
-        raise ValueError(f"n_cells must be an integer >= 1 (cells per box side), got {n_cells!r}")
-    h_edge = box_size / n_cells  # the cells' longest edge is sqrt(dim) times this
-    if d > 2.0 * np.sqrt(dim) * h_edge:
-        raise ValueError(
-            f"d = {d:g} m is larger than two cells (h = {np.sqrt(dim) * h_edge:g} m): this is "
-            "the resolved regime; use fewer cells per side or a smaller particle"
-        )
-    if d > 0.25 * box_size:
-        raise ValueError(f"the box ({box_size:g} m) must be much larger than the particle")
     vt = terminal_velocity(d, rho_p, rho_f, mu, dim, drag_law)
     m = rho_p * float(particle_volume(d / 2, dim))
     tau = m / drag_coefficient(vt, d / 2, rho_f, mu, dim, drag_law)
@@ -120,23 +94,9 @@ def run_settling(
     x = np.zeros((1, 3))
     # off the mesh's faces and edges: a generic point of a cell
     x[0, :dim] = 0.5 * L + np.array([0.0123, 0.0311, 0.0217])[:dim] * L / n_cells
-    # The box has no DEM floor: refuse a run in which the drag-law particle would fall
-    # through it (before building anything; the coupled one falls a little faster, and
-    # the check after each step catches it)
-    t_ode = np.linspace(0.0, n_steps * dt, 401)
-    v_ode = drag_law_ode(t_ode, d, rho_p, rho_f, mu, dim, drag_law, substeps=20)
-    fall = np.concatenate([[0.0], np.cumsum(np.diff(t_ode) * 0.5 * (v_ode[1:] + v_ode[:-1]))])
-    room = x[0, 1] - d / 2
-    if fall[-1] >= room:
-        t_floor = float(np.interp(room, fall, t_ode))
-        n_ok = np.floor(t_floor / dt) / steps_per_tau  # the run is a whole number of steps
-        raise ValueError(
-            f"in n_tau = {n_tau:g} response times ({n_steps} steps, {n_steps * dt:.3g} s) the "
-            f"particle would fall {fall[-1]:.3g} m (drag-law ODE) but starts {room:.3g} m above "
-            f"the floor of the box, which has no DEM wall: it reaches the floor after "
-            f"{t_floor / tau:.3g} response times; use n_tau <= {n_ok:.3g}, or box_size > "
-            f"{2 * (fall[-1] + d):.3g} m"
-        )
+    _refuse_falling_through(
+        x, d, rho_p, rho_f, mu, dim, drag_law, dt, n_steps, tau, n_tau, steps_per_tau
+    )
     if dim == 2:
         tm = rectangle(comm, (0, 0), (L, L), (n_cells, n_cells))
     else:
@@ -176,3 +136,62 @@ def run_settling(
         tau,
         fluid.comm.allreduce(float(np.abs(fluid.velocity_values()).max(initial=0.0)), op=MPI.MAX),
     )
+
+
+def _checked_arguments(
+    dim, d, rho_p, box_size, n_cells, n_tau, steps_per_tau, rho_f, mu, coupling
+) -> CouplingParameters:
+    """``run_settling``'s arguments checked (ValueError/TypeError naming the argument);
+    the coupling parameters (the defaults for None)."""
+    if coupling is not None and not isinstance(coupling, CouplingParameters):
+        raise TypeError(f"coupling must be CouplingParameters, got {type(coupling).__name__}")
+    coupling = coupling or CouplingParameters()
+    check_law(coupling.drag_law, allow_dense=False)  # one particle: no void fraction
+    if isinstance(dim, bool) or dim not in (2, 3):
+        raise ValueError(f"dim must be 2 or 3, got {dim}")
+    for name, v, unit in (
+        ("d", d, "m"),
+        ("rho_p", rho_p, "kg/m^3"),
+        ("box_size", box_size, "m"),
+        ("n_tau", n_tau, "response times"),
+        ("steps_per_tau", steps_per_tau, "steps"),
+        ("rho_f", rho_f, "kg/m^3"),
+        ("mu", mu, "Pa s"),
+    ):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise TypeError(f"{name} must be a number ({unit}), got {v!r}")
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {v!r}")
+    if isinstance(n_cells, bool) or not isinstance(n_cells, int | np.integer) or n_cells < 1:
+        raise ValueError(f"n_cells must be an integer >= 1 (cells per box side), got {n_cells!r}")
+    h_edge = box_size / n_cells  # the cells' longest edge is sqrt(dim) times this
+    if d > 2.0 * np.sqrt(dim) * h_edge:
+        raise ValueError(
+            f"d = {d:g} m is larger than two cells (h = {np.sqrt(dim) * h_edge:g} m): this is "
+            "the resolved regime; use fewer cells per side or a smaller particle"
+        )
+    if d > 0.25 * box_size:
+        raise ValueError(f"the box ({box_size:g} m) must be much larger than the particle")
+    return coupling
+
+
+def _refuse_falling_through(
+    x, d, rho_p, rho_f, mu, dim, drag_law, dt, n_steps, tau, n_tau, steps_per_tau
+) -> None:
+    """The box has no DEM floor: refuse a run in which the drag-law particle, starting
+    at ``x``, would fall through it (before anything is built; the coupled one falls a
+    little faster, and the check after each step catches it)."""
+    t_ode = np.linspace(0.0, n_steps * dt, 401)
+    v_ode = drag_law_ode(t_ode, d, rho_p, rho_f, mu, dim, drag_law, substeps=20)
+    fall = np.concatenate([[0.0], np.cumsum(np.diff(t_ode) * 0.5 * (v_ode[1:] + v_ode[:-1]))])
+    room = x[0, 1] - d / 2
+    if fall[-1] >= room:
+        t_floor = float(np.interp(room, fall, t_ode))
+        n_ok = np.floor(t_floor / dt) / steps_per_tau  # the run is a whole number of steps
+        raise ValueError(
+            f"in n_tau = {n_tau:g} response times ({n_steps} steps, {n_steps * dt:.3g} s) the "
+            f"particle would fall {fall[-1]:.3g} m (drag-law ODE) but starts {room:.3g} m above "
+            f"the floor of the box, which has no DEM wall: it reaches the floor after "
+            f"{t_floor / tau:.3g} response times; use n_tau <= {n_ok:.3g}, or box_size > "
+            f"{2 * (fall[-1] + d):.3g} m"
+        )

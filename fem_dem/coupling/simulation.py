@@ -25,12 +25,14 @@ import json
 import os
 import shutil
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
 from fem_dem.checks import check_particles_in_fluid
+from fem_dem.constants import END_TOLERANCE
 from fem_dem.coupling.forces import ForceReport, HydrodynamicForces
 from fem_dem.coupling.injection import Injector
 from fem_dem.coupling.parameters import CouplingParameters
@@ -138,6 +140,20 @@ class Simulation:
         # only the outlet lets particles out (ParticleOutsideFluid otherwise)
         check_particles_in_fluid(self.fluid.mesh, s, t=self.t, outlet_x=self.outlet_x)
 
+    def reached(self, t_end: float) -> bool:
+        """Whether the time has reached ``t_end``: t is a sum of steps, so up to
+        ``END_TOLERANCE`` of a step (round-off)."""
+        return self.t >= t_end - END_TOLERANCE * self.dt
+
+    def advance(self, t_end: float) -> Iterator[float]:
+        """The steps to ``t_end``: each ``next()`` takes one step (``step``) and gives
+        the new time; it ends when the time has ``reached`` t_end. What a step raises
+        comes out of that ``next()`` (and ends the steps). ``run`` and ``fem-dem run``
+        step through it."""
+        while not self.reached(t_end):
+            self.step()
+            yield self.t
+
     def run(
         self,
         t_end: float,
@@ -152,9 +168,7 @@ class Simulation:
         if checkpoint_every is not None and checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
         k = 0
-        while self.t < t_end - 1e-6 * self.dt:  # t is a sum of dt: round-off
-            self.step()
-            k += 1
+        for k, _ in enumerate(self.advance(t_end), start=1):
             if callback is not None:
                 callback(self)
             if checkpoint_every is not None and k % checkpoint_every == 0:
@@ -220,8 +234,9 @@ class Simulation:
 
     def restore(self, directory: str | Path) -> float:
         """Continue from the newest checkpoint in ``directory`` (written by a run set up
-        the same way, on any number of ranks; one of the older per-rank format on the
-        same number). If the one ``latest`` names does not load (damaged, truncated), the
+        the same way, on any number of ranks; one in the per-rank format (a
+        ``fluid_rank{r}.npz`` per rank, no ``fluid.npz``) on the number of ranks that wrote
+        it). If the one ``latest`` names does not load (damaged, truncated), the
         newest older one that does is used, with a warning, and ``latest`` then names it.
         Returns its time. Collective."""
         root = Path(directory)
@@ -256,10 +271,10 @@ class Simulation:
                 tmp.write_text(sub.name)
                 os.replace(tmp, latest)
             comm.barrier()
-        per_rank = not (sub / "fluid.npz").exists()  # the format before fluid.npz
+        per_rank = not (sub / "fluid.npz").exists()  # the per-rank format
         with np.load(sub / "particles.npz") as d:
             particles = dict(d)
-        # a checkpoint without injectors (or from before them): these start afresh
+        # a checkpoint that holds no injectors (no sim_injectors): these start afresh
         n_inj = int(particles.get("sim_injectors", 0))
         if n_inj and n_inj != len(self.injectors):
             raise ValueError(
@@ -280,7 +295,7 @@ class Simulation:
 
 
 def _refuse_other_rank_count(sub: Path, comm) -> None:
-    """A checkpoint of the older per-rank format written on another number of ranks is
+    """A checkpoint in the per-rank format (no fluid.npz) written on another number of ranks is
     refused with that number (it is not damaged)."""
     try:
         meta = json.loads((Path(sub) / "meta.json").read_text())
@@ -296,13 +311,13 @@ def _refuse_other_rank_count(sub: Path, comm) -> None:
 
 def checkpoint_loads(sub: Path, comm) -> bool:
     """Every file of the checkpoint folder ``sub`` loads (the fluid, the particles, the
-    meta data) on every rank; a checkpoint of the older per-rank fluid format only on the
+    meta data) on every rank; a checkpoint in the per-rank fluid format (no fluid.npz) only on the
     number of ranks that wrote it. Collective."""
     ok = True
     try:
         meta = json.loads((Path(sub) / "meta.json").read_text())
         fluid = "fluid.npz"
-        if not (Path(sub) / fluid).exists():  # the format before fluid.npz: one file per rank
+        if not (Path(sub) / fluid).exists():  # the per-rank format: a file per rank
             ok = meta.get("ranks") == comm.size
             fluid = f"fluid_rank{comm.rank}.npz"
         for name in (fluid, "particles.npz"):

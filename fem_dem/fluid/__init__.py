@@ -10,7 +10,7 @@ _WHERE = {
     "FluidSolver": "fem_dem.fluid.solver",
     "Inlet": "fem_dem.fluid.boundary",
     "Outlet": "fem_dem.fluid.boundary",
-    "StepInfo": "fem_dem.fluid.solver",
+    "StepInfo": "fem_dem.fluid.schemes",
     "Symmetry": "fem_dem.fluid.boundary",
     "VANSSolver": "fem_dem.fluid.vans",
     "Wall": "fem_dem.fluid.boundary",

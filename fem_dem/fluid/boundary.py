@@ -23,6 +23,8 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
+from fem_dem.tags import tag_name
+
 __all__ = ["Inlet", "Outlet", "Symmetry", "Wall", "build_dirichlet"]
 
 
@@ -171,14 +173,6 @@ class InletFunction:
         self._t = key
 
 
-_TAG_NAMES = {1: "INLET", 2: "OUTLET", 3: "WALL", 4: "CYLINDER"}  # fem_dem.mesh.Tags
-
-
-def _tag_name(tag) -> str:
-    name = _TAG_NAMES.get(tag)
-    return f"{tag} (Tags.{name})" if name else str(tag)
-
-
 def _exterior_tags(msh, facet_tags, comm) -> tuple[set, int]:
     """The tags found on the mesh's exterior facets (all ranks) and the number of
     exterior facets without a tag. Collective."""
@@ -224,7 +218,7 @@ def build_dirichlet(W, V, facet_tags, conditions: dict, comm):
     boundary_tags, untagged = _exterior_tags(msh, facet_tags, comm)
     missing = sorted(boundary_tags - set(conditions))
     if missing:
-        names = ", ".join(_tag_name(t) for t in missing)
+        names = ", ".join(tag_name(t) for t in missing)
         raise ValueError(
             f"the mesh's boundary tag(s) {names} have no boundary condition (the conditions "
             f"give {sorted(conditions)}): a boundary left out would silently be traction-free; "

@@ -37,6 +37,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fem_dem.fluid.linear_solvers import has_hypre
+from fem_dem.fluid.schemes import StepInfo
 from forms.pressure_correction import (
     correction_coefficient,
     correction_forms,
@@ -470,7 +471,8 @@ class ProjectionStep:
 
     def step(self):
         """One step at the solver's current BDF coefficients and boundary data (set by
-        ``FluidSolver.step``). Returns (assembly s, solve s, Krylov iterations).
+        ``FluidSolver.step``). Returns its StepInfo (the Krylov iterations: velocity and
+        pressure).
 
         Raises FloatingPointError on every rank if a linear solve of the step (velocity,
         outlet pressure, pressure increment, correction) diverged or met a non-finite
@@ -609,7 +611,7 @@ class ProjectionStep:
             self.div_u.x.array[self.out_dofs] = 0.0
         sol[self.w_p] = s.solution_n.x.array[self.w_p] + self.phi.x.array + self.div_u.x.array
         self.iterations = its
-        return t_asm, t_sol, its["u"] + its["p"]
+        return StepInfo(t_asm, t_sol, its["u"] + its["p"])
 
     def _nullspace(self):
         """Constant nullspace of the pressure matrix when no boundary fixes the level."""

@@ -1,32 +1,33 @@
 """Taylor-Hood (P2/P1) Navier-Stokes-Brinkman-Darcy solver on dolfinx.
 
 Owns the function spaces, the coefficient fields the coupling writes (``chi`` and
-``u_s`` on DG0), the BDF1/BDF2 time stepping with extrapolated convection (one
-linear solve per step), a steady Newton solve, and the linear solvers.
+``u_s`` on DG0), the exchange fields of the unresolved sinks, the BDF1/BDF2 time
+stepping with extrapolated convection through a transient scheme
+(``fem_dem.fluid.schemes``: the coupled step of ``fem_dem.fluid.coupled`` or the
+pressure correction of ``fem_dem.fluid.pressure_correction``), the steady solves
+(``fem_dem.fluid.steady``), the linear solvers, and the state for checkpoints.
 
 All methods are collective: every rank of the mesh's communicator must call them.
 """
 
 from __future__ import annotations
 
-import itertools
-import time
-from dataclasses import dataclass
-
 import basix.ufl
 import dolfinx.la
 import numpy as np
 import ufl
 from dolfinx import default_scalar_type, fem
-from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem.fluid import steady
 from fem_dem.fluid.boundary import Outlet, build_dirichlet
+from fem_dem.fluid.coupled import CoupledStep
 from fem_dem.fluid.linear_solvers import configure_ksp
 from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
 from fem_dem.fluid.parameters import FluidParameters
 from fem_dem.fluid.pressure_correction import ProjectionStep
+from fem_dem.fluid.schemes import StepInfo, TransientScheme, ksp_prefix
 from forms.navier_stokes import (
     BDFCoefficients,
     Exchange,
@@ -37,17 +38,6 @@ from forms.navier_stokes import (
 )
 
 __all__ = ["FluidParameters", "FluidSolver", "StepInfo"]
-
-_KSP_IDS = itertools.count()  # a fresh options prefix for every KSP of the process
-
-
-@dataclass
-class StepInfo:
-    """What one solve cost: seconds in assembly and in the linear solve, Krylov iterations."""
-
-    t_assemble: float = 0.0
-    t_solve: float = 0.0
-    iterations: int = 0
 
 
 class FluidSolver:
@@ -87,27 +77,36 @@ class FluidSolver:
         source=None,
         degree: int = 2,
     ):
-        self.params = params or FluidParameters()
-        if not isinstance(self.params, FluidParameters):
-            raise TypeError(f"params must be FluidParameters, got {type(params).__name__}")
-        self.params.validate()
-        if linear_solver not in KINDS:
-            raise ValueError(f"linear_solver must be one of {KINDS}, got {linear_solver!r}")
-        if not (hasattr(tmesh, "mesh") and hasattr(tmesh, "facet_tags")):
-            raise TypeError(f"tmesh must be a fem_dem.mesh.TaggedMesh, got {type(tmesh).__name__}")
-        if isinstance(degree, bool) or not isinstance(degree, int) or degree < 2:
-            raise ValueError(
-                f"degree must be an integer >= 2 (velocity P_k, pressure P_k-1), got {degree!r}"
-            )
-        body = self.params.body_force
-        if body is not None and len(body) != tmesh.mesh.geometry.dim:
-            raise ValueError(
-                f"FluidParameters.body_force has {len(body)} components, the mesh is "
-                f"{tmesh.mesh.geometry.dim}D"
-            )
-        msh = tmesh.mesh
-        self.mesh, self.tmesh = msh, tmesh
-        self.comm = msh.comm
+        self.params = _checked_parameters(params, tmesh, linear_solver, degree)
+        self.mesh, self.tmesh = tmesh.mesh, tmesh
+        self.comm = tmesh.mesh.comm
+        self.degree = degree
+        self._spaces()
+        self._fields(filter_tag)
+        self._coefficients(source)
+        self._conditions = dict(conditions)
+        self.bcs, self._inlets, self.natural_facets, self._tractions = build_dirichlet(
+            self.W, self.V, tmesh.facet_tags, conditions, self.comm
+        )
+        self._pressure_free = self.comm.allreduce(len(self.natural_facets)) == 0
+
+        self.solution = fem.Function(self.W, name="solution")  # newest (u, p)
+        self.solution_n = fem.Function(self.W)  # t^n
+        self.solution_nm1 = fem.Function(self.W)  # t^{n-1}
+        self.t = 0.0
+        self.n_steps = 0
+        self._dt_prev = None
+        self._linear_solver = linear_solver
+        self._petsc_options = petsc_options or {}
+        self._scheme = None  # the transient scheme (params.scheme), built at the first step
+        self._kept_restored = None  # its kept preconditioner's ingredients, restored
+        self._exchange_cells = np.zeros(0, dtype=np.int32)  # set_exchange_cells
+        self._nullspace = None
+
+    def _spaces(self) -> None:
+        """The Taylor-Hood space W = (P_k)^d x P_(k-1), its collapsed V and Q, and where
+        their dofs sit in W."""
+        msh, degree = self.mesh, self.degree
         gdim = msh.geometry.dim
         cell = msh.basix_cell()
         P2 = basix.ufl.element("Lagrange", cell, degree, shape=(gdim,))
@@ -117,6 +116,11 @@ class FluidSolver:
         self.Q, Q_to_W = self.W.sub(1).collapse()
         self._V_to_W = np.asarray(V_to_W, dtype=np.int32)
         self._Q_to_W = np.asarray(Q_to_W, dtype=np.int32)
+
+    def _fields(self, filter_tag) -> None:
+        """The DG0 fields: what the coupling writes, the filter's indicator, the cell size."""
+        msh, tmesh = self.mesh, self.tmesh
+        gdim = msh.geometry.dim
         DG0 = fem.functionspace(msh, ("DG", 0))
         DG0v = fem.functionspace(msh, ("DG", 0, (gdim,)))
 
@@ -146,6 +150,9 @@ class FluidSolver:
         nghost = msh.topology.index_map(msh.topology.dim).num_ghosts
         self.h.x.array[:] = msh.h(msh.topology.dim, np.arange(ncells + nghost, dtype=np.int32))
 
+    def _coefficients(self, source) -> None:
+        """The constants, the resistances, the source and the quadrature of the forms."""
+        msh, degree = self.mesh, self.degree
         p = self.params
         c = lambda v: fem.Constant(msh, default_scalar_type(v))  # noqa: E731
         self.rho, self.mu, self.K, self.eta, self.K_f = (
@@ -166,28 +173,6 @@ class FluidSolver:
         # Quadrature: exact for the Galerkin terms on affine cells (3k), enough for the
         # stabilization's rational terms, whose default UFL estimate is needlessly high.
         self.dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": 3 * degree})
-        self.degree = degree
-
-        self._conditions = dict(conditions)
-        self.bcs, self._inlets, self.natural_facets, self._tractions = build_dirichlet(
-            self.W, self.V, tmesh.facet_tags, conditions, self.comm
-        )
-        self._pressure_free = self.comm.allreduce(len(self.natural_facets)) == 0
-
-        self.solution = fem.Function(self.W, name="solution")  # newest (u, p)
-        self.solution_n = fem.Function(self.W)  # t^n
-        self.solution_nm1 = fem.Function(self.W)  # t^{n-1}
-        self.t = 0.0
-        self.n_steps = 0
-        self._dt_prev = None
-        self._linear_solver = linear_solver
-        self._petsc_options = petsc_options or {}
-        self._transient = None
-        self._projection = None  # the projection scheme's step (params.scheme)
-        self._kept_restored = None  # its kept preconditioner's ingredients, restored
-        self._ksp = None
-        self._exchange_cells = np.zeros(0, dtype=np.int32)  # set_exchange_cells
-        self._nullspace = None
 
     # ------------------------------------------------------------------ fields
     @property
@@ -223,8 +208,15 @@ class FluidSolver:
 
     @property
     def ksp(self):
-        """The PETSc KSP of the transient step (None before the first step)."""
-        return self._ksp
+        """The PETSc KSP of the coupled scheme's step (None before the first step, and
+        with the projection scheme, whose KSPs are its ``pressure_correction``'s)."""
+        return self._scheme.ksp if isinstance(self._scheme, CoupledStep) else None
+
+    @property
+    def scheme(self) -> TransientScheme | None:
+        """The transient scheme's step (``CoupledStep`` or ``ProjectionStep``), built at
+        the first step; None before."""
+        return self._scheme
 
     def enable_exchange(
         self, pressure_fraction: str = "DG0", cell_constant: bool = False
@@ -297,7 +289,7 @@ class FluidSolver:
             metadata={"quadrature_degree": self.exchange.degree},
         )(1)
 
-    def _exchange_forms(self):
+    def exchange_forms(self):
         """Bilinear and linear forms of the exchange on ``exchange_measure``."""
         ex = self.exchange
         (u, p), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
@@ -394,7 +386,7 @@ class FluidSolver:
             fluid_dt_prev=np.nan if self._dt_prev is None else self._dt_prev,
             fluid_ndofs=self.W.dofmap.index_map.size_global,
         )
-        kept = self._kept_restored if self._projection is None else self._projection.kept
+        kept = self._kept_restored if self._scheme is None else self._scheme.kept
         if kept is not None:
             d.update(self._kept_cells(kept, n_own))
         return d
@@ -467,8 +459,8 @@ class FluidSolver:
         A run does not need it at a checkpoint: what it keeps is in ``state_dict``.
         No communication."""
         self._kept_restored = kept
-        if self._projection is not None:
-            self._projection.restart(kept)
+        if self._scheme is not None:
+            self._scheme.restart(kept)
 
     def load_state_dict(self, d: dict) -> None:
         """Continue from ``state_dict()`` of the same case: its cell-wise fields (those of
@@ -536,7 +528,7 @@ class FluidSolver:
         self.restart_solvers(kept)
 
     # ------------------------------------------------------------- assembling
-    def _pressure_nullspace(self, A):
+    def pressure_nullspace(self, A):
         """Constant-pressure nullspace, for boundaries that are all Dirichlet."""
         if not self._pressure_free:
             return None
@@ -551,7 +543,7 @@ class FluidSolver:
         A.setNullSpace(self._nullspace)
         return self._nullspace
 
-    def _make_ksp(self, A, prefix):
+    def make_ksp(self, A, prefix):
         ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(A)
         configure_ksp(
@@ -590,7 +582,7 @@ class FluidSolver:
     def pressure_correction(self):
         """The pressure-correction scheme's step (``ProjectionStep``) once the solver has
         stepped with ``scheme="projection"``; None otherwise."""
-        return self._projection
+        return self._scheme if isinstance(self._scheme, ProjectionStep) else None
 
     @property
     def conditions(self) -> dict:
@@ -639,7 +631,7 @@ class FluidSolver:
             if isinstance(cond, Outlet) and cond.backflow > 0
         ]
 
-    def _traction_terms(self, v):
+    def traction_terms(self, v):
         """``-sum_outlets (g, v)_ds`` for outlets with a prescribed traction g."""
         ds = ufl.Measure("ds", domain=self.mesh, subdomain_data=self.tmesh.facet_tags)
         x = ufl.SpatialCoordinate(self.mesh)
@@ -648,26 +640,13 @@ class FluidSolver:
             terms = terms - ufl.inner(g(x, self.t_const), v) * ds(tag)
         return terms
 
-    def _build_transient(self):
-        W = self.W
-        (u, p), (v, q) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
-        u_n, u_nm1 = ufl.split(self.solution_n)[0], ufl.split(self.solution_nm1)[0]
+    def _build_scheme(self) -> TransientScheme:
+        """The transient scheme of ``params.scheme``, with the BDF coefficients it reads."""
         c = lambda v: fem.Constant(self.mesh, default_scalar_type(v))  # noqa: E731
         self.bdf = BDFCoefficients(dt=c(1.0), a0=c(1.0), a1=c(1.0), a2=c(0.0), e1=c(1.0), e2=c(0.0))
-        self._transient = True
         if self.params.scheme == "projection":
-            self._projection = ProjectionStep(self, self._petsc_options, f"fluid_{next(_KSP_IDS)}_")
-            return
-        b = self.bdf.extrapolation(u_n, u_nm1)
-        dudt = self.bdf.time_derivative(u, u_n, u_nm1)
-        F = self.residual(u, p, v, q, b=b, dudt=dudt, dt=self.bdf.dt) + self._traction_terms(v)
-        for c, ds in self.backflow_coefficients(b):
-            F += c * ufl.inner(u, v) * ds
-        self._a_form = fem.form(ufl.lhs(F))
-        self._L_form = fem.form(ufl.rhs(F))
-        self._A = fpetsc.create_matrix(self._a_form)
-        self._b = fpetsc.create_vector(self._L_form)
-        self._x = self.solution.x.petsc_vec
+            return ProjectionStep(self, self._petsc_options, ksp_prefix())
+        return CoupledStep(self)
 
     def _set_bdf(self, dt: float) -> None:
         bdf = self.bdf
@@ -695,64 +674,16 @@ class FluidSolver:
         """
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"time step must be positive and finite, got {dt!r}")
-        if self._transient is None:
-            self._build_transient()
-        t0 = time.perf_counter()
+        if self._scheme is None:
+            self._scheme = self._build_scheme()
         self._set_bdf(dt)
         t_new = self.t + dt
         self.t_const.value = t_new
         self.update_boundary_data(t_new)
-        if self._projection is not None:
-            t_asm, t_sol, its = self._projection.step()
-            if self._pressure_free:
-                self._normalize_pressure()
-            return self._finish_step(dt, t_new, StepInfo(t_asm, t_sol, its))
-        A, b = self._A, self._b
-        A.zeroEntries()
-        fpetsc.assemble_matrix(A, self._a_form, bcs=self.bcs)
-        ex_forms = self._exchange_forms() if self.exchange is not None else None
-        if ex_forms is not None:  # adds; bc rows/cols skipped, their diagonal re-inserted
-            A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)  # the diagonal was inserted
-            A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
-            fpetsc.assemble_matrix(A, ex_forms[0], bcs=self.bcs, diagonal=1.0)
-        A.assemble()
-        with b.localForm() as loc:
-            loc.set(0.0)
-        fpetsc.assemble_vector(b, self._L_form)
-        fpetsc.apply_lifting(b, [self._a_form], bcs=[self.bcs])
-        if ex_forms is not None:
-            fpetsc.assemble_vector(b, ex_forms[1])
-            fpetsc.apply_lifting(b, [ex_forms[0]], bcs=[self.bcs])
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        fpetsc.set_bc(b, self.bcs)
-        ns = self._pressure_nullspace(A)
-        if ns is not None:
-            ns.remove(b)
-        t1 = time.perf_counter()
-        if self._ksp is None:
-            self._ksp = self._make_ksp(A, f"fluid_{next(_KSP_IDS)}_")
-        self._ksp.solve(b, self._x)
-        reason = self._ksp.getConvergedReason()  # the same on every rank
-        if reason < 0 and (
-            reason == PETSc.KSP.ConvergedReason.DIVERGED_NANORINF
-            or not np.isfinite([A.norm(PETSc.NormType.FROBENIUS), b.norm()]).all()  # collective
-        ):  # a blow-up (e.g. a factorization of a non-finite matrix): as a non-finite solution
-            raise FloatingPointError(
-                f"a non-finite value in the fluid linear solve at t = {t_new:g} (KSP reason "
-                f"{reason})"
-            )
-        if reason < 0:
-            raise RuntimeError(
-                f"fluid linear solve failed at t = {t_new:g} (KSP reason {reason}); "
-                "try linear_solver='direct' or a smaller time step"
-            )
-        self.solution.x.scatter_forward()
-        if ns is not None:
-            self._normalize_pressure()
-        t2 = time.perf_counter()
-        return self._finish_step(
-            dt, t_new, StepInfo(t1 - t0, t2 - t1, self._ksp.getIterationNumber())
-        )
+        info = self._scheme.step()
+        if self._pressure_free:
+            self.normalize_pressure()
+        return self._finish_step(dt, t_new, info)
 
     def _finish_step(self, dt: float, t_new: float, info: StepInfo) -> StepInfo:
         """Shift the history to t_new and check the new solution. Collective."""
@@ -784,7 +715,7 @@ class FluidSolver:
             dt = min(dt, growth * self._dt_prev)
         return dt
 
-    def _normalize_pressure(self) -> None:
+    def normalize_pressure(self) -> None:
         """Zero mean pressure (only when no boundary fixes the pressure level)."""
         p = ufl.split(self.solution)[1]
         vol = self.comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(self.mesh))))
@@ -800,65 +731,7 @@ class FluidSolver:
         is zero (Newton's basin of attraction is then much larger). Returns the number
         of Newton iterations.
         """
-        if (
-            convection
-            and self.comm.allreduce(np.abs(self.solution.x.array).max(initial=0.0), op=MPI.MAX) == 0
-        ):
-            self.solve_steady(convection=False)
-        self.update_boundary_data(self.t, steady=True)
-        u, p = ufl.split(self.solution)
-        v, q = ufl.TestFunctions(self.W)
-        F = self.residual(u, p, v, q, b=u if convection else None) + self._traction_terms(v)
-        if self.exchange is not None:
-            md = {"quadrature_degree": self.exchange.degree}
-            dxe = ufl.Measure("dx", self.mesh, metadata=md)
-            F += exchange_residual(u, v, self.exchange, dxe, p)
-        J = ufl.derivative(F, self.solution, ufl.TrialFunction(self.W))
-        Fc, Jc = fem.form(F), fem.form(J)
-        A = fpetsc.create_matrix(Jc)
-        r = fpetsc.create_vector(Fc)
-        dx = A.createVecRight()
-        ksp = None
-        x = self.solution.x.petsc_vec
-        r0 = None
-        for it in range(1, max_it + 1):
-            with r.localForm() as loc:
-                loc.set(0.0)
-            fpetsc.assemble_vector(r, Fc)
-            fpetsc.apply_lifting(r, [Jc], bcs=[self.bcs], x0=[x], alpha=-1.0)
-            r.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-            fpetsc.set_bc(r, self.bcs, x, -1.0)
-            A.zeroEntries()
-            fpetsc.assemble_matrix(A, Jc, bcs=self.bcs)
-            A.assemble()
-            ns = self._pressure_nullspace(A)
-            if ns is not None:
-                ns.remove(r)
-            if ksp is None:
-                ksp = self._make_ksp(A, f"fluid_steady_{next(_KSP_IDS)}_")
-            r.scale(-1.0)
-            ksp.solve(r, dx)
-            if ksp.getConvergedReason() < 0:
-                raise RuntimeError(f"linear solve failed in Newton iteration {it}")
-            x.axpy(1.0, dx)
-            self.solution.x.scatter_forward()
-            nrm = dx.norm()
-            xn = x.norm()
-            if r0 is None:
-                r0 = max(nrm, 1e-300)
-            if nrm <= rtol * max(xn, 1e-300) or nrm < 1e-14:
-                break
-            if not convection:  # Stokes: linear, one solve is exact
-                break
-        else:
-            raise RuntimeError(f"Newton did not converge in {max_it} iterations (|dx| = {nrm:.3e})")
-        if ns is not None:
-            self._normalize_pressure()
-        self.solution_n.x.array[:] = self.solution.x.array
-        self.solution_nm1.x.array[:] = self.solution.x.array
-        ksp.destroy()
-        A.destroy()
-        return it
+        return steady.solve_steady(self, convection=convection, rtol=rtol, max_it=max_it)
 
     def march_to_steady(self, dt: float, rtol: float = 1e-9, max_steps: int = 2000) -> int:
         """Steady state by time stepping with the transient scheme (``params.scheme``).
@@ -874,31 +747,28 @@ class FluidSolver:
         steady iteration did not converge at CFL 4 and 8 on a manufactured solution
         where it converges at CFL 1.6). Collective.
         """
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"march_to_steady: dt must be positive and finite, got {dt!r}")
-        if not (np.isfinite(rtol) and rtol > 0):
-            raise ValueError(f"march_to_steady: rtol must be positive, got {rtol!r}")
-        if int(max_steps) != max_steps or max_steps < 1:
-            raise ValueError(
-                f"march_to_steady: max_steps must be a positive integer, got {max_steps!r}"
-            )
-        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
-        fields = [d[d < owned] for d in (self._V_to_W, self._Q_to_W)]
-        x = self.solution.x.array
-        change = np.inf
-        for n in range(1, int(max_steps) + 1):
-            old = x.copy()
-            self.step(dt)
-            rel = []
-            for d in fields:
-                sums = np.array([np.sum((x[d] - old[d]) ** 2), np.sum(x[d] ** 2)])
-                dd, xx = np.sqrt(self.comm.allreduce(sums, op=MPI.SUM))
-                rel.append(dd / dt / max(xx, 1e-300))
-            change = max(rel)
-            if change <= rtol:
-                return n
-        raise RuntimeError(
-            f"march_to_steady: no steady state in {max_steps} steps of {dt:g} s (last "
-            f"relative change {change:.3e} per s against rtol {rtol:g}): lower dt or raise "
-            "max_steps"
+        return steady.march_to_steady(self, dt, rtol=rtol, max_steps=max_steps)
+
+
+def _checked_parameters(params, tmesh, linear_solver: str, degree) -> FluidParameters:
+    """``params`` (the defaults for None), validated, after the other arguments'
+    types and values."""
+    params_ = params or FluidParameters()
+    if not isinstance(params_, FluidParameters):
+        raise TypeError(f"params must be FluidParameters, got {type(params).__name__}")
+    params_.validate()
+    if linear_solver not in KINDS:
+        raise ValueError(f"linear_solver must be one of {KINDS}, got {linear_solver!r}")
+    if not (hasattr(tmesh, "mesh") and hasattr(tmesh, "facet_tags")):
+        raise TypeError(f"tmesh must be a fem_dem.mesh.TaggedMesh, got {type(tmesh).__name__}")
+    if isinstance(degree, bool) or not isinstance(degree, int) or degree < 2:
+        raise ValueError(
+            f"degree must be an integer >= 2 (velocity P_k, pressure P_k-1), got {degree!r}"
         )
+    body = params_.body_force
+    if body is not None and len(body) != tmesh.mesh.geometry.dim:
+        raise ValueError(
+            f"FluidParameters.body_force has {len(body)} components, the mesh is "
+            f"{tmesh.mesh.geometry.dim}D"
+        )
+    return params_

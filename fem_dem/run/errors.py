@@ -10,7 +10,6 @@ EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 CAP_STEPS = 50  # consecutive steps at the contact solver's cap before the run warns
 SPEED_FACTOR = 20.0  # the automatic speed limit: this times the case's velocity scale
 TOUCH = 0.02  # deposit: touching means a gap below this fraction of the smaller radius
-END_TOL = 1e-6  # a run has reached t_end when t >= t_end - END_TOL * dt
 
 
 class CaseError(Exception):

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from fem_dem import case as cs
 from fem_dem import environment
-from fem_dem.run.errors import END_TOL, CaseError
+from fem_dem.constants import END_TOLERANCE as END_TOL
+from fem_dem.run.errors import CaseError
 
 
 # ----------------------------------------------------------------------- checkpoints

@@ -545,12 +545,15 @@ class Run(RunningChecks, SignalStops):
         last_progress = t_loop0
         code, ckpt = EXIT_OK, True
         self.status = "finished"
+        steps = sim.advance(t_end)
         try:
-            while sim.t < t_end - 1e-6 * dt:
+            while True:
                 t0 = time.perf_counter()
                 nan, left, too_far = 0, None, None
                 try:
-                    sim.step()
+                    next(steps)
+                except StopIteration:
+                    break
                 except FloatingPointError as e:
                     nan, self.message = 1, str(e)
                 except ParticleOutsideFluid as e:  # the step is complete: report it below
@@ -558,8 +561,7 @@ class Run(RunningChecks, SignalStops):
                 except StepTooLarge as e:  # every rank's DEM refuses alike; half a step
                     too_far = e
                 step += 1
-                # the end: t reaches t_end up to the round-off of adding dt step by step
-                done = sim.t >= t_end - 1e-6 * dt
+                done = sim.reached(t_end)
                 output = step % o.every == 0 or done
                 row = self.row(time.perf_counter() - t0, output=output)
                 series.write(**row)
