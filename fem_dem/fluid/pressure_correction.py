@@ -36,6 +36,7 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem.fluid.cell_forms import CellForms, cell_measure
 from fem_dem.fluid.linear_solvers import has_hypre
 from fem_dem.fluid.schemes import StepInfo
 from forms.pressure_correction import (
@@ -155,6 +156,7 @@ class ProjectionStep:
             self.M[key] = (M, ksp)
         self.bm = fpetsc.create_vector(self.L_m[0])
         self._k_state = None
+        self._exchange = None  # (degree, CellForms) of _exchange_forms
         self.iterations = {"u": 0, "p": 0, "m": 0}
         self.restart(s.restored_preconditioner)
 
@@ -328,19 +330,22 @@ class ProjectionStep:
         self.phi_out.x.array[:] = self.p_out.x.array - pn
 
     def _exchange_forms(self):
-        """The exchange's scalar forms on its cells (rebuilt each step, code cached)."""
+        """The exchange's scalar forms on its cells (compiled once per quadrature
+        degree, ``fem_dem.fluid.cell_forms``)."""
         s = self.s
         ex = s.exchange
-        dxe = s.exchange_measure()
-        w, z = ufl.TrialFunction(self.S), ufl.TestFunction(self.S)
-        p_n = ufl.split(s.solution_n)[1]
-        a = fem.form(ex.resistance * w * z * dxe)
-        Ls = []
-        for k in range(self.gdim):
-            L = ex.momentum[k] * z * dxe
-            if ex.pressure_fraction is not None:
-                L += ex.pressure_fraction * p_n.dx(k) * z * dxe
-            Ls.append(fem.form(L))
+        if self._exchange is None or self._exchange[0] != ex.degree:
+            dxe = cell_measure(s.mesh, ex.degree)
+            w, z = ufl.TrialFunction(self.S), ufl.TestFunction(self.S)
+            p_n = ufl.split(s.solution_n)[1]
+            forms = [ex.resistance * w * z * dxe]
+            for k in range(self.gdim):
+                L = ex.momentum[k] * z * dxe
+                if ex.pressure_fraction is not None:
+                    L += ex.pressure_fraction * p_n.dx(k) * z * dxe
+                forms.append(L)
+            self._exchange = (ex.degree, CellForms(forms))
+        a, *Ls = self._exchange[1].on(s.exchange_cells)
         return a, Ls
 
     # ------------------------------------------------------------------- step

@@ -22,6 +22,7 @@ from petsc4py import PETSc
 
 from fem_dem.fluid import steady
 from fem_dem.fluid.boundary import Outlet, build_dirichlet
+from fem_dem.fluid.cell_forms import SUBDOMAIN, CellForms, cell_measure
 from fem_dem.fluid.coupled import CoupledStep
 from fem_dem.fluid.linear_solvers import configure_ksp
 from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
@@ -101,6 +102,7 @@ class FluidSolver:
         self._scheme = None  # the transient scheme (params.scheme), built at the first step
         self._kept_restored = None  # its kept preconditioner's ingredients, restored
         self._exchange_cells = np.zeros(0, dtype=np.int32)  # set_exchange_cells
+        self._exchange_forms = None  # (degree, CellForms) of exchange_forms
         self._nullspace = None
 
     def _spaces(self) -> None:
@@ -280,21 +282,23 @@ class FluidSolver:
 
     def exchange_measure(self):
         """The measure of the exchange terms: the cells that hold point forces
-        (``exchange_cells``, owned) at the exchange's quadrature degree (rebuilt with
-        them, each step; the compiled code is cached)."""
+        (``exchange_cells``, owned) at the exchange's quadrature degree."""
         return ufl.Measure(
             "dx",
             domain=self.mesh,
-            subdomain_data=[(1, self._exchange_cells)],
+            subdomain_data=[(SUBDOMAIN, self._exchange_cells)],
             metadata={"quadrature_degree": self.exchange.degree},
-        )(1)
+        )(SUBDOMAIN)
 
     def exchange_forms(self):
-        """Bilinear and linear forms of the exchange on ``exchange_measure``."""
+        """Bilinear and linear forms of the exchange on ``exchange_cells`` (compiled once
+        per quadrature degree, ``fem_dem.fluid.cell_forms``)."""
         ex = self.exchange
-        (u, p), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
-        F = exchange_residual(u, v, ex, self.exchange_measure(), p)
-        return fem.form(ufl.lhs(F)), fem.form(ufl.rhs(F))
+        if self._exchange_forms is None or self._exchange_forms[0] != ex.degree:
+            (u, p), (v, _) = ufl.TrialFunctions(self.W), ufl.TestFunctions(self.W)
+            F = exchange_residual(u, v, ex, cell_measure(self.mesh, ex.degree), p)
+            self._exchange_forms = (ex.degree, CellForms([ufl.lhs(F), ufl.rhs(F)]))
+        return tuple(self._exchange_forms[1].on(self._exchange_cells))
 
     def set_solid(self, chi: np.ndarray | None = None, u_s: np.ndarray | None = None) -> None:
         """Set the solid fraction and solid velocity on the local cells (owned + ghosts).
