@@ -35,10 +35,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["HERTZ", "LINEAR", "contact_forces"]
+__all__ = ["HERTZ", "LAWS_2D", "LINEAR", "contact_forces"]
 
 HERTZ, LINEAR = 0, 1
 _C56 = 2.0 * np.sqrt(5.0 / 6.0)
+
+# 2D contact laws (Hertz): "bead_row", each disk a row of beads at the spacing of their
+# diameter along the depth (the force per unit depth, consistent with the disk's mass
+# per unit depth); "per_disk", the sphere's force in newtons on the disk (too soft)
+LAWS_2D = ("bead_row", "per_disk")
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=True)
@@ -64,37 +69,20 @@ def _law(model, delta, R, ms, E, G, beta, kn_lin):
     return kn, -2.0 * beta * np.sqrt(kn * ms), kt, -2.0 * beta * np.sqrt(kt * ms)
 
 
+# not inline="always": LLVM optimizes this body on its own and calls it; inlined, fastmath
+# could reorder its arithmetic with the caller's and change the last bits of the forces
 @numba.njit(cache=True, error_model="numpy", fastmath=True)
-def _pair(
-    dt,
-    model,
-    delta,
-    nx,
-    ny,
-    nz,
-    ri,
-    rj,
-    R,
-    ms,
-    vrx,
-    vry,
-    vrz,
-    wsx,
-    wsy,
-    wsz,
-    hist,
-    k,
-    E,
-    G,
-    beta,
-    mu_f,
-    kn_lin,
-):
-    """Contact force on i (and its tangential part) for one contact; updates hist[k]."""
+def _force(dt, model, delta, n, R, ms, vr, ws, hist, k, E, G, beta, mu_f, kn_lin):
+    """Normal force magnitude and tangential force on i (fn, ftx, fty, ftz) of one contact
+    along the unit normal ``n`` (from i to the other body): ``vr`` is the relative
+    velocity v_i - v_j, ``ws`` the lever-arm weighted spin l_i w_i + l_j w_j. Updates
+    the tangential history hist[k]."""
+    nx, ny, nz = n
+    vrx, vry, vrz = vr
     kn, gn, kt, gt = _law(model, delta, R, ms, E, G, beta, kn_lin)
     vn = vrx * nx + vry * ny + vrz * nz
     # relative velocity of the contact points: v_i - v_j + (r_i w_i + r_j w_j) x n
-    cx, cy, cz = _cross(wsx, wsy, wsz, nx, ny, nz)
+    cx, cy, cz = _cross(ws[0], ws[1], ws[2], nx, ny, nz)
     ux, uy, uz = vrx + cx, vry + cy, vrz + cz
     un = ux * nx + uy * ny + uz * nz
     vtx, vty, vtz = ux - un * nx, uy - un * ny, uz - un * nz
@@ -124,6 +112,155 @@ def _pair(
             ftx, fty, ftz = ftx * ratio, fty * ratio, ftz * ratio
     hist[k, 0], hist[k, 1], hist[k, 2] = x0, x1, x2
     return fn, ftx, fty, ftz
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=True)
+def _contact_force(dt, model, delta, n, R, ms, sp, vr, ws, hist, k, law, a, b):
+    """``_force`` of one contact with the law's parameters ``law[:, a, b]`` (E*, G*, beta,
+    mu_f, k_linear) of the pair of types (a, b), the mass ``ms`` and the result scaled to
+    the bead spacing ``sp`` of the 2D bead-row law (1 otherwise)."""
+    fn, ftx, fty, ftz = _force(
+        dt,
+        model,
+        delta,
+        n,
+        R,
+        ms * sp,
+        vr,
+        ws,
+        hist,
+        k,
+        law[0, a, b],
+        law[1, a, b],
+        law[2, a, b],
+        law[3, a, b],
+        law[4, a, b],
+    )
+    return fn / sp, ftx / sp, fty / sp, ftz / sp
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=True)
+def _apply(F, T, i, j, n, li, lj, fn, ftx, fty, ftz):
+    """Add the force of one contact (normal magnitude ``fn`` along the unit normal ``n``
+    from i to the other body, tangential ``ft``) and its torques (lever arms ``li``,
+    ``lj``) into F, T: on particles i and j, or on i alone for a wall (``j = -1``)."""
+    nx, ny, nz = n
+    fx, fy, fz = -fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz
+    tx, ty, tz = _cross(nx, ny, nz, ftx, fty, ftz)
+    F[i, 0] += fx
+    F[i, 1] += fy
+    F[i, 2] += fz
+    T[i, 0] += li * tx
+    T[i, 1] += li * ty
+    T[i, 2] += li * tz
+    if j >= 0:
+        F[j, 0] -= fx
+        F[j, 1] -= fy
+        F[j, 2] -= fz
+        T[j, 0] += lj * tx
+        T[j, 1] += lj * ty
+        T[j, 2] += lj * tz
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
+def _pair_contacts(
+    x, v, w, r, m, I, typ, pi, pj, hist, law, mu_r, model, dt, F, T, contact_point, row
+):
+    """The particle-particle part of ``contact_forces``: returns (touching pairs,
+    maximum overlap / diameter)."""
+    ntouch = 0
+    max_ov = 0.0
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        rs = r[i] + r[j]
+        if d2 >= rs * rs:
+            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+            continue
+        d = np.sqrt(d2)
+        delta = rs - d
+        ntouch += 1
+        max_ov = max(max_ov, delta / (2.0 * min(r[i], r[j])))
+        li, lj = r[i], r[j]
+        if contact_point:
+            li, lj = li - 0.5 * delta, lj - 0.5 * delta
+        R = r[i] * r[j] / rs
+        a, b = typ[i], typ[j]
+        n = (dx / d, dy / d, dz / d)
+        fn, ftx, fty, ftz = _contact_force(
+            dt,
+            model,
+            delta,
+            n,
+            R,
+            m[i] * m[j] / (m[i] + m[j]),
+            rs if row and model == HERTZ else 1.0,  # bead spacing along the depth
+            (v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2]),
+            (li * w[i, 0] + lj * w[j, 0], li * w[i, 1] + lj * w[j, 1], li * w[i, 2] + lj * w[j, 2]),
+            hist,
+            k,
+            law,
+            a,
+            b,
+        )
+        _apply(F, T, i, j, n, li, lj, fn, ftx, fty, ftz)
+        if mu_r[a, b] > 0.0:
+            _rolling(i, j, w, R, abs(fn), mu_r[a, b], T, I, dt)
+    return ntouch, max_ov
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=True)
+def _wall_contacts(
+    x, v, w, r, m, I, typ, wall_p, wall_n, wall_hist, law, mu_r, model, dt, F, T, row, touched
+):
+    """The particle-wall part of ``contact_forces``: counts on from ``touched``, the pairs'
+    (touching contacts, maximum overlap / diameter), and returns both updated."""
+    ntouch, max_ov = touched
+    nwt = mu_r.shape[0] - 1  # the walls' entry of the pair tables
+    for i in range(x.shape[0]):
+        for q in range(wall_p.shape[0]):
+            dist = (
+                (x[i, 0] - wall_p[q, 0]) * wall_n[q, 0]
+                + (x[i, 1] - wall_p[q, 1]) * wall_n[q, 1]
+                + (x[i, 2] - wall_p[q, 2]) * wall_n[q, 2]
+            )
+            delta = r[i] - dist
+            if delta <= 0.0:
+                wall_hist[i, q, 0] = 0.0
+                wall_hist[i, q, 1] = 0.0
+                wall_hist[i, q, 2] = 0.0
+                continue
+            ntouch += 1
+            max_ov = max(max_ov, delta / (2.0 * r[i]))
+            a = typ[i]
+            n = (-wall_n[q, 0], -wall_n[q, 1], -wall_n[q, 2])
+            fn, ftx, fty, ftz = _contact_force(
+                dt,
+                model,
+                delta,
+                n,
+                r[i],
+                m[i],
+                2.0 * r[i] if row and model == HERTZ else 1.0,
+                (v[i, 0], v[i, 1], v[i, 2]),
+                (r[i] * w[i, 0], r[i] * w[i, 1], r[i] * w[i, 2]),
+                wall_hist[i],
+                q,
+                law,
+                a,
+                nwt,
+            )
+            _apply(F, T, i, -1, n, r[i], 0.0, fn, ftx, fty, ftz)
+            if mu_r[a, nwt] > 0.0:
+                _rolling(i, -1, w, r[i], abs(fn), mu_r[a, nwt], T, I, dt)
+    return ntouch, max_ov
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=True)
@@ -174,131 +311,14 @@ def contact_forces(
     Returns:
         (number of touching contacts, maximum overlap / diameter).
     """
-    nwt = E_star.shape[0] - 1
-    ntouch = 0
-    max_ov = 0.0
-    for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        d2 = dx * dx + dy * dy + dz * dz
-        rs = r[i] + r[j]
-        if d2 >= rs * rs:
-            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
-            continue
-        d = np.sqrt(d2)
-        nx, ny, nz = dx / d, dy / d, dz / d
-        delta = rs - d
-        ntouch += 1
-        max_ov = max(max_ov, delta / (2.0 * min(r[i], r[j])))
-        R = r[i] * r[j] / rs
-        ms = m[i] * m[j] / (m[i] + m[j])
-        sp = rs if row and model == HERTZ else 1.0  # bead spacing along the depth
-        a, b = typ[i], typ[j]
-        li, lj = r[i], r[j]
-        if contact_point:
-            li, lj = li - 0.5 * delta, lj - 0.5 * delta
-        fn, ftx, fty, ftz = _pair(
-            dt,
-            model,
-            delta,
-            nx,
-            ny,
-            nz,
-            li,
-            lj,
-            R,
-            ms * sp,
-            v[i, 0] - v[j, 0],
-            v[i, 1] - v[j, 1],
-            v[i, 2] - v[j, 2],
-            li * w[i, 0] + lj * w[j, 0],
-            li * w[i, 1] + lj * w[j, 1],
-            li * w[i, 2] + lj * w[j, 2],
-            hist,
-            k,
-            E_star[a, b],
-            G_star[a, b],
-            beta[a, b],
-            mu_f[a, b],
-            kn_lin[a, b],
-        )
-        fn, ftx, fty, ftz = fn / sp, ftx / sp, fty / sp, ftz / sp
-        fx, fy, fz = -fn * nx + ftx, -fn * ny + fty, -fn * nz + ftz
-        F[i, 0] += fx
-        F[i, 1] += fy
-        F[i, 2] += fz
-        F[j, 0] -= fx
-        F[j, 1] -= fy
-        F[j, 2] -= fz
-        tx, ty, tz = _cross(nx, ny, nz, ftx, fty, ftz)
-        T[i, 0] += li * tx
-        T[i, 1] += li * ty
-        T[i, 2] += li * tz
-        T[j, 0] += lj * tx
-        T[j, 1] += lj * ty
-        T[j, 2] += lj * tz
-        if mu_r[a, b] > 0.0:
-            _rolling(i, j, w, R, abs(fn), mu_r[a, b], T, I, dt)
-    for i in range(x.shape[0]):
-        for q in range(wall_p.shape[0]):
-            dist = (
-                (x[i, 0] - wall_p[q, 0]) * wall_n[q, 0]
-                + (x[i, 1] - wall_p[q, 1]) * wall_n[q, 1]
-                + (x[i, 2] - wall_p[q, 2]) * wall_n[q, 2]
-            )
-            delta = r[i] - dist
-            if delta <= 0.0:
-                wall_hist[i, q, 0] = 0.0
-                wall_hist[i, q, 1] = 0.0
-                wall_hist[i, q, 2] = 0.0
-                continue
-            ntouch += 1
-            max_ov = max(max_ov, delta / (2.0 * r[i]))
-            nx, ny, nz = -wall_n[q, 0], -wall_n[q, 1], -wall_n[q, 2]
-            a = typ[i]
-            sp = 2.0 * r[i] if row and model == HERTZ else 1.0
-            fn, ftx, fty, ftz = _pair(
-                dt,
-                model,
-                delta,
-                nx,
-                ny,
-                nz,
-                r[i],
-                0.0,
-                r[i],
-                m[i] * sp,
-                v[i, 0],
-                v[i, 1],
-                v[i, 2],
-                r[i] * w[i, 0],
-                r[i] * w[i, 1],
-                r[i] * w[i, 2],
-                wall_hist[i],
-                q,
-                E_star[a, nwt],
-                G_star[a, nwt],
-                beta[a, nwt],
-                mu_f[a, nwt],
-                kn_lin[a, nwt],
-            )
-            fn, ftx, fty, ftz = fn / sp, ftx / sp, fty / sp, ftz / sp
-            F[i, 0] += -fn * nx + ftx
-            F[i, 1] += -fn * ny + fty
-            F[i, 2] += -fn * nz + ftz
-            tx, ty, tz = _cross(nx, ny, nz, ftx, fty, ftz)
-            T[i, 0] += r[i] * tx
-            T[i, 1] += r[i] * ty
-            T[i, 2] += r[i] * tz
-            if mu_r[a, nwt] > 0.0:
-                _rolling(i, -1, w, r[i], abs(fn), mu_r[a, nwt], T, I, dt)
-    return ntouch, max_ov
+    # the law's tables as one array: a tuple of arrays would be reference-counted per contact
+    law = np.stack((E_star, G_star, beta, mu_f, kn_lin))
+    touched = _pair_contacts(
+        x, v, w, r, m, I, typ, pi, pj, hist, law, mu_r, model, dt, F, T, contact_point, row
+    )
+    return _wall_contacts(
+        x, v, w, r, m, I, typ, wall_p, wall_n, wall_hist, law, mu_r, model, dt, F, T, row, touched
+    )
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=True)

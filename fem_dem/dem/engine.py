@@ -13,7 +13,6 @@ over the steps of one ``step`` call. Never imports dolfinx.
 
 from __future__ import annotations
 
-import hashlib
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -21,17 +20,19 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from fem_dem.dem.contacts import HERTZ, LINEAR, contact_forces
+from fem_dem.dem.contacts import HERTZ, LAWS_2D, LINEAR, contact_forces
 from fem_dem.dem.neighbors import build_pairs, max_displacement, transfer_history
 from fem_dem.dem.nonsmooth import nonsmooth_velocities
 from fem_dem.dem.state import Material, PairTable, ParticleState, rayleigh_time
+from fem_dem.dem.validation import (
+    as_vector,
+    check_arguments,
+    check_wall,
+    fingerprint,
+    wall_plane,
+)
 
 __all__ = ["DEM", "LAWS_2D", "RAYLEIGH_LIMIT", "RunningStats", "StepTooLarge", "Timings"]
-
-# 2D contact laws (Hertz): "bead_row", each disk a row of beads at the spacing of their
-# diameter along the depth (the force per unit depth, consistent with the disk's mass
-# per unit depth); "per_disk", the sphere's force in newtons on the disk (too soft)
-LAWS_2D = ("bead_row", "per_disk")
 
 # soft contacts: a DEM step above this many Rayleigh times is refused (velocity Verlet
 # on a Hertz contact gains energy from about 0.8 and blows up to NaN from about 1;
@@ -183,49 +184,24 @@ class DEM:
         overlap_tolerance: float = 0.05,
         law_2d: str = "bead_row",
     ):
-        if not isinstance(state, ParticleState):
-            raise TypeError(f"DEM state must be a ParticleState, got {type(state).__name__}")
-        if contact not in ("soft", "nonsmooth"):
-            raise ValueError(f"contact must be 'soft' or 'nonsmooth', got {contact!r}")
-        if law_2d not in LAWS_2D:
-            raise ValueError(
-                f"law_2d must be one of {', '.join(map(repr, LAWS_2D))}, got {law_2d!r}"
-            )
-        if model not in ("hertz", "linear"):
-            raise ValueError(f"model must be 'hertz' or 'linear', got {model!r}")
-        if model == "linear" and not (
-            _is_real(k_linear) and np.isfinite(k_linear) and k_linear > 0
-        ):
-            raise ValueError(
-                f"the linear spring-dashpot model needs k_linear > 0 (N/m), got {k_linear!r}"
-            )
-        if not (_is_real(dt) and dt > 0 and np.isfinite(dt)):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
-        if isinstance(materials, Material) or not hasattr(materials, "__len__"):
-            raise TypeError(
-                f"materials must be a list of Material (one per particle type), got {materials!r}"
-            )
-        ntypes = int(state.type.max()) + 1 if state.n else 1
-        if len(materials) < ntypes:
-            raise ValueError(
-                f"particle types go up to {ntypes - 1} but only {len(materials)} materials given"
-            )
-        gravity = _vector(gravity, "gravity", "m/s^2")
-        if state.dim == 2 and gravity[2] != 0:
-            raise ValueError(f"gravity has a z component {gravity[2]!r} in 2D: use (gx, gy, 0)")
-        _check_number(fluid_density, "fluid_density", ">= 0 (kg/m^3)", lambda v: v >= 0)
-        if skin is not None:
-            _check_number(skin, "skin", ">= 0 (m)", lambda v: v >= 0)
-        _check_number(rayleigh_fraction, "rayleigh_fraction", "> 0", lambda v: v > 0)
-        _check_number(omega, "omega", "in (0, 2) (relaxation)", lambda v: 0 < v < 2)
-        _check_number(tol, "tol", "> 0 (fraction of the smallest diameter)", lambda v: v > 0)
-        _check_number(overlap_tolerance, "overlap_tolerance", ">= 0", lambda v: v >= 0)
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int | np.integer):
-            raise TypeError(f"max_iterations must be an integer, got {max_iterations!r}")
-        if max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+        gravity = check_arguments(
+            state,
+            materials,
+            gravity=gravity,
+            dt=dt,
+            skin=skin,
+            contact=contact,
+            model=model,
+            k_linear=k_linear,
+            rayleigh_fraction=rayleigh_fraction,
+            omega=omega,
+            tol=tol,
+            max_iterations=max_iterations,
+            fluid_density=fluid_density,
+            overlap_tolerance=overlap_tolerance,
+            law_2d=law_2d,
+        )
         self.overlap_tolerance = float(overlap_tolerance)
-        _check_overlaps(state, self.overlap_tolerance)
         self.state = state
         self.materials = list(materials)
         self.wall_material = wall_material or materials[0]
@@ -253,7 +229,7 @@ class DEM:
         self._next_id = int(state.id.max(initial=-1)) + 1  # ids given by add() start here
         self.max_overlap = 0.0
         self.n_contacts = 0
-        self._initial = _fingerprint(state)  # a restore must come from the same start
+        self._initial = fingerprint(state)  # a restore must come from the same start
         self._prepare()
         if contact == "soft":
             self.check_time_step()
@@ -279,45 +255,9 @@ class DEM:
 
         Refused (ValueError) if a particle's centre lies beyond it, or a particle
         penetrates it by more than ``overlap_tolerance`` of its radius."""
-        p, nvec = self._wall(point, normal)
-        self._check_wall(p, nvec)
+        p, nvec = wall_plane(point, normal, self.state.dim)
+        check_wall(self.state, p, nvec, self.overlap_tolerance)
         self._append_wall(p, nvec)
-
-    def _wall(self, point, normal, what: str = "wall"):
-        p = _vector(point, f"{what} point", "m")
-        nvec = _vector(normal, f"{what} normal", "")
-        nn = np.linalg.norm(nvec)
-        if nn == 0:
-            raise ValueError(f"{what} normal must be non-zero, got {np.asarray(normal).tolist()}")
-        nvec = nvec / nn
-        if self.state.dim == 2 and nvec[2] != 0:
-            raise ValueError(
-                f"{what} normal {np.asarray(normal).tolist()} has a z component: in 2D the "
-                "walls are lines of the x-y plane, give (nx, ny)"
-            )
-        return p, nvec
-
-    def _check_wall(self, p, nvec, what: str = "wall") -> None:
-        s = self.state
-        if s.n == 0:
-            return
-        d = (s.x - p) @ nvec  # signed distance of the centres, positive inside
-        bad = np.flatnonzero(d < s.r * (1.0 - self.overlap_tolerance))
-        if not len(bad):
-            return
-        k = int(bad[np.argmin(d[bad] / s.r[bad])])
-        where = (
-            f"its centre lies {-d[k]:.3g} m beyond it"
-            if d[k] < 0
-            else f"it penetrates it by {1 - d[k] / s.r[k]:.3g} of its radius "
-            f"(more than overlap_tolerance = {self.overlap_tolerance:g})"
-        )
-        raise ValueError(
-            f"{len(bad)} particle(s) lie outside the {what} through "
-            f"{_fmt(p, s.dim)} with inward normal {_fmt(nvec, s.dim)}: particle {k} "
-            f"(id {int(s.id[k])}) at {_fmt(s.x[k], s.dim)}, radius {s.r[k]:.3g} m: {where}; "
-            "move the particles inside, or the wall (is its normal pointing into the domain?)"
-        )
 
     def _append_wall(self, p, nvec) -> None:
         self.wall_p = np.vstack([self.wall_p, p])
@@ -334,8 +274,8 @@ class DEM:
         leaves out the face at the top of the last axis. Refused (nothing added) if
         lo is not below hi on every axis, or a particle lies outside the box."""
         dim = self.state.dim
-        lo_v = _vector(lo, "add_box lo", "m", min_len=dim)
-        hi_v = _vector(hi, "add_box hi", "m", min_len=dim)
+        lo_v = as_vector(lo, "add_box lo", "m", min_len=dim)
+        hi_v = as_vector(hi, "add_box hi", "m", min_len=dim)
         for k in range(dim):
             if not lo_v[k] < hi_v[k]:
                 raise ValueError(
@@ -354,7 +294,7 @@ class DEM:
             if not (open_top and k == dim - 1):
                 faces.append((p_hi, -e, f"box face {'xyz'[k]} = hi"))
         for p, nvec, what in faces:
-            self._check_wall(p, nvec, what)
+            check_wall(self.state, p, nvec, self.overlap_tolerance, what)
         for p, nvec, _ in faces:
             self._append_wall(p, nvec)
 
@@ -791,70 +731,3 @@ class DEM:
         d = np.linalg.norm(s.x[self.pj] - s.x[self.pi], axis=1)
         touching = np.count_nonzero(d < s.r[self.pi] + s.r[self.pj])
         return 2.0 * touching / max(s.n, 1)
-
-
-# ------------------------------------------------------------------ input checks
-def _is_real(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating)
-
-
-def _check_number(v, name: str, rule: str, ok) -> None:
-    if not _is_real(v):
-        raise TypeError(f"{name} must be a number {rule}, got {v!r}")
-    if not (np.isfinite(v) and ok(v)):
-        raise ValueError(f"{name} must be a finite number {rule}, got {v!r}")
-
-
-def _vector(v, name: str, unit: str, min_len: int = 1) -> np.ndarray:
-    """1 to 3 finite components (the rest zero) as a (3,) array."""
-    try:
-        a = np.asarray(v, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a vector of numbers, got {v!r}") from None
-    if a.ndim != 1 or not min_len <= len(a) <= 3:
-        need = f"{min_len} to 3" if min_len < 3 else "3"
-        raise ValueError(f"{name} must be a vector of {need} components ({unit}), got {v!r}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name} must be finite, got {a.tolist()}")
-    out = np.zeros(3)
-    out[: len(a)] = a
-    return out
-
-
-def _fmt(x, dim: int) -> str:
-    return "(" + ", ".join(f"{v + 0.0:.4g}" for v in np.asarray(x)[:dim]) + ")"
-
-
-def _fingerprint(s: ParticleState) -> str:
-    """A digest of the particles' start (count, dim, positions, velocities, radii,
-    densities, types, ids)."""
-    h = hashlib.sha1(f"{s.n} {s.dim}".encode())
-    for a in (s.x, s.v, s.w, s.r, s.rho, s.type, s.id):
-        h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
-
-
-def _check_overlaps(state: ParticleState, tolerance: float) -> None:
-    """Refuse particles that overlap by more than ``tolerance`` of the smaller radius."""
-    s = state
-    if s.n < 2:
-        return
-    pi, pj, _ = build_pairs(s.x, s.r, 0.0, s.dim)
-    if not len(pi):
-        return
-    rmin = np.minimum(s.r[pi], s.r[pj])
-    depth = (s.r[pi] + s.r[pj] - np.linalg.norm(s.x[pj] - s.x[pi], axis=1)) / rmin
-    bad = np.flatnonzero(depth > tolerance)
-    if not len(bad):
-        return
-    k = int(bad[np.argmax(depth[bad])])
-    i, j = int(pi[k]), int(pj[k])
-    raise ValueError(
-        f"{len(bad)} pair(s) of particles overlap at the start by more than "
-        f"overlap_tolerance = {tolerance:g} of the smaller radius; the deepest: particles {i} "
-        f"and {j} (ids {int(s.id[i])}, {int(s.id[j])}) at {_fmt(s.x[i], s.dim)} and "
-        f"{_fmt(s.x[j], s.dim)} m, radii {s.r[i]:.3g} and {s.r[j]:.3g} m, overlap "
-        f"{depth[k]:.3g} of the smaller radius. The contacts would push them apart "
-        "violently: place them apart (for a settled bed from Python, a larger "
-        "DEM(overlap_tolerance=...))"
-    )

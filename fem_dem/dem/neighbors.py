@@ -14,6 +14,17 @@ import numpy as np
 __all__ = ["brute_force_pairs", "build_pairs", "max_displacement", "transfer_history"]
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _close(x, r, i, j, skin):
+    """Whether the surfaces of particles i and j are closer than ``skin``."""
+    d2 = 0.0
+    for d in range(3):
+        t = x[j, d] - x[i, d]
+        d2 += t * t
+    cut = r[i] + r[j] + skin
+    return d2 < cut * cut
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _cell_size(x, r, skin, dim):
     n = x.shape[0]
@@ -64,14 +75,7 @@ def _scan(x, r, skin, dim, cell, nc, start, order, counts, pi, pj, pos, fill):
                     c2 = (z * nc[1] + y) * nc[0] + xx
                     for s in range(start[c2], start[c2 + 1]):
                         j = order[s]
-                        if j <= i:
-                            continue
-                        d2 = 0.0
-                        for d in range(3):
-                            t = x[j, d] - x[i, d]
-                            d2 += t * t
-                        cut = r[i] + r[j] + skin
-                        if d2 < cut * cut:
+                        if j > i and _close(x, r, i, j, skin):
                             if fill:
                                 pi[pos[i]] = i
                                 pj[pos[i]] = j
@@ -137,12 +141,7 @@ def brute_force_pairs(x, r, skin):
     out_i, out_j = [], []
     for i in range(n):
         for j in range(i + 1, n):
-            d2 = 0.0
-            for d in range(3):
-                t = x[j, d] - x[i, d]
-                d2 += t * t
-            cut = r[i] + r[j] + skin
-            if d2 < cut * cut:
+            if _close(x, r, i, j, skin):
                 out_i.append(i)
                 out_j.append(j)
     pi = np.array(out_i, dtype=np.int32) if out_i else np.zeros(0, np.int32)
