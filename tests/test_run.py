@@ -134,6 +134,14 @@ def test_run_writes_every_output(reference, case_file):
     assert s["status"] == "finished" and s["exit_code"] == 0 and s["steps"] == 40
     assert s["final"]["particles"] == 6 and "dolfinx" in s["versions"]
     assert s["case"]["particles"]["count"] == 6
+    # the steps' wall time by part: the fluid's and the DEM's parts there, and the parts
+    # with what none covers ("other") add up to the steps' wall time
+    parts = s["time_by_part"]
+    assert {"fluid.assembly", "fluid.solve", "dem.contacts", "run.output", "other"} <= set(parts)
+    assert abs(sum(v["share"] for v in parts.values()) - 1.0) < 1e-3
+    steps_wall = sum(v["s"] for v in parts.values())
+    assert 0 < steps_wall < s["wall_time_s"]
+    assert all(abs(v["ms_per_step"] - 1e3 * v["s"] / 40) < 1e-3 for v in parts.values())
     # the case as run loads again, to the same case
     again, problems = cs.load(out / "case.toml")
     assert not problems and cs.fingerprint(again) == cs.fingerprint(cs.load(case_file)[0])

@@ -41,6 +41,8 @@ from fem_dem.coupling.drag import get_law, void_fraction_3d
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.sinks import sink_class
 from fem_dem.coupling.sinks.averaged import BallKernel
+from fem_dem.fluid.cell_forms import CellForms, cell_measure
+from fem_dem.profile import StepProfile
 from forms.navier_stokes import brinkman_resistance
 
 __all__ = ["BallKernel", "ForceReport", "HydrodynamicForces", "ParticleSink"]
@@ -99,7 +101,14 @@ class HydrodynamicForces:
         params: CouplingParameters (None: the defaults).
     """
 
-    def __init__(self, solver, projector, probe, params: CouplingParameters | None = None):
+    def __init__(
+        self,
+        solver,
+        projector,
+        probe,
+        params: CouplingParameters | None = None,
+        profile: StepProfile | None = None,
+    ):
         if params is not None and not isinstance(params, CouplingParameters):
             raise TypeError(f"params must be CouplingParameters, got {type(params).__name__}")
         params = params or CouplingParameters()
@@ -111,6 +120,7 @@ class HydrodynamicForces:
             )
         self.params = params
         self.solver, self.projector, self.probe = solver, projector, probe
+        self.profile = StepProfile() if profile is None else profile  # wall time by part
         self.law = get_law(params.drag_law)
         self.sink = params.unresolved_sink
         msh = solver.mesh
@@ -121,9 +131,12 @@ class HydrodynamicForces:
         u = ufl.split(solver.solution)[0]
         f = brinkman_resistance(solver.chi, solver.eta, solver.mu, solver.K) * (u - solver.u_s)
         x = ufl.SpatialCoordinate(msh)
-        # per cell: int_c f dx, and the moments int_c x_a f_b dx (for the torque)
-        self._F_form = fem.form(ufl.inner(f, v0) * ufl.dx)
-        self._M_forms = [fem.form(ufl.inner(x[a] * f, v0) * ufl.dx) for a in range(g)]
+        # per cell: int_c f dx, and the moments int_c x_a f_b dx (for the torque), on
+        # the cells the resolved particles overlap (compiled once: fem_dem.fluid.cell_forms)
+        dxc = cell_measure(msh)
+        self._penalty_forms = CellForms(
+            [ufl.inner(f, v0) * dxc] + [ufl.inner(x[a] * f, v0) * dxc for a in range(g)]
+        )
         self.method = sink_class(self.sink)(self)
 
     # ----------------------------------------------------------------- helpers
@@ -188,26 +201,31 @@ class HydrodynamicForces:
         particles every one of them is emptied). ``new``: a mask of the particles
         injected since the last step (VANS puts them into the void fraction's history
         too). Returns the ``ParticleSink`` that ``compute`` takes. Collective."""
-        s, P, method = self.solver, self.projector, self.method
+        s, P, method, prof = self.solver, self.projector, self.method, self.profile
         n_own = P.loc.num_owned
-        resolved, ratio = self._classify(state)
+        with prof.part("coupling.locate"):
+            resolved, ratio = self._classify(state)
         method.adjust_regimes(state, resolved, ratio)
-        pen = np.arange(state.n) if method.penalizes_unresolved else np.flatnonzero(resolved)
-        vols = P.volumes(state, None if len(pen) == state.n else pen)
-        overlaps = None  # every particle's overlaps, computed once (the overlap kernel)
-        if method.wants_overlaps(self.params):
-            overlaps = P.overlaps(state, np.arange(state.n))
-        if len(pen) == state.n:
-            vol_all = vols[0]
-        elif overlaps is not None:  # the solid volume per cell is their sum
-            vol_all = np.bincount(overlaps[1], weights=overlaps[2], minlength=P.loc.num_cells)
-        else:
-            vol_all = P.solid_volume(state)
-        s.solid_fraction.x.array[:n_own] = np.minimum(vol_all[:n_own] / P.cell_volume[:n_own], 1.0)
-        s.solid_fraction.x.scatter_forward()
-        P.project(state, s.chi, s.u_s, volumes=vols)
-        alpha = self._void_fraction(state)
-        ex, kernel = method.prepare(state, np.flatnonzero(~resolved), alpha, new, overlaps)
+        with prof.part("coupling.solid_fraction"):
+            pen = np.arange(state.n) if method.penalizes_unresolved else np.flatnonzero(resolved)
+            vols = P.volumes(state, None if len(pen) == state.n else pen)
+            overlaps = None  # every particle's overlaps, computed once (the overlap kernel)
+            if method.wants_overlaps(self.params):
+                overlaps = P.overlaps(state, np.arange(state.n))
+            if len(pen) == state.n:
+                vol_all = vols[0]
+            elif overlaps is not None:  # the solid volume per cell is their sum
+                vol_all = np.bincount(overlaps[1], weights=overlaps[2], minlength=P.loc.num_cells)
+            else:
+                vol_all = P.solid_volume(state)
+            s.solid_fraction.x.array[:n_own] = np.minimum(
+                vol_all[:n_own] / P.cell_volume[:n_own], 1.0
+            )
+            s.solid_fraction.x.scatter_forward()
+            P.project(state, s.chi, s.u_s, volumes=vols)
+            alpha = self._void_fraction(state)
+        with prof.part("coupling.sink"):
+            ex, kernel = method.prepare(state, np.flatnonzero(~resolved), alpha, new, overlaps)
         return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel)
 
     def compute(self, state, sink: ParticleSink) -> tuple[np.ndarray, np.ndarray, ForceReport]:
@@ -225,11 +243,14 @@ class HydrodynamicForces:
         F = np.zeros((n, 3))
         T = np.zeros((n, 3))
         Fx = np.zeros((n, 3))  # exchange part
-        u, gradp = self.probe.evaluate(state.x)
-        self.method.forces(state, sink, u, gradp, F, Fx)
+        with self.profile.part("coupling.point_evaluation"):
+            u, gradp = self.probe.evaluate(state.x)
+        with self.profile.part("coupling.forces"):
+            self.method.forces(state, sink, u, gradp, F, Fx)
         idx = np.flatnonzero(sink.resolved)
         if len(idx):
-            Fi, Ti = self._penalty_forces(state, idx, sink.penalized_volume)
+            with self.profile.part("coupling.penalty_forces"):
+                Fi, Ti = self._penalty_forces(state, idx, sink.penalized_volume)
             Fx[idx], T[idx] = Fi, Ti
         F += Fx
         return F, T, ForceReport(sink.resolved, sink.d_over_h, sink.void_fraction, Fx)
@@ -239,8 +260,9 @@ class HydrodynamicForces:
         g, comm = self.gdim, self.solver.comm
         offs, ocells, ovols = self.projector.overlaps(state, idx)
         share = ovols / np.maximum(pen_vol[ocells], 1e-300)
-        Fc = self.cell_vectors(self._F_form)
-        Mc = [self.cell_vectors(f) for f in self._M_forms]  # Mc[a][c, b] = int x_a f_b
+        F_form, *M_forms = self._penalty_forms.on(np.unique(ocells))
+        Fc = self.cell_vectors(F_form)
+        Mc = [self.cell_vectors(f) for f in M_forms]  # Mc[a][c, b] = int x_a f_b
         pid = np.repeat(np.arange(len(idx)), np.diff(offs))
         Fi = np.zeros((len(idx), 3))
         Ti = np.zeros((len(idx), 3))

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -38,6 +39,7 @@ from fem_dem.coupling.injection import Injector
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.probe import ParticleProbe
 from fem_dem.coupling.solid_fraction import SolidProjector
+from fem_dem.profile import StepProfile
 
 __all__ = ["Simulation"]
 
@@ -89,7 +91,10 @@ class Simulation:
         self.outlet_x = outlet_x
         self.projector = SolidProjector(fluid.mesh, order=self.coupling.projection_order)
         self.probe = ParticleProbe(fluid)
-        self.forces = HydrodynamicForces(fluid, self.projector, self.probe, self.coupling)
+        self.profile = StepProfile()  # the steps' wall time by part (fem_dem.profile)
+        self.forces = HydrodynamicForces(
+            fluid, self.projector, self.probe, self.coupling, profile=self.profile
+        )
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0
         self.last_report: ForceReport | None = None
@@ -117,28 +122,51 @@ class Simulation:
 
     def step(self) -> None:
         """One coupled step (docs/method.md section 6): injection, particles -> sink,
-        fluid step, sink + new fluid -> forces, DEM sub-steps, outlet removal."""
+        fluid step, sink + new fluid -> forces, DEM sub-steps, outlet removal. Its parts'
+        wall times accumulate in ``profile``."""
+        prof = self.profile
         s = self.dem.state
-        before = s.id.copy()
-        for inj in self.injectors:
-            inj.inject(self)
-        s = self.dem.state
-        new = ~np.isin(s.id, before) if s.n > len(before) else None
+        with prof.part("injection"):
+            before = s.id.copy()
+            for inj in self.injectors:
+                inj.inject(self)
+            s = self.dem.state
+            new = ~np.isin(s.id, before) if s.n > len(before) else None
         sink = self.forces.prepare(s, new)  # with no particles: every sink field emptied
-        self.last_fluid_step = self.fluid.step(self.dt)
+        t0 = time.perf_counter()
+        self.last_fluid_step = info = self.fluid.step(self.dt)
+        prof.add("fluid.assembly", info.t_assemble)
+        prof.add("fluid.solve", info.t_solve)
+        prof.add("fluid.other", time.perf_counter() - t0 - info.t_assemble - info.t_solve)
         if s.n > 0:
             F, T, self.last_report = self.forces.compute(s, sink)
             self.dem.set_external(F, T)
+        dem_before = self._dem_parts()
+        t0 = time.perf_counter()
         self.dem.step(self.n_sub)
-        if self.outlet_x is not None and s.n > 0:
-            out = s.x[:, 0] > self.outlet_x
-            if out.any():
-                self.removed += int(out.sum())
-                # VANS: out of the void fraction's history too (no mass sink next step)
-                self.forces.remove_from_void_fraction_history(s, sink, out)
-                self.dem.remove(out)
-        # only the outlet lets particles out (ParticleOutsideFluid otherwise)
-        check_particles_in_fluid(self.fluid.mesh, s, t=self.t, outlet_x=self.outlet_x)
+        dem_parts = {k: v - dem_before[k] for k, v in self._dem_parts().items()}
+        for k, v in dem_parts.items():
+            prof.add(k, v)
+        prof.add("dem.other", time.perf_counter() - t0 - sum(dem_parts.values()))
+        with prof.part("outlet_and_checks"):
+            if self.outlet_x is not None and s.n > 0:
+                out = s.x[:, 0] > self.outlet_x
+                if out.any():
+                    self.removed += int(out.sum())
+                    # VANS: out of the void fraction's history too (no mass sink next step)
+                    self.forces.remove_from_void_fraction_history(s, sink, out)
+                    self.dem.remove(out)
+            # only the outlet lets particles out (ParticleOutsideFluid otherwise)
+            check_particles_in_fluid(self.fluid.mesh, s, t=self.t, outlet_x=self.outlet_x)
+
+    def _dem_parts(self) -> dict:
+        """The DEM's accumulated seconds by part (``DEM.timings``)."""
+        t = self.dem.timings
+        return {
+            "dem.neighbours": t.neighbors,
+            "dem.contacts": t.contacts,
+            "dem.integration": t.integration,
+        }
 
     def reached(self, t_end: float) -> bool:
         """Whether the time has reached ``t_end``: t is a sum of steps, so up to

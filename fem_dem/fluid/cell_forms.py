@@ -79,11 +79,12 @@ class CellForms:
         return out
 
 
-def cell_measure(mesh, degree: int) -> ufl.Measure:
-    """``dx(SUBDOMAIN)`` of ``mesh`` at quadrature ``degree``, with placeholder cells."""
+def cell_measure(mesh, degree: int | None = None) -> ufl.Measure:
+    """``dx(SUBDOMAIN)`` of ``mesh`` with placeholder cells, at quadrature ``degree``
+    (None: UFL's estimate, as ``ufl.dx``'s)."""
     return ufl.Measure(
         "dx",
         domain=mesh,
         subdomain_data=[(SUBDOMAIN, np.zeros(0, dtype=np.int32))],
-        metadata={"quadrature_degree": degree},
+        metadata={} if degree is None else {"quadrature_degree": degree},
     )(SUBDOMAIN)

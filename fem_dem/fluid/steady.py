@@ -20,13 +20,7 @@ __all__ = ["march_to_steady", "solve_steady"]
 
 
 def solve_steady(solver, convection: bool = True, rtol: float = 1e-10, max_it: int = 25) -> int:
-    """Steady state by Newton's method (Stokes-Brinkman if ``convection`` is False).
-
-    Inflow ramps are ignored (the full inflow). Starts from the current solution,
-    or from the Stokes solution if the current one
-    is zero (Newton's basin of attraction is then much larger). Returns the number
-    of Newton iterations.
-    """
+    """``FluidSolver.solve_steady`` (its docstring says what it does)."""
     if (
         convection
         and solver.comm.allreduce(np.abs(solver.solution.x.array).max(initial=0.0), op=MPI.MAX) == 0
@@ -89,19 +83,7 @@ def solve_steady(solver, convection: bool = True, rtol: float = 1e-10, max_it: i
 
 
 def march_to_steady(solver, dt: float, rtol: float = 1e-9, max_steps: int = 2000) -> int:
-    """Steady state by time stepping with the transient scheme (``params.scheme``).
-
-    Steps of ``dt`` until the change over one step, per unit time, of the velocity
-    and of the pressure are each below ``rtol`` times that field (Euclidean norms of
-    their dofs), and returns the number of steps. The state reached is the scheme's
-    steady discretization: for the coupled scheme the SUPG and grad-div one, whose
-    ``tau_M`` keeps the time step (``solve_steady``'s does not: the two agree without
-    stabilization); for the projection scheme the SUPG one without grad-div, with its
-    outlet condition. Raises RuntimeError, with the last change, if ``max_steps`` are
-    not enough (a smaller ``dt`` converges more surely: the projection scheme's
-    steady iteration did not converge at CFL 4 and 8 on a manufactured solution
-    where it converges at CFL 1.6). Collective.
-    """
+    """``FluidSolver.march_to_steady`` (its docstring says what it does)."""
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"march_to_steady: dt must be positive and finite, got {dt!r}")
     if not (np.isfinite(rtol) and rtol > 0):

@@ -108,6 +108,8 @@ class Run(RunningChecks, SignalStops):
         self._started = False  # the output folder has been taken over by this run
         self._pending: list[str] = []  # log lines from before run.log is opened
         self.memory_setup = 0.0  # MB, measured once set up
+        self._profiled = None  # (wall, step, profile snapshot) at the start of the steps
+        self._time_by_part = None  # summary.json's time_by_part, once the steps end
         self.resume, self.on_start, self.on_step = resume, on_start, on_step
         self.argv = argv or []
         self.quiet = quiet
@@ -542,6 +544,8 @@ class Run(RunningChecks, SignalStops):
         step = sim.fluid.n_steps
         first_step = step
         t_loop0 = time.perf_counter()
+        self._profiled = (t_loop0, first_step, sim.profile.snapshot())  # time_by_part's start
+        prof = sim.profile
         last_progress = t_loop0
         code, ckpt = EXIT_OK, True
         self.status = "finished"
@@ -563,8 +567,9 @@ class Run(RunningChecks, SignalStops):
                 step += 1
                 done = sim.reached(t_end)
                 output = step % o.every == 0 or done
-                row = self.row(time.perf_counter() - t0, output=output)
-                series.write(**row)
+                with prof.part("run.series"):
+                    row = self.row(time.perf_counter() - t0, output=output)
+                    series.write(**row)
                 self.last_row = row
                 if comm.allreduce(nan, op=MPI.MAX):
                     raise Stop(
@@ -574,13 +579,16 @@ class Run(RunningChecks, SignalStops):
                     )
                 if too_far is not None:
                     raise Stop(str(too_far), finite=False)
-                self.check_state()  # names the boundary the particle left through
+                with prof.part("run.checks"):
+                    self.check_state()  # names the boundary the particle left through
                 if left is not None:
                     raise Stop(str(left))
                 if output:
-                    self.write_output(step, final=done)
+                    with prof.part("run.output"):
+                        self.write_output(step, final=done)
                 if o.checkpoint_every and step % o.checkpoint_every == 0 and not done:
-                    sim.checkpoint(self.out / "checkpoint")
+                    with prof.part("run.checkpoint"):
+                        sim.checkpoint(self.out / "checkpoint")
                 if self.on_step is not None:
                     self.on_step(self, step, output)
                 now = time.perf_counter()
@@ -647,11 +655,18 @@ class Run(RunningChecks, SignalStops):
         }
         if memory is not None:
             out["memory_mb"] = memory
+        if self._time_by_part is not None:
+            out["time_by_part"] = self._time_by_part
         out.update(final=final, diagnostics=diag, versions=versions(), case=self.case.to_dict())
         return out
 
     def _finish(self, code: int, t_wall0: float, checkpoint: bool = True) -> None:
         sim = self.sim
+        if self._profiled is not None:  # rank 0's steps in this process, by part
+            t_loop0, first, since = self._profiled
+            self._time_by_part = sim.profile.report(
+                time.perf_counter() - t_loop0, sim.fluid.n_steps - first, since
+            )
         if checkpoint:
             sim.checkpoint(self.out / "checkpoint")
         if getattr(self, "series", None) is not None:
