@@ -192,7 +192,9 @@ def settled_bed(n: int, dt: float = 2e-3, seed: int = 1) -> np.ndarray:
     raise RuntimeError("the bed did not come to rest within 2 s of settling")
 
 
-def column(comm, U: float, alpha_rate: bool = False, ramp_time: float = 0.05):
+def column(
+    comm, U: float, alpha_rate: bool = False, ramp_time: float = 0.05, scheme: str = "coupled"
+):
     """The VANS liquid in the column: a uniform inflow U through the bottom (ramped over
     ``ramp_time``), free-slip sides, Galerkin (slow flow through a bed: a cell Reynolds
     number of about 70, held by the drag); and a function giving the mean pressure on a
@@ -206,7 +208,7 @@ def column(comm, U: float, alpha_rate: bool = False, ramp_time: float = 0.05):
     inlet = Inlet(U=U, profile="uniform", ramp_time=ramp_time)
     bcs = {Tags.INLET: inlet, Tags.OUTLET: Outlet()}
     bcs.update({t: Symmetry() for t in SIDES})
-    params = FluidParameters(rho=RHO_F, mu=MU, stabilization=False)
+    params = FluidParameters(rho=RHO_F, mu=MU, stabilization=False, scheme=scheme)
     fluid = VANSSolver(tm, bcs, params, alpha_rate=alpha_rate)
     g = (np.arange(6) + 0.5) / 6 * W
     yy, zz = np.meshgrid(g, g)
@@ -245,6 +247,7 @@ def run(
     out: Path | None = None,
     x0: np.ndarray | None = None,
     alpha_rate: bool = False,
+    scheme: str = "coupled",
 ) -> dict:
     """The coupled run at the inflow ``u_over_umf`` (Wen-Yu's U_mf) from the bed ``x0``
     (``n`` beads; the loose lattice if None) to ``t_end``: the means over its last 40 %
@@ -254,7 +257,7 @@ def run(
     from fem_dem.dem import DEM
 
     U = u_over_umf * wen_yu_umf()
-    fluid, section = column(comm, U, alpha_rate)
+    fluid, section = column(comm, U, alpha_rate, scheme=scheme)
     st = beads(initial_bed(n) if x0 is None else x0)
     n_sub = _substeps(dt)
     dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
@@ -573,6 +576,9 @@ def main() -> None:
         action="store_true",
         help="the steady flow through the settled bed held fixed, against Ergun's",
     )
+    ap.add_argument(
+        "--scheme", default="coupled", choices=["coupled", "projection"], help="the fluid's"
+    )
     ap.add_argument("--out", default="output/fluidized_bed", help="folder of the outputs")
     args = ap.parse_args()
     world = MPI.COMM_WORLD
@@ -594,7 +600,7 @@ def main() -> None:
     if args.frozen:
         return frozen_table(args, us, x0, world)
     kw = dict(dt=args.dt, kernel=args.kernel, filter_length=args.filter, law=args.law)
-    kw.update(alpha_rate=args.alpha_rate == "on")
+    kw.update(alpha_rate=args.alpha_rate == "on", scheme=args.scheme)
     kw.update(out=out, x0=x0)
     rows = share_out(lambda u, comm: run(u, args.n, args.t_end, comm, **kw), us, world, k)
     wall = time.perf_counter() - t0
@@ -617,7 +623,8 @@ def main() -> None:
             f"{args.n} glass beads of {D * 1e3:g} mm in water, column {W * 1e3:g} x "
             f"{W * 1e3:g} x {H * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; "
             f"VANS, {args.law}, kernel {args.kernel}, filter {args.filter:g} d, d(alpha)/dt "
-            f"{args.alpha_rate}, dt {args.dt * 1e3:g} ms; {world.size} rank(s), {k} per run"
+            f"{args.alpha_rate}, dt {args.dt * 1e3:g} ms, {args.scheme} scheme; "
+            f"{world.size} rank(s), {k} per run"
         )
         print(
             f"{'U/U_mf':>6} {'U mm/s':>7} {'dp Pa':>8} {'weight Pa':>9} {'dp/weight':>9} "

@@ -170,11 +170,15 @@ def bed_pressure_drop(
     kernel: str = "ball",
     filter_length: float = 0.0,
     vans_model: str = "A",
+    scheme: str = "newton",
 ) -> dict:
     """Steady flow through the ``bed`` at the superficial Reynolds number ``re`` (rho U
     d / mu): the pressure drop between its whole-bed sections and between its interior
     ones, Ergun's over the same lengths, the particles' force and the fixed-point
-    count. ``smoothing`` and ``filter_length`` are in units of d."""
+    count. ``smoothing`` and ``filter_length`` are in units of d. ``scheme``:
+    ``"newton"`` (the steady solve, the drag coefficients by fixed point) or a
+    transient scheme (``"coupled"``, ``"projection"``) stepped until the pressure drop
+    changes by less than 1e-6 of itself per step (the step count in ``iterations``)."""
     from fem_dem.coupling import (
         CouplingParameters,
         HydrodynamicForces,
@@ -196,7 +200,8 @@ def bed_pressure_drop(
     bcs.update({t: Symmetry() for t in SIDES})
     extra = {"model": vans_model} if method == "vans" else {}
     solver = VANSSolver if method == "vans" else FluidSolver
-    fluid = solver(tm, bcs, FluidParameters(rho=RHO, mu=MU, K=1e-8), **extra)
+    transient = "coupled" if scheme == "newton" else scheme
+    fluid = solver(tm, bcs, FluidParameters(rho=RHO, mu=MU, K=1e-8, scheme=transient), **extra)
     x = bed.centres
     k = len(x)
     st = ParticleState(
@@ -222,14 +227,24 @@ def bed_pressure_drop(
         pts = np.column_stack([np.full(yy.size, xs), yy.ravel(), zz.ravel()])
         return float(np.mean(evaluate(fluid.p, pts)))
 
-    if re > 20:  # Newton needs a start near the steady flow: march there in time first
+    dp_prev, iterations = np.inf, 0
+    if scheme != "newton":  # the transient scheme's steps to its steady state
+        dt = min(bed.total / nx / U, RHO * (bed.total / nx) ** 2 / MU)  # CFL 1, or viscous 1
+        while iterations < max_it:
+            iterations += 1
+            sink = forces.prepare(st)
+            fluid.step(dt)
+            dp = section(bed.whole[0]) - section(bed.whole[1])
+            if abs(dp - dp_prev) <= 1e-6 * abs(dp):
+                break
+            dp_prev = dp
+    elif re > 20:  # Newton needs a start near the steady flow: march there in time first
         steps = 40
         dt = 2 * bed.total / U / steps  # two flow-through times
         for _ in range(steps):
             forces.prepare(st)
             fluid.step(dt)
-    dp_prev, iterations = np.inf, 0
-    while iterations < max_it:
+    while scheme == "newton" and iterations < max_it:
         iterations += 1
         sink = forces.prepare(st)
         if iterations == 1 and 1 < re <= 20:  # from Stokes: Newton's basin is larger

@@ -37,6 +37,18 @@ one), with Taylor-Hood's rates. Measured: second order in time in the velocity a
 pressure (L2), with Dirichlet boundaries and with a time-dependent outlet traction
 (``tests/fluid/test_pressure_correction.py``).
 
+With a void fraction ``alpha`` (VANS, ``forms.vans``; ``alpha=None`` is the above) the
+three problems are those of the volume-averaged equations: the velocity step carries
+``rho alpha`` in the inertia and, in model A, ``alpha mu grad u`` and ``alpha grad p^n``
+(model B: ``mu grad u``, ``grad p^n``); the correction is ``u = u* - w k grad phi``,
+``k = 1 / (rho alpha a0/dt + sigma + beta)``, ``w = alpha`` in model A and 1 in B; the
+pressure increment solves ``-div(alpha w k grad phi) = -R(u*)`` with the continuity
+residual ``R(u) = div(alpha u) + d(alpha)/dt - g``; and the rotational term is
+``-mu R(u*) / alpha``, the divergence of u* beyond the one continuity asks of u (with
+``alpha = 1`` it is ``-mu div u*``). The outlet pressure keeps the tangential form,
+which assumes ``alpha = 1`` at the outlet. Measured: second order in time in u and p,
+Taylor-Hood's rates at the steady state (``tests/fluid/test_vans_projection.py``).
+
 Pure functions: they build UFL forms and never assemble.
 """
 
@@ -48,6 +60,7 @@ from forms.navier_stokes import stabilization_parameters
 
 __all__ = [
     "correction_coefficient",
+    "vans_weights",
     "outlet_pressure",
     "correction_forms",
     "pressure_forms",
@@ -77,6 +90,8 @@ def velocity_forms(
     tractions=(),
     tau_m=None,
     backflow=(),
+    alpha=None,
+    model="A",
 ):
     """The velocity step: the bilinear form shared by all components and the linear form
     of each one.
@@ -95,37 +110,59 @@ def velocity_forms(
             (``FluidSolver.backflow_coefficients``), the same for every component.
         tau_m: the SUPG parameter (e.g. its cell-wise values, a DG0 Function), or None
             for ``stabilization_parameters``' expression at every quadrature point.
+        alpha: the void fraction (VANS, ``forms.vans``), or None (Navier-Stokes): the
+            inertia carries ``rho alpha``; in model ``"A"`` also the stress
+            ``alpha mu grad u`` and the pressure gradient ``alpha grad p^n`` (the
+            latter as ``(p^n, d_k(alpha z))``), in model ``"B"`` neither.
 
     Returns:
         (a, [L_0, ..., L_{gdim-1}]) as UFL forms.
     """
     gdim = len(u_n)
     a0, a1, a2, dt = bdf.a0, bdf.a1, bdf.a2, bdf.dt
+    rho, pa = vans_weights(rho, alpha, model)
+    mua = mu if pa is None else pa * mu  # the stress's viscosity
     conv = ufl.dot(b, ufl.grad(w))
     a = (
         rho * a0 / dt * w * z * dx
         + rho * conv * z * dx
-        + mu * ufl.inner(ufl.grad(w), ufl.grad(z)) * dx
+        + mua * ufl.inner(ufl.grad(w), ufl.grad(z)) * dx
         + sigma * w * z * dx
     )
     for c, ds in backflow:
         a += c * w * z * ds
     if stabilization:
         if tau_m is None:
-            tau_m = supg_parameter(b, h, rho, mu, sigma, dt, tau_resistance)
+            tau_m = supg_parameter(b, h, rho, mua, sigma, dt, tau_resistance)
         supg = tau_m * ufl.dot(b, ufl.grad(z))
-        a += supg * (rho * a0 / dt * w + rho * conv - mu * ufl.div(ufl.grad(w)) + sigma * w) * dx
+        visc = mu * ufl.div(ufl.grad(w)) if pa is None else ufl.div(mua * ufl.grad(w))
+        a += supg * (rho * a0 / dt * w + rho * conv - visc + sigma * w) * dx
     Ls = []
     for k in range(gdim):
         hist = rho * (a1 * u_n[k] + a2 * u_nm1[k]) / dt
         src = f[k] + sigma * u_s[k]
-        L = (hist + src) * z * dx + p_n * z.dx(k) * dx
+        if pa is None:
+            L = (hist + src) * z * dx + p_n * z.dx(k) * dx
+        else:
+            L = (hist + src) * z * dx + p_n * (pa * z).dx(k) * dx
         for g, ds in tractions:
             L += g[k] * z * ds
         if stabilization:
-            L += supg * (hist + src - p_n.dx(k)) * dx
+            gradp = p_n.dx(k) if pa is None else pa * p_n.dx(k)
+            L += supg * (hist + src - gradp) * dx
         Ls.append(L)
     return a, Ls
+
+
+def vans_weights(rho, alpha=None, model="A"):
+    """``(the inertia's density, the pressure gradient's and stress's weight)``: ``(rho,
+    None)`` without a void fraction; with one ``(rho alpha, alpha)`` in model A,
+    ``(rho alpha, None)`` in model B (``forms.vans``)."""
+    if alpha is None:
+        return rho, None
+    if model not in ("A", "B"):
+        raise ValueError(f"the VANS model is 'A' or 'B', got {model!r}")
+    return rho * alpha, (alpha if model == "A" else None)
 
 
 def supg_parameter(b, h, rho, mu, sigma, dt, tau_resistance=None):
@@ -162,16 +199,27 @@ def outlet_pressure(u, n, mu, traction=None):
     return p
 
 
-def pressure_forms(phi, q, u_star, kcoef, dx):
-    """The pressure increment: ``(k grad phi, grad q) = -(div u*, q)``."""
-    a = kcoef * ufl.inner(ufl.grad(phi), ufl.grad(q)) * dx
-    L = -ufl.div(u_star) * q * dx
+def pressure_forms(phi, q, u_star, kcoef, dx, alpha=None, model="A", continuity=None):
+    """The pressure increment: ``(k grad phi, grad q) = -(div u*, q)``. With a void
+    fraction (VANS) the correction is ``u = u* - w k grad phi`` (``w = alpha`` in model
+    A, 1 in model B) and continuity ``div(alpha u) + d(alpha)/dt - g = 0``:
+    ``(alpha w k grad phi, grad q) = -(R(u*), q)``, ``R`` the ``continuity`` residual
+    (``forms.vans.vans_continuity_residual`` of u*)."""
+    if alpha is None:
+        a = kcoef * ufl.inner(ufl.grad(phi), ufl.grad(q)) * dx
+        L = -ufl.div(u_star) * q * dx
+        return a, L
+    w = alpha * alpha if model == "A" else alpha
+    a = w * kcoef * ufl.inner(ufl.grad(phi), ufl.grad(q)) * dx
+    L = -continuity * q * dx
     return a, L
 
 
-def correction_forms(w, z, u_star, phi, kcoef, dx):
-    """The L2 projection of ``u* - k grad phi``: the mass form and each component's
-    right-hand side."""
+def correction_forms(w, z, u_star, phi, kcoef, dx, alpha=None, model="A"):
+    """The L2 projection of ``u* - k grad phi`` (VANS model A: ``u* - alpha k grad
+    phi``): the mass form and each component's right-hand side."""
+    _, pa = vans_weights(1.0, alpha, model)
+    kk = kcoef if pa is None else pa * kcoef
     a = w * z * dx
-    Ls = [(u_star[k] - kcoef * phi.dx(k)) * z * dx for k in range(len(u_star))]
+    Ls = [(u_star[k] - kk * phi.dx(k)) * z * dx for k in range(len(u_star))]
     return a, Ls

@@ -323,24 +323,11 @@ def _check_coupling(ctx: CheckContext) -> None:
 
 
 def _check_fluid(ctx: CheckContext) -> None:
-    """FluidParameters' own validation; a scheme the coupling method has."""
-    case = ctx.case
+    """FluidParameters' own validation."""
     try:
-        fluid_parameters(case).validate()
+        fluid_parameters(ctx.case).validate()
     except ValueError as e:
         ctx.problems.append(Problem("fluid", str(e)))
-    if (
-        case.fluid.scheme == "projection"
-        and case.coupling.unresolved_sink == "vans"
-        and not refused(case, "fluid.scheme", "coupling.method", "coupling.unresolved_sink")
-    ):
-        ctx.problems.append(
-            Problem(
-                "fluid.scheme",
-                "the projection scheme is not available for the VANS fluid "
-                "(coupling.method = 'vans'): set fluid.scheme = 'coupled'",
-            )
-        )
 
 
 def _check_end_time(ctx: CheckContext) -> None:

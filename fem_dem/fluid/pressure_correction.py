@@ -45,8 +45,10 @@ from forms.pressure_correction import (
     outlet_pressure,
     pressure_forms,
     supg_parameter,
+    vans_weights,
     velocity_forms,
 )
+from forms.vans import vans_continuity_residual
 
 __all__ = ["ProjectionStep"]
 
@@ -203,9 +205,15 @@ class ProjectionStep:
         # at t^{n+1}, from the extrapolated velocity, instead of p^n (which is in the
         # volume term): mu grad(u*) n = g + p_est n, with O(dt^2) error
         n = ufl.FacetNormal(s.mesh)
+        vans = s.vans_coefficients()  # None: the Navier-Stokes fluid
+        alpha, model = (None, "A") if vans is None else (vans["alpha"], vans["model"])
+        rho_a, pa = vans_weights(s.rho, alpha, model)
+        mu_a = s.mu if pa is None else pa * s.mu
+        self.vans, self._pa = vans, pa
         for tag, g in self._outlet_tractions(x):
             p_est = outlet_pressure(b, n, s.mu, g)
-            tractions.append(((p_est - p_n) * n, ds(tag)))
+            jump = (p_est - p_n) * n if pa is None else pa * (p_est - p_n) * n
+            tractions.append((jump, ds(tag)))
         # the coupled scheme's coefficients (rho, mu, sigma, u_s, f, h, the switch)
         coeffs = dict(
             s.residual_coefficients(),
@@ -216,13 +224,15 @@ class ProjectionStep:
             bdf=bdf,
             tractions=tractions,
             backflow=s.backflow_coefficients(b),
+            alpha=alpha,
+            model=model,
         )
         # tau_M cell-wise (at the cell midpoints, refreshed each step): the SUPG terms
         # are then polynomials, integrated at 3k - 1 (exact for the Galerkin terms)
         DG0 = fem.functionspace(s.mesh, ("DG", 0))
         self.tau = fem.Function(DG0, name="tau_supg")
         self._tau_expr = fem.Expression(
-            supg_parameter(b, s.h, s.rho, s.mu, s.sigma, bdf.dt, s.exchange_resistance),
+            supg_parameter(b, s.h, rho_a, mu_a, s.sigma, bdf.dt, s.exchange_resistance),
             DG0.element.interpolation_points(),
         )
         k = s.degree
@@ -234,21 +244,31 @@ class ProjectionStep:
         # the star velocity as a vector Function of V
         self.u_star = fem.Function(s.V)
         self.phi = fem.Function(Q)
-        self.kcoef = correction_coefficient(bdf, s.rho, s.resistance)
+        self.kcoef = correction_coefficient(bdf, rho_a, s.resistance)
         phi, q = ufl.TrialFunction(Q), ufl.TestFunction(Q)
         dxp = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 2 * s.degree})
-        ap, Lp = pressure_forms(phi, q, self.u_star, self.kcoef, dxp)
+        continuity = None
+        if vans is not None:  # div(alpha u*) + d(alpha)/dt - g
+            continuity = vans_continuity_residual(
+                self.u_star, alpha, vans["alpha_rate"], vans["mass_source"]
+            )
+        ap, Lp = pressure_forms(phi, q, self.u_star, self.kcoef, dxp, alpha, model, continuity)
         self.a_p, self.L_p = fem.form(ap), fem.form(Lp)
         self._outlet_pressure_forms(ds)
         # the rotational form's -mu div u*, L2-projected onto Q
         self.div_u = fem.Function(Q)
         self.a_d = fem.form(phi * q * dxp)
-        self.L_d = fem.form(-s.mu * ufl.div(self.u_star) * q * dxp)
+        # (VANS: -mu (div(alpha u*) + d(alpha)/dt - g) / alpha, the divergence u* has
+        # beyond the one continuity asks of u)
+        if vans is None:
+            self.L_d = fem.form(-s.mu * ufl.div(self.u_star) * q * dxp)
+        else:
+            self.L_d = fem.form(-s.mu * continuity / alpha * q * dxp)
         self.M_d = fpetsc.assemble_matrix(self.a_d)
         self.M_d.assemble()
         self.b_d = fpetsc.create_vector(self.L_d)
         self.ksp_d = _ksp(s.comm, self.M_d, self._prefix + "d_", self._opts, "m_")
-        am, Lm = correction_forms(w, z, self.u_star, self.phi, self.kcoef, dxp)
+        am, Lm = correction_forms(w, z, self.u_star, self.phi, self.kcoef, dxp, alpha, model)
         self.a_m = fem.form(am)
         self.L_m = [fem.form(L) for L in Lm]
         self.comp = [fem.Function(S) for _ in range(self.gdim)]
@@ -285,7 +305,7 @@ class ProjectionStep:
         # p_out from the end-of-step velocity u* - k grad phi, phi = p_out - p^n on the
         # outlet: the tangential correction's -mu div_G(k grad_G phi) taken implicitly
         # (a tangential diffusion; explicit, it is stable only for mu dt / (rho h^2) < ~0.2)
-        mk = s.mu * self.kcoef
+        mk = s.mu * self.kcoef if self._pa is None else s.mu * self._pa * self.kcoef
         a = sum((p * q + mk * ufl.inner(grad_t(p), grad_t(q))) * ds(t) for t, _ in outlets)
         L = 0
         for t, g in outlets:
@@ -395,6 +415,8 @@ class ProjectionStep:
         if s.exchange is not None:
             d["beta_h"] = s.beta_h.x.array.copy()
             d["exchange_cells"] = s.exchange_cells.copy()
+        if s.alpha is not None:  # VANS: the void fraction weighs every term
+            d["alpha"] = s.alpha.x.array.copy()
         return d
 
     def _bdf_constants(self):
@@ -414,6 +436,8 @@ class ProjectionStep:
         if s.exchange is not None and "beta_h" in d:
             s.beta_h.x.array[:] = d["beta_h"]
             s.set_exchange_cells(d["exchange_cells"])
+        if s.alpha is not None:
+            s.alpha.x.array[:] = d["alpha"]
 
     def _rebuild_kept(self) -> bool:
         """Build the velocity preconditioner from the matrix of ``kept`` (a restored
@@ -423,7 +447,9 @@ class ProjectionStep:
         Collective."""
         s = self.s
         kept = self.kept
-        if (s.exchange is not None) != ("beta_h" in kept):
+        if (s.exchange is not None) != ("beta_h" in kept) or (s.alpha is not None) != (
+            "alpha" in kept
+        ):
             self.restart()
             return False
         now = self._ingredients()
@@ -456,7 +482,8 @@ class ProjectionStep:
         A.assemble()
 
     def _k_changed(self) -> bool:
-        """Whether ``k`` (time step, BDF weight, resistance fields) changed since the
+        """Whether ``k`` (time step, BDF weight, resistance fields, VANS: the void
+        fraction) changed since the
         pressure matrix was assembled (compared exactly: an unchanged ``k`` gives the
         same matrix, whose AMG a restored solver then rebuilds identically). Collective."""
         s = self.s
@@ -465,6 +492,7 @@ class ProjectionStep:
             float(s.bdf.a0.value),
             s.chi.x.array.copy(),
             s.exchange_resistance.x.array.copy(),
+            s.alpha.x.array.copy() if s.alpha is not None else np.zeros(0),
         )
         old = self._k_state
         changed = old is None or old[:2] != state[:2]

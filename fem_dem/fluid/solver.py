@@ -412,6 +412,8 @@ class FluidSolver:
             fluid_pc_fresh_its=kept["fresh_its"],
         )
         d.update({f"fluid_pc_{k}": v for k, v in zip(self._PC_SCALARS, kept["bdf"], strict=True)})
+        if "alpha" in kept:  # VANS
+            d["fluid_pc_alpha"] = kept["alpha"][self.alpha.function_space.dofmap.list[:n_own]]
         if "beta_h" in kept:
             d["fluid_pc_beta_h"] = kept["beta_h"][self.beta_h.function_space.dofmap.list[:n_own]]
             cells = np.zeros(n_own, dtype=np.int8)
@@ -444,6 +446,10 @@ class FluidSolver:
             t=float(d["fluid_pc_t"]),
             fresh_its=int(d["fluid_pc_fresh_its"]),
         )
+        if ("fluid_pc_alpha" in d) != (self.alpha is not None):
+            return None  # written by another kind of fluid: build one afresh
+        if self.alpha is not None:
+            kept["alpha"] = field("fluid_pc_alpha", self.alpha)
         if "fluid_pc_beta_h" in d and self.exchange is not None:
             kept["beta_h"] = field("fluid_pc_beta_h", self.beta_h)
             n_own = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
@@ -597,6 +603,11 @@ class FluidSolver:
     def tractions(self) -> list:
         """The outlets' prescribed tractions: ``[(tag, g)]``, ``g(x, t)`` a UFL vector."""
         return list(self._tractions)
+
+    def vans_coefficients(self) -> dict | None:
+        """What the volume-averaged fluid adds to the pressure-correction step's forms
+        (``VANSSolver``: alpha, model, alpha_rate, mass_source); None here."""
+        return None
 
     def residual_coefficients(self) -> dict:
         """The coefficients, stabilization switch and quadrature every residual takes."""

@@ -58,11 +58,6 @@ class VANSSolver(FluidSolver):
         if model not in ("A", "B"):
             raise ValueError(f"VANSSolver model must be 'A' or 'B', got {model!r}")
         self.model = model
-        if params is not None and getattr(params, "scheme", "coupled") != "coupled":
-            raise ValueError(
-                f"VANSSolver steps with the coupled scheme only (FluidParameters.scheme = "
-                f"{params.scheme!r}): set scheme='coupled'"
-            )
         super().__init__(tmesh, conditions, params, **kw)
         self.superficial_inlet = bool(superficial_inlet)
         P1 = fem.functionspace(self.mesh, ("Lagrange", 1))
@@ -148,11 +143,22 @@ class VANSSolver(FluidSolver):
             return g(ufl.SpatialCoordinate(self.mesh), self.t_const)
         return g
 
+    def _rate(self):
+        """``d(alpha)/dt``: the BDF of the void fraction's history (None if dropped)."""
+        if not self.alpha_rate:
+            return None
+        return self.bdf.time_derivative(self.alpha, self.alpha_n, self.alpha_nm1)
+
+    def vans_coefficients(self) -> dict:
+        """The void fraction, the model, ``d(alpha)/dt`` and the mass source, for the
+        pressure-correction step's VANS forms (``forms.pressure_correction``)."""
+        return dict(
+            alpha=self.alpha, model=self.model, alpha_rate=self._rate(), mass_source=self._g()
+        )
+
     def residual(self, u, p, v, q, b=None, dudt=None, dt=None):
         """The weak VANS residual with this solver's coefficients (no outlet tractions)."""
-        rate = None
-        if dudt is not None and self.alpha_rate:
-            rate = self.bdf.time_derivative(self.alpha, self.alpha_n, self.alpha_nm1)
+        rate = self._rate() if dudt is not None else None
         return vans_residual(
             u,
             p,

@@ -64,6 +64,20 @@ def test_vans_bed_interior_follows_ergun():
 
 
 @pytest.mark.validation
+def test_vans_bed_by_the_projection_scheme_is_newtons():
+    """The same bed in VANS stepped by the pressure-correction scheme to its steady
+    state (11 steps): the interior pressure drop within 5 % of Ergun and within 1e-4 of
+    the Newton solve's (measured 2.3e-5: the projection scheme's steady state is SUPG
+    without grad-div), the momentum balance as tight (measured 1.2e-5)."""
+    newton = run(0.1, method="vans")
+    r = run(0.1, method="vans", scheme="projection", max_it=200)
+    assert r["iterations"] < 200
+    assert r["dp_bulk"] == pytest.approx(r["ergun_bulk"], rel=0.05)
+    assert r["dp_bulk"] == pytest.approx(newton["dp_bulk"], rel=1e-4)
+    assert r["dp"] * r["area"] == pytest.approx(r["force_x"], rel=1e-3)
+
+
+@pytest.mark.validation
 def test_bed_interior_follows_ergun():
     """Re = 0.1, one mesh cube per lattice spacing (d/h = 0.57; each cube holds one
     sphere's volume, so the void fraction the particles see is the bed's, 0.502):
