@@ -19,7 +19,10 @@ the line ``dpm dpm wall_s=.. sim_s=.. wall_per_sim_s=..``. With ``--peer-dir DIR
 tools/run ...`` installs it; ``FEM_DEM_MOUNTS=DIR`` makes DIR visible inside), the
 benchmark runs it first, to the same end time, and the line says ``peer=measured``;
 with ``--peer FILE`` it reads a given ``results.txt`` (``peer=results.txt``); without
-either, ``peer=none`` and the ratio is ``nan``.
+either, ``peer=none`` and the ratio is ``nan``. Debian 13's OpenFOAM v1912 package
+stops at the first step of the peer's cases (its function objects: a fault of v1912
+built with GCC 12 or later), so here the peer runs on a Debian 12 host (its own
+``run.sh`` installs v1912 there) and its ``results.txt`` is given with ``--peer``.
 
     tools/run python3 demos/bench_cases.py    # vans_4ml serial, brinkman_4ml on 2 ranks, to 1 s
     tools/run python3 demos/bench_cases.py --cases vans_4ml:1 --t-end 0.5 --peer results.txt
@@ -70,7 +73,15 @@ def measure_peer(peer_dir: str, t_end: float, work: Path) -> str:
     proc = subprocess.run(["bash", str(script)], env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         sys.stderr.write(proc.stderr[-2000:])
-        raise SystemExit(f"bench_cases: the peer's run.sh failed (exit {proc.returncode})")
+        logs = " ".join(f.read_text(errors="replace") for f in work.glob("*/log.*Foam"))
+        why = ""
+        if 'IOstream "sha1"' in logs:  # the GCC 12 regression of v1912's function objects
+            why = (
+                ": Debian 13's OpenFOAM v1912 stops at its function objects (IOstream "
+                "'sha1', a known fault of v1912 built with GCC 12 or later); run the peer's "
+                "run.sh on a Debian 12 host and give its results.txt with --peer"
+            )
+        raise SystemExit(f"bench_cases: the peer's run.sh failed (exit {proc.returncode}){why}")
     return str(work / "results.txt")
 
 
