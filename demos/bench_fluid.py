@@ -12,7 +12,9 @@ factorizations) is left out. For each mesh and rank count with both, one line
 ``fluid-bench mesh=<name> ranks=<n> dofs=<n> baseline=<s> new=<s> speedup=<x>``
 compares "direct" (baseline) with "projection" (new), in seconds per step.
 ``--3d`` adds a 3D channel with a penalized Darcy slab (projection scheme; the coupled
-MUMPS step on the smallest box only).
+MUMPS step on the smallest box only), of ``--3d-sizes`` boxes across (16: 276k dofs; 25:
+1.05M). A line ``fluid-bench-dof mesh=.. ranks=.. dofs=.. us_per_dof_step=..`` per
+projection run gives its cost per dof and step (core-microseconds).
 
     tools/run python3 demos/bench_fluid.py --solvers direct,projection   # ~10 min
     tools/run python3 demos/bench_fluid.py --quick    # the two coarser meshes only
@@ -139,6 +141,13 @@ def main() -> None:
     parser.add_argument(
         "--3d", dest="three_d", action="store_true", help="add the 3D channel (projection)"
     )
+    parser.add_argument(
+        "--3d-sizes",
+        dest="sizes_3d",
+        default="16",
+        help="with --3d: the projection runs' box counts n across (2.5n x n x n boxes; "
+        "16: 276k dofs, 25: 1.05M)",
+    )
     parser.add_argument("--worker-3d", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--meshes", default=",".join(MESHES), help="comma-separated subset")
     parser.add_argument("--worker", nargs=2, metavar=("H_FILTER", "SOLVER"), help=argparse.SUPPRESS)
@@ -166,7 +175,8 @@ def main() -> None:
     runs, per_step = [], {}
     jobs = [(m, solver) for m in meshes for solver in args.solvers.split(",")]
     if args.three_d:
-        jobs += [("3d-8", "direct"), ("3d-8", "projection"), ("3d-16", "projection")]
+        jobs += [("3d-8", "direct"), ("3d-8", "projection")]
+        jobs += [(f"3d-{n}", "projection") for n in args.sizes_3d.split(",") if n != "8"]
     for m, solver in jobs:
         for ranks in (1, 2):
             label = f"{m} {solver} {ranks} rank(s)"
@@ -193,6 +203,12 @@ def main() -> None:
                     f"fluid-bench mesh={m} ranks={ranks} dofs={base[0]} baseline={base[1]:.3f} "
                     f"new={new[1]:.3f} speedup={base[1] / new[1]:.1f}"
                 )
+    for (m, solver, ranks), (dofs, step) in per_step.items():  # the cost per dof
+        if solver == "projection":
+            print(
+                f"fluid-bench-dof mesh={m} ranks={ranks} dofs={dofs} "
+                f"us_per_dof_step={1e6 * step * ranks / dofs:.3f}"
+            )
     misses = check(runs)
     if misses:
         print(f"FAILED: {len(misses)} of {len(runs)} runs: " + "; ".join(misses), file=sys.stderr)
