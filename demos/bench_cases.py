@@ -118,7 +118,7 @@ def lines(name: str, ranks: int, s: dict, peer: float, source: str) -> list[str]
     sim_t = s["t"]
     steps_wall = sum(v["s"] for v in s["time_by_part"].values())
     x = s["process_wall_s"] / sim_t
-    ratio = x / peer if peer == peer else math.nan
+    ratio = x / peer  # nan without the peer
     out = [
         f"case-bench case={name} ranks={ranks} s_per_sim_s={x:.1f} "
         f"peer_s_per_sim_s={peer:.1f} ratio={ratio:.2f} peer={source} "

@@ -9,6 +9,7 @@ import hashlib
 import json
 import os
 import signal
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,23 @@ from fem_dem.cli import main
 from fem_dem.run import lifecycle
 
 from .test_run import CASE
+
+
+@contextmanager
+def sigint_during_set_up():
+    """A SIGINT to this process while the run builds its mesh (during set-up)."""
+    real = lifecycle.build_mesh
+
+    def interrupted(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real(*args)
+
+    lifecycle.build_mesh = interrupted
+    try:
+        yield
+    finally:
+        lifecycle.build_mesh = real
+
 
 # the channel case of test_run, 4 steps of 2 ms, a checkpoint every 2
 SHORT = CASE.replace("t_end = 0.08", "t_end = 0.008").replace(
@@ -89,17 +107,8 @@ def test_overwrite_replaces_the_earlier_run_once_set_up(finished, case_file, tmp
     (copy / "notes.txt").write_text("the user's own file\n")
     (copy / "snapshot_00000099.png").write_bytes(b"old")
     # interrupted during set-up (the mesh being built): nothing is touched
-    real = lifecycle.build_mesh
-
-    def interrupted(*args):
-        os.kill(os.getpid(), signal.SIGINT)
-        return real(*args)
-
-    lifecycle.build_mesh = interrupted
-    try:
+    with sigint_during_set_up():  # the mesh being built
         code = main(["run", str(case_file), "--out", str(copy), "--overwrite"])
-    finally:
-        lifecycle.build_mesh = real
     assert code == 130
     assert (copy / "run.log").read_text() == "an earlier run\n"
     assert (copy / "snapshot_00000099.png").exists()
@@ -179,17 +188,8 @@ def test_a_file_named_like_an_output_folder_is_named_first(case_file, tmp_path, 
 
 def test_a_refused_or_interrupted_fresh_run_leaves_no_folder(case_file, tmp_path, capsys):
     target = tmp_path / "new" / "run"
-    real = lifecycle.build_mesh
-
-    def interrupted(*args):
-        os.kill(os.getpid(), signal.SIGINT)
-        return real(*args)
-
-    lifecycle.build_mesh = interrupted
-    try:
+    with sigint_during_set_up():
         assert main(["run", str(case_file), "--out", str(target)]) == 130
-    finally:
-        lifecycle.build_mesh = real
     assert not (tmp_path / "new").exists()
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fem_dem.checks import check_particles_in_fluid
-from fem_dem.constants import END_TOLERANCE
+from fem_dem.constants import reached
 from fem_dem.coupling.forces import ForceReport, HydrodynamicForces
 from fem_dem.coupling.injection import Injector
 from fem_dem.coupling.parameters import CouplingParameters
@@ -169,9 +169,9 @@ class Simulation:
         }
 
     def reached(self, t_end: float) -> bool:
-        """Whether the time has reached ``t_end``: t is a sum of steps, so up to
-        ``END_TOLERANCE`` of a step (round-off)."""
-        return self.t >= t_end - END_TOLERANCE * self.dt
+        """Whether the time has reached ``t_end`` (``fem_dem.constants.reached``: up to
+        the round-off of adding steps)."""
+        return reached(self.t, t_end, self.dt)
 
     def advance(self, t_end: float) -> Iterator[float]:
         """The steps to ``t_end``: each ``next()`` takes one step (``step``) and gives

@@ -79,12 +79,13 @@ class CellForms:
         return out
 
 
-def cell_measure(mesh, degree: int | None = None) -> ufl.Measure:
-    """``dx(SUBDOMAIN)`` of ``mesh`` with placeholder cells, at quadrature ``degree``
-    (None: UFL's estimate, as ``ufl.dx``'s)."""
+def cell_measure(mesh, degree: int | None = None, cells=None) -> ufl.Measure:
+    """``dx(SUBDOMAIN)`` of ``mesh`` on ``cells`` (None: placeholder cells, for
+    ``CellForms``), at quadrature ``degree`` (None: UFL's estimate, as ``ufl.dx``'s)."""
+    cells = np.zeros(0, dtype=np.int32) if cells is None else cells
     return ufl.Measure(
         "dx",
         domain=mesh,
-        subdomain_data=[(SUBDOMAIN, np.zeros(0, dtype=np.int32))],
+        subdomain_data=[(SUBDOMAIN, cells)],
         metadata={} if degree is None else {"quadrature_degree": degree},
     )(SUBDOMAIN)

@@ -17,6 +17,7 @@ from dolfinx import fem
 from dolfinx.fem import petsc as fpetsc
 from petsc4py import PETSc
 
+from fem_dem.fluid.assembly import assemble_matrix, assemble_rhs
 from fem_dem.fluid.schemes import StepInfo, ksp_prefix
 
 __all__ = ["CoupledStep"]
@@ -55,23 +56,10 @@ class CoupledStep:
         s = self.s
         t0 = time.perf_counter()
         A, b, bcs = self.A, self.b, s.bcs
-        A.zeroEntries()
-        fpetsc.assemble_matrix(A, self.a, bcs=bcs)
-        ex_forms = s.exchange_forms() if s.exchange is not None else None
-        if ex_forms is not None:  # adds; bc rows/cols skipped, their diagonal re-inserted
-            A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)  # the diagonal was inserted
-            A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
-            fpetsc.assemble_matrix(A, ex_forms[0], bcs=bcs, diagonal=1.0)
-        A.assemble()
-        with b.localForm() as loc:
-            loc.set(0.0)
-        fpetsc.assemble_vector(b, self.L)
-        fpetsc.apply_lifting(b, [self.a], bcs=[bcs])
-        if ex_forms is not None:
-            fpetsc.assemble_vector(b, ex_forms[1])
-            fpetsc.apply_lifting(b, [ex_forms[0]], bcs=[bcs])
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        fpetsc.set_bc(b, bcs)
+        ex = s.exchange_forms() if s.exchange is not None else None
+        assemble_matrix(A, self.a, bcs, None if ex is None else ex[0])
+        extra, extra_a = (None, None) if ex is None else (ex[1], ex[0])
+        assemble_rhs(b, self.L, self.a, bcs, extra, extra_a)
         ns = s.pressure_nullspace(A)
         if ns is not None:
             ns.remove(b)

@@ -36,6 +36,7 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem.fluid.assembly import assemble_matrix, assemble_rhs
 from fem_dem.fluid.cell_forms import CellForms, cell_measure
 from fem_dem.fluid.linear_solvers import has_hypre
 from fem_dem.fluid.schemes import StepInfo
@@ -209,7 +210,7 @@ class ProjectionStep:
         alpha, model = (None, "A") if vans is None else (vans["alpha"], vans["model"])
         rho_a, pa = vans_weights(s.rho, alpha, model)
         mu_a = s.mu if pa is None else pa * s.mu
-        self.vans, self._pa = vans, pa
+        self._mu_a = mu_a  # the outlet pressure's tangential correction
         for tag, g in self._outlet_tractions(x):
             p_est = outlet_pressure(b, n, s.mu, g)
             jump = (p_est - p_n) * n if pa is None else pa * (p_est - p_n) * n
@@ -305,7 +306,7 @@ class ProjectionStep:
         # p_out from the end-of-step velocity u* - k grad phi, phi = p_out - p^n on the
         # outlet: the tangential correction's -mu div_G(k grad_G phi) taken implicitly
         # (a tangential diffusion; explicit, it is stable only for mu dt / (rho h^2) < ~0.2)
-        mk = s.mu * self.kcoef if self._pa is None else s.mu * self._pa * self.kcoef
+        mk = self._mu_a * self.kcoef
         a = sum((p * q + mk * ufl.inner(grad_t(p), grad_t(q))) * ds(t) for t, _ in outlets)
         L = 0
         for t, g in outlets:
@@ -369,21 +370,6 @@ class ProjectionStep:
         return a, Ls
 
     # ------------------------------------------------------------------- step
-    def _assemble_rhs(self, b, L, a=None, bcs=(), extra=None, extra_a=None):
-        """b = L (+ extra), lifted by the Dirichlet values of ``bcs`` through ``a`` (and
-        ``extra_a``), with the values set in the constrained rows (no bcs: plain)."""
-        with b.localForm() as loc:
-            loc.set(0.0)
-        fpetsc.assemble_vector(b, L)
-        if bcs:
-            fpetsc.apply_lifting(b, [a], bcs=[bcs])
-        if extra is not None:
-            fpetsc.assemble_vector(b, extra)
-            fpetsc.apply_lifting(b, [extra_a], bcs=[bcs])
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        if bcs:
-            fpetsc.set_bc(b, bcs)
-
     def restart(self, kept: dict | None = None) -> None:
         """Forget what the solvers keep from step to step: the pressure matrix's AMG
         set-up (and the outlet pressure's matrix), rebuilt at the next step from the same
@@ -458,7 +444,7 @@ class ProjectionStep:
             if s.params.stabilization:
                 self.tau.interpolate(self._tau_expr)
             ex = self._exchange_forms() if s.exchange is not None else None
-            self._assemble_velocity_matrix(self.comp_bcs[0], ex)
+            assemble_matrix(self.A, self.a_u, self.comp_bcs[0], None if ex is None else ex[0])
             pc = self.ksp_u.getPC()
             pc.setReusePreconditioner(False)
             self.ksp_u.setOperators(self.A)
@@ -467,19 +453,6 @@ class ProjectionStep:
         finally:
             self._set_ingredients(now)
         return True
-
-    def _assemble_velocity_matrix(self, bcs, ex) -> None:
-        """The velocity step's matrix (and the exchange's, ``ex``: its forms or None)
-        into ``A``, with identity rows on the ``bcs`` dofs."""
-        A = self.A
-        A.zeroEntries()
-        fpetsc.assemble_matrix(A, self.a_u, bcs=bcs)
-        if ex is not None:
-            A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)
-            A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
-            # adds; the bc rows' diagonal (inserted) is inserted again
-            fpetsc.assemble_matrix(A, ex[0], bcs=bcs, diagonal=1.0)
-        A.assemble()
 
     def _k_changed(self) -> bool:
         """Whether ``k`` (time step, BDF weight, resistance fields, VANS: the void
@@ -550,10 +523,10 @@ class ProjectionStep:
             t0 = time.perf_counter()
             bcs = self.comp_bcs[k]
             if done != self.group_of[k]:
-                self._assemble_velocity_matrix(bcs, ex)
+                assemble_matrix(A, self.a_u, bcs, None if ex is None else ex[0])
                 self.ksp_u.setOperators(A)
                 done = self.group_of[k]
-            self._assemble_rhs(
+            assemble_rhs(
                 self.bu,
                 self.L_u[k],
                 self.a_u,
@@ -608,7 +581,7 @@ class ProjectionStep:
             self.P.assemble()
             self._nullspace()
             self.ksp_p.setOperators(self.P)
-        self._assemble_rhs(self.bp, self.L_p, self.a_p, self.bcs_p)
+        assemble_rhs(self.bp, self.L_p, self.a_p, self.bcs_p)
         if self._ns is not None:
             self._ns.remove(self.bp)
         t1 = time.perf_counter()
@@ -624,7 +597,7 @@ class ProjectionStep:
         for k in range(self.gdim):
             t0 = time.perf_counter()
             M, ksp = self.M[self.group_of[k]]
-            self._assemble_rhs(self.bm, self.L_m[k], self.a_m, self.comp_bcs[k])
+            assemble_rhs(self.bm, self.L_m[k], self.a_m, self.comp_bcs[k])
             t1 = time.perf_counter()
             c = self.comp[k]  # u*_k: the start
             ksp.solve(self.bm, c.x.petsc_vec)
@@ -636,7 +609,7 @@ class ProjectionStep:
             t_sol += time.perf_counter() - t1
         # rotational form: p^{n+1} = p^n + phi - mu div u* (Guermond & Shen 2004), the
         # outlets keeping their traction value
-        self._assemble_rhs(self.b_d, self.L_d)
+        assemble_rhs(self.b_d, self.L_d)
         self.ksp_d.solve(self.b_d, self.div_u.x.petsc_vec)
         self._check(self.ksp_d, "divergence projection")
         self.div_u.x.scatter_forward()

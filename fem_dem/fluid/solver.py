@@ -22,7 +22,7 @@ from petsc4py import PETSc
 
 from fem_dem.fluid import steady
 from fem_dem.fluid.boundary import Outlet, build_dirichlet
-from fem_dem.fluid.cell_forms import SUBDOMAIN, CellForms, cell_measure
+from fem_dem.fluid.cell_forms import CellForms, cell_measure
 from fem_dem.fluid.coupled import CoupledStep
 from fem_dem.fluid.linear_solvers import configure_ksp
 from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
@@ -283,12 +283,7 @@ class FluidSolver:
     def exchange_measure(self):
         """The measure of the exchange terms: the cells that hold point forces
         (``exchange_cells``, owned) at the exchange's quadrature degree."""
-        return ufl.Measure(
-            "dx",
-            domain=self.mesh,
-            subdomain_data=[(SUBDOMAIN, self._exchange_cells)],
-            metadata={"quadrature_degree": self.exchange.degree},
-        )(SUBDOMAIN)
+        return cell_measure(self.mesh, self.exchange.degree, self._exchange_cells)
 
     def exchange_forms(self):
         """Bilinear and linear forms of the exchange on ``exchange_cells`` (compiled once

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from fem_dem import case as cs
 from fem_dem import environment
-from fem_dem.constants import END_TOLERANCE as END_TOL
+from fem_dem.constants import reached
 from fem_dem.run.errors import CaseError
 
 
@@ -143,7 +143,7 @@ def nothing_to_do(case: cs.Case, out: Path) -> str | None:
         return None
     kept = kept_checkpoint(ck)
     t_end, dt = case.time.t_end, case.time.dt
-    if stored != cs.fingerprint(case) or kept is None or kept[1] < t_end - END_TOL * dt:
+    if stored != cs.fingerprint(case) or kept is None or not reached(kept[1], t_end, dt):
         return None
     _, t, step = kept
     return (

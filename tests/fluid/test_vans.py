@@ -175,9 +175,11 @@ def test_fields_file_holds_the_void_fraction(tmp_path):
     assert 'Name="void_fraction"' in (tmp_path / "f.xdmf").read_text()
 
 
-def vans_transient_error(dt, T=1.0, N=16, comm=MPI.COMM_WORLD):
-    """Velocity L2 error at T of BDF2 on the transient MMS with a void fraction that
-    changes in time (the d(alpha)/dt term and the mass source carry it)."""
+def vans_transient_errors(dt, scheme="coupled", model="A", T=1.0, N=16, comm=MPI.COMM_WORLD):
+    """(u L2, p L2) at T of BDF2 on the transient MMS (``mms_transient``) with a void
+    fraction alpha(x, t) between 0.3 and 0.9 that changes in time (the d(alpha)/dt term
+    and the mass source carry it), the exact velocity on the whole boundary (the
+    pressure up to its mean)."""
     from fem_dem.fluid.verification import mms_transient
 
     case = mms_transient()
@@ -190,22 +192,26 @@ def vans_transient_error(dt, T=1.0, N=16, comm=MPI.COMM_WORLD):
     def dalpha_dt(t):
         return lambda x: 0.2 * np.sin(np.pi * x[0]) * np.cos(np.pi * x[1]) * np.cos(2 * t)
 
+    def mean(t):  # of the manufactured pressure g(t) (x + y) on the unit square
+        return 1.0 + np.sin(2.0 * t)
+
     tm = rectangle(comm, (0, 0), (1, 1), (N, N))
-    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10)
-    s = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False)
+    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme=scheme)
+    s = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False, model=model)
     s.source = case.source(s, convection=True)
     # d(alpha_h)/dt of the P1 interpolant (the solver differentiates alpha_h in time)
     rate = fem.Function(s.alpha.function_space)
     s.mass_source = lambda x, t: rate + ufl.div(s.alpha * case.u_ufl(x, t))
     s.chi.interpolate(case.chi)
     s.set_void_fraction(alpha_np(0.0))  # the history: alpha at t = 0
-    s.set_initial(case.u_numpy(0.0))
+    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np) - mean(0.0))
     for k in range(round(T / dt)):
         s.set_void_fraction(alpha_np((k + 1) * dt))
         rate.interpolate(dalpha_dt((k + 1) * dt))
         s.step(dt)
     x = ufl.SpatialCoordinate(s.mesh)
-    return errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t))[0]
+    e = errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t) - mean(s.t))
+    return e[0], e[2]
 
 
 @pytest.mark.mms
@@ -213,7 +219,7 @@ def test_vans_bdf2_temporal_rate():
     """BDF2 keeps its second order with alpha(x, t) (rates >= 1.8; the fluid solver's
     target)."""
     dts = np.array([0.2, 0.1, 0.05, 0.025])
-    E = np.array([vans_transient_error(dt) for dt in dts])
+    E = np.array([vans_transient_errors(dt)[0] for dt in dts])
     r = np.log(E[1:] / E[:-1]) / np.log(dts[1:] / dts[:-1])
     print("VANS BDF2 errors", E, "rates", r)
     assert np.all(r >= 1.8), r

@@ -13,45 +13,10 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.fluid import FluidParameters, FluidSolver, VANSSolver
-from fem_dem.fluid.verification import convergence_rates, errors, mms_transient, mms_vans
+from fem_dem.fluid.verification import convergence_rates, errors, mms_vans
 from fem_dem.mesh import Tags, rectangle
 from tests.fluid.test_mms import assert_rates
-from tests.fluid.test_vans import MU, channel, vans_errors
-
-
-def transient_errors(dt, scheme, model, T=1.0, N=16):
-    """(u L2, p L2) at T of the transient MMS (``mms_transient``) with a void fraction
-    alpha(x, t) between 0.3 and 0.9 and its mass source, the exact velocity on the whole
-    boundary (the pressure up to its mean)."""
-    case = mms_transient()
-
-    def alpha_at(t):
-        return lambda x: 0.6 + 0.2 * np.sin(np.pi * x[0]) * np.cos(np.pi * x[1]) * (
-            1 + 0.5 * np.sin(2 * t)
-        )
-
-    def dalpha_dt(t):
-        return lambda x: 0.2 * np.sin(np.pi * x[0]) * np.cos(np.pi * x[1]) * np.cos(2 * t)
-
-    def mean(t):  # of the manufactured pressure g(t) (x + y) on the unit square
-        return 1.0 + np.sin(2.0 * t)
-
-    tm = rectangle(MPI.COMM_WORLD, (0, 0), (1, 1), (N, N))
-    params = FluidParameters(rho=1.0, mu=MU, K=MU / 10, scheme=scheme)
-    s = VANSSolver(tm, case.dirichlet_conditions(), params, superficial_inlet=False, model=model)
-    s.source = case.source(s, convection=True)
-    rate = fem.Function(s.alpha.function_space)
-    s.mass_source = lambda x, t: rate + ufl.div(s.alpha * case.u_ufl(x, t))
-    s.chi.interpolate(case.chi)
-    s.set_void_fraction(alpha_at(0.0))
-    s.set_initial(case.u_numpy(0.0), lambda x: case.p(x, 0.0, np) - mean(0.0))
-    for k in range(round(T / dt)):
-        s.set_void_fraction(alpha_at((k + 1) * dt))
-        rate.interpolate(dalpha_dt((k + 1) * dt))
-        s.step(dt)
-    x = ufl.SpatialCoordinate(s.mesh)
-    e = errors(s, case.u_ufl(x, s.t), case.p_ufl(x, s.t) - mean(s.t))
-    return e[0], e[2]
+from tests.fluid.test_vans import MU, channel, vans_errors, vans_transient_errors
 
 
 @pytest.mark.mms
@@ -66,12 +31,12 @@ def test_vans_projection_bdf2_temporal_rate(model, dts, pressure, factor):
     later: 1.87, 1.93 (u) and 1.67, 1.80 (p) from 0.025 to 0.00625, u 4.1x the coupled
     scheme's at 0.0125."""
     dts = np.array(dts)
-    E = np.array([transient_errors(dt, "projection", model) for dt in dts])
+    E = np.array([vans_transient_errors(dt, "projection", model) for dt in dts])
     ru, rp = convergence_rates(E[:, 0], dts), convergence_rates(E[:, 1], dts)
     print(f"VANS-{model} projection u L2", E[:, 0], ru, "p L2", E[:, 1], rp)
     assert np.all(ru >= 1.75) and ru[-1] > ru[0]
     assert np.all(rp >= pressure - 0.1) and rp[-1] >= pressure
-    ref = transient_errors(dts[-1], "coupled", model)
+    ref = vans_transient_errors(dts[-1], "coupled", model)
     assert E[-1, 0] < factor * ref[0] and E[-1, 1] < factor * ref[1]
 
 
