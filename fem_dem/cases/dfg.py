@@ -21,6 +21,7 @@ import ufl
 from dolfinx import default_scalar_type, fem
 from mpi4py import MPI
 
+from fem_dem import kernels
 from fem_dem.fluid import FluidParameters, FluidSolver, Inlet, Outlet, Wall
 from fem_dem.fluid.probes import evaluate
 from fem_dem.mesh import Tags, dfg_channel
@@ -68,7 +69,7 @@ def reaction_forces(solver, tag: int) -> np.ndarray:
         w.x.array[dofs] = 1.0
         w.x.scatter_forward()
         R = solver.residual(u, p, w, zero, b=u)
-        out[k] = -msh.comm.allreduce(fem.assemble_scalar(fem.form(R)), op=MPI.SUM)
+        out[k] = -msh.comm.allreduce(fem.assemble_scalar(kernels.form(R)), op=MPI.SUM)
     return out
 
 

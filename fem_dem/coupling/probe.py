@@ -18,6 +18,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from fem_dem import kernels
 from fem_dem.fluid.probes import gather_from_owners
 from fem_dem.locate import CellLocator, in_cell
 
@@ -50,7 +51,7 @@ class ParticleProbe:
         V0v = fem.functionspace(msh, ("DG", 0, (self.gdim,)))
         self.grad_p = fem.Function(V0v, name="grad_p")
         p = ufl.split(solver.solution)[1]
-        self._grad_expr = fem.Expression(ufl.grad(p), V0v.element.interpolation_points())
+        self._grad_expr = kernels.expression(ufl.grad(p), V0v.element.interpolation_points())
         self.cells = np.zeros(0, dtype=np.int64)
         self.n_fallback = 0  # particles searched for (not in their cached cell) in the last call
 

@@ -1,38 +1,74 @@
 """The assembly both transient schemes share: a matrix with the exchange's matrix added
-on its cells, and a right-hand side with the exchange's, each lifted by the Dirichlet
-values. Collective."""
+on its cells, and right-hand sides with the exchange's, lifted by the Dirichlet values.
+Collective.
+
+The lifting ``b -= A g`` (``g`` the Dirichlet values, zero elsewhere) is a product with
+the assembled matrix before its constrained rows and columns are made identity
+(``assemble_matrix``'s ``lift``), not dolfinx's ``apply_lifting``, which runs the form's
+kernel again on every cell that touches a Dirichlet dof: with the SUPG velocity form of
+the projection scheme on a 3D duct (walls all round) that was 0.32 s per component and
+step at 276k dofs, the product is 2 ms. The two agree to round-off.
+"""
 
 from __future__ import annotations
 
+import numpy as np
 from dolfinx.fem import petsc as fpetsc
 from petsc4py import PETSc
 
-__all__ = ["assemble_matrix", "assemble_rhs"]
+__all__ = ["assemble_matrix", "assemble_rhs", "constrained_rows", "lift"]
 
 
-def assemble_matrix(A, a, bcs, extra=None) -> None:
+def assemble_matrix(A, a, bcs, extra=None, lift_rhs=()) -> None:
     """``a`` (+ ``extra``, the exchange's form on its cells, or None) into ``A``, with
-    identity rows and columns on the ``bcs`` dofs."""
+    identity rows and columns on the ``bcs`` dofs. Each ``(b, bcs_b)`` of ``lift_rhs``
+    (right-hand sides assembled by ``assemble_rhs``, Dirichlet conditions on the same
+    dofs as ``bcs``) is lifted first: ``b -= A g``, then ``b = g`` on those dofs."""
     A.zeroEntries()
-    fpetsc.assemble_matrix(A, a, bcs=bcs)
-    if extra is not None:  # adds; bc rows/cols skipped, their diagonal re-inserted
-        A.assemblyBegin(PETSc.Mat.AssemblyType.FLUSH)  # the diagonal was inserted
-        A.assemblyEnd(PETSc.Mat.AssemblyType.FLUSH)
-        fpetsc.assemble_matrix(A, extra, bcs=bcs, diagonal=1.0)
+    fpetsc.assemble_matrix(A, a)
+    if extra is not None:
+        fpetsc.assemble_matrix(A, extra)
     A.assemble()
+    for b, bcs_b in lift_rhs:
+        lift(b, A, bcs_b)
+    rows = constrained_rows(bcs)
+    A.zeroRowsColumnsLocal(rows, diag=1.0)
 
 
-def assemble_rhs(b, L, a=None, bcs=(), extra=None, extra_a=None) -> None:
-    """b = L (+ extra), lifted by the Dirichlet values of ``bcs`` through ``a`` (and
-    ``extra_a``), with the values set in the constrained rows (no bcs: plain)."""
+def assemble_rhs(b, L, extra=None) -> None:
+    """``b = L`` (+ ``extra``), its ghost contributions summed into their owners; the
+    Dirichlet rows come from ``lift`` (or ``assemble_matrix``'s ``lift_rhs``)."""
     with b.localForm() as loc:
         loc.set(0.0)
     fpetsc.assemble_vector(b, L)
-    if bcs:
-        fpetsc.apply_lifting(b, [a], bcs=[bcs])
     if extra is not None:
         fpetsc.assemble_vector(b, extra)
-        fpetsc.apply_lifting(b, [extra_a], bcs=[bcs])
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-    if bcs:
-        fpetsc.set_bc(b, bcs)
+
+
+def lift(b, A, bcs) -> None:
+    """``b -= A g`` with ``g`` the values of ``bcs`` (zero off their dofs), then ``b = g``
+    on the constrained rows; ``A`` without the constraints (before ``assemble_matrix``
+    makes them identity). Nothing to do without ``bcs``."""
+    if not bcs:
+        return
+    g = b.duplicate()
+    g.set(0.0)
+    fpetsc.set_bc(g, bcs)
+    Ag = b.duplicate()
+    A.mult(g, Ag)
+    b.axpy(-1.0, Ag)
+    fpetsc.set_bc(b, bcs)
+    g.destroy()
+    Ag.destroy()
+
+
+def constrained_rows(bcs) -> np.ndarray:
+    """The owned local dof indices (unrolled by the block size) of ``bcs``, each once."""
+    rows = []
+    for bc in bcs:
+        dofs, n_owned = bc.dof_indices()
+        rows.append(dofs[:n_owned])
+    if not rows:
+        return np.zeros(0, dtype=np.int32)
+    return np.unique(np.concatenate(rows)).astype(np.int32)

@@ -23,6 +23,7 @@ from dolfinx import fem
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
+from fem_dem import kernels
 from fem_dem.tags import tag_name
 
 __all__ = ["Inlet", "Outlet", "Symmetry", "Wall", "build_dirichlet"]
@@ -134,8 +135,9 @@ class InletFunction:
         msh = V.mesh
         ds = ufl.Measure("ds", domain=msh, subdomain_data=facet_tags)
         n = ufl.FacetNormal(msh)
-        self._flux = fem.form(-ufl.dot(self.u, n) * ds(tag))
-        self._area = msh.comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ds(tag))), op=MPI.SUM)
+        self._flux = kernels.form(-ufl.dot(self.u, n) * ds(tag))
+        area = fem.assemble_scalar(kernels.form(1.0 * ds(tag)))
+        self._area = msh.comm.allreduce(area, op=MPI.SUM)
 
     def _values(self, x, t):
         gdim = self.V.mesh.geometry.dim

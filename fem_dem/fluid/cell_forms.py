@@ -14,6 +14,8 @@ import numpy as np
 import ufl
 from dolfinx import fem
 
+from fem_dem import kernels
+
 __all__ = ["CellForms", "SUBDOMAIN"]
 
 SUBDOMAIN = 1  # the subdomain id of the forms' cell integrals
@@ -38,7 +40,7 @@ class CellForms:
                 i.integral_type() != "cell" or i.subdomain_id() != SUBDOMAIN for i in F.integrals()
             ):
                 raise ValueError(f"CellForms takes cell integrals dx({SUBDOMAIN}) only")
-            template = fem.form(F)  # processes and compiles (the code is cached)
+            template = kernels.form(F)  # processes and compiles (the code is cached)
             ufcx = template.ufcx_form
             coefficients = F.coefficients()
             self._parts.append(

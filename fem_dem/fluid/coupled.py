@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 import ufl
-from dolfinx import fem
 from dolfinx.fem import petsc as fpetsc
 from petsc4py import PETSc
 
+from fem_dem import kernels
 from fem_dem.fluid.assembly import assemble_matrix, assemble_rhs
 from fem_dem.fluid.schemes import StepInfo, ksp_prefix
 
@@ -42,8 +42,8 @@ class CoupledStep:
         F = s.residual(u, p, v, q, b=b, dudt=dudt, dt=bdf.dt) + s.traction_terms(v)
         for c, ds in s.backflow_coefficients(b):
             F += c * ufl.inner(u, v) * ds
-        self.a = fem.form(ufl.lhs(F))
-        self.L = fem.form(ufl.rhs(F))
+        self.a = kernels.form(ufl.lhs(F))
+        self.L = kernels.form(ufl.rhs(F))
         self.A = fpetsc.create_matrix(self.a)
         self.b = fpetsc.create_vector(self.L)
         self.ksp = None
@@ -57,9 +57,8 @@ class CoupledStep:
         t0 = time.perf_counter()
         A, b, bcs = self.A, self.b, s.bcs
         ex = s.exchange_forms() if s.exchange is not None else None
-        assemble_matrix(A, self.a, bcs, None if ex is None else ex[0])
-        extra, extra_a = (None, None) if ex is None else (ex[1], ex[0])
-        assemble_rhs(b, self.L, self.a, bcs, extra, extra_a)
+        assemble_rhs(b, self.L, None if ex is None else ex[1])
+        assemble_matrix(A, self.a, bcs, None if ex is None else ex[0], lift_rhs=[(b, bcs)])
         ns = s.pressure_nullspace(A)
         if ns is not None:
             ns.remove(b)

@@ -48,6 +48,7 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem import kernels
 from fem_dem.fluid.parameters import LINEAR_SOLVERS as KINDS
 
 __all__ = ["KINDS", "configure_ksp", "has_hypre"]
@@ -100,7 +101,7 @@ class SchurApproximation:
                     b, solver.h, solver.rho, solver.mu, solver.resistance, bdf.dt
                 )[1]
             )
-        self._M_form = fem.form(p * q / nu_eff * ufl.dx)
+        self._M_form = kernels.form(p * q / nu_eff * ufl.dx)
         self.M = fpetsc.assemble_matrix(self._M_form)
         self.M.assemble()
         self.ksp_M = PETSc.KSP().create(msh.comm)
@@ -113,7 +114,7 @@ class SchurApproximation:
         ext = msh.comm.allreduce(np.ptp(msh.geometry.x, axis=0).max(), op=MPI.MAX)
         inertia = solver.rho * bdf.a0 / bdf.dt if bdf is not None else 0.0
         k = 1.0 / (inertia + solver.resistance + solver.mu / ext**2)
-        self._L_form = fem.form(k * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
+        self._L_form = kernels.form(k * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
         fdim = msh.topology.dim - 1
         natural = solver.natural_facets
         self._bcs = []
@@ -137,13 +138,13 @@ class SchurApproximation:
         if self.pcd:
             u_n, u_nm1 = ufl.split(solver.solution_n)[0], ufl.split(solver.solution_nm1)[0]
             b = bdf.extrapolation(u_n, u_nm1)
-            self._F_form = fem.form(
+            self._F_form = kernels.form(
                 (solver.rho * bdf.a0 / bdf.dt + solver.resistance) * p * q * ufl.dx
                 + solver.rho * ufl.dot(b, ufl.grad(p)) * q * ufl.dx
                 + solver.mu * ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx
             )
             self.F = fpetsc.create_matrix(self._F_form)
-            self._L_form = fem.form(ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
+            self._L_form = kernels.form(ufl.inner(ufl.grad(p), ufl.grad(q)) * ufl.dx)
             self._F_bcs = self._bcs
             self.L = fpetsc.create_matrix(self._L_form)
             self.ksp_L.setOperators(self.L)

@@ -36,7 +36,8 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fem_dem.fluid.assembly import assemble_matrix, assemble_rhs
+from fem_dem import kernels
+from fem_dem.fluid.assembly import assemble_matrix, assemble_rhs, lift
 from fem_dem.fluid.cell_forms import CellForms, cell_measure
 from fem_dem.fluid.linear_solvers import has_hypre
 from fem_dem.fluid.schemes import StepInfo
@@ -134,7 +135,7 @@ class ProjectionStep:
         self._build_forms()
         comm = s.comm
         self.A = fpetsc.create_matrix(self.a_u)
-        self.bu = fpetsc.create_vector(self.L_u[0])
+        self.bu = [fpetsc.create_vector(L) for L in self.L_u]  # one per component
         self.ksp_u = _ksp(comm, self.A, prefix + "u_", opts, "u_")
         self.ksp_u.setInitialGuessNonzero(True)
         # the velocity preconditioner is kept over steps (the operator changes slowly):
@@ -148,8 +149,11 @@ class ProjectionStep:
         self._kept_pending = False
         self._u_max_it = self.ksp_u.getTolerances()[3]
         self.P = fpetsc.create_matrix(self.a_p)
+        self.P0 = fpetsc.create_matrix(self.a_p)
         self.bp = fpetsc.create_vector(self.L_p)
         self.ksp_p = _ksp(comm, self.P, prefix + "p_", opts, "p_")
+        self.M0 = fpetsc.assemble_matrix(self.a_m)  # unconstrained: the lifting's
+        self.M0.assemble()
         self.M = {}
         for key, bcs in self.groups.items():
             M = fpetsc.assemble_matrix(self.a_m, bcs=bcs)
@@ -232,7 +236,7 @@ class ProjectionStep:
         # are then polynomials, integrated at 3k - 1 (exact for the Galerkin terms)
         DG0 = fem.functionspace(s.mesh, ("DG", 0))
         self.tau = fem.Function(DG0, name="tau_supg")
-        self._tau_expr = fem.Expression(
+        self._tau_expr = kernels.expression(
             supg_parameter(b, s.h, rho_a, mu_a, s.sigma, bdf.dt, s.exchange_resistance),
             DG0.element.interpolation_points(),
         )
@@ -240,8 +244,8 @@ class ProjectionStep:
         coeffs["dx"] = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 3 * k - 1})
         coeffs["tau_m"] = self.tau
         a, Ls = velocity_forms(w, z, **coeffs)
-        self.a_u = fem.form(a)
-        self.L_u = [fem.form(L) for L in Ls]
+        self.a_u = kernels.form(a)
+        self.L_u = [kernels.form(L) for L in Ls]
         # the star velocity as a vector Function of V
         self.u_star = fem.Function(s.V)
         self.phi = fem.Function(Q)
@@ -254,24 +258,24 @@ class ProjectionStep:
                 self.u_star, alpha, vans["alpha_rate"], vans["mass_source"]
             )
         ap, Lp = pressure_forms(phi, q, self.u_star, self.kcoef, dxp, alpha, model, continuity)
-        self.a_p, self.L_p = fem.form(ap), fem.form(Lp)
+        self.a_p, self.L_p = kernels.form(ap), kernels.form(Lp)
         self._outlet_pressure_forms(ds)
         # the rotational form's -mu div u*, L2-projected onto Q
         self.div_u = fem.Function(Q)
-        self.a_d = fem.form(phi * q * dxp)
+        self.a_d = kernels.form(phi * q * dxp)
         # (VANS: -mu (div(alpha u*) + d(alpha)/dt - g) / alpha, the divergence u* has
         # beyond the one continuity asks of u)
         if vans is None:
-            self.L_d = fem.form(-s.mu * ufl.div(self.u_star) * q * dxp)
+            self.L_d = kernels.form(-s.mu * ufl.div(self.u_star) * q * dxp)
         else:
-            self.L_d = fem.form(-s.mu * continuity / alpha * q * dxp)
+            self.L_d = kernels.form(-s.mu * continuity / alpha * q * dxp)
         self.M_d = fpetsc.assemble_matrix(self.a_d)
         self.M_d.assemble()
         self.b_d = fpetsc.create_vector(self.L_d)
         self.ksp_d = _ksp(s.comm, self.M_d, self._prefix + "d_", self._opts, "m_")
         am, Lm = correction_forms(w, z, self.u_star, self.phi, self.kcoef, dxp, alpha, model)
-        self.a_m = fem.form(am)
-        self.L_m = [fem.form(L) for L in Lm]
+        self.a_m = kernels.form(am)
+        self.L_m = [kernels.form(L) for L in Lm]
         self.comp = [fem.Function(S) for _ in range(self.gdim)]
 
     def _outlet_pressure_forms(self, ds):
@@ -316,7 +320,7 @@ class ProjectionStep:
         nloc = Q.dofmap.index_map.size_local + Q.dofmap.index_map.num_ghosts
         inner = np.setdiff1d(np.arange(nloc, dtype=np.int32), self.out_dofs)
         self._inner_bc = [fem.dirichletbc(0.0, inner, Q)]
-        self.a_out, self.L_out = fem.form(a), fem.form(L)
+        self.a_out, self.L_out = kernels.form(a), kernels.form(L)
         self.M_out = fpetsc.assemble_matrix(self.a_out, bcs=self._inner_bc)
         self.M_out.assemble()
         self.b_out = fpetsc.create_vector(self.L_out)
@@ -519,32 +523,30 @@ class ProjectionStep:
         self.ksp_u.setTolerances(max_it=leash)
         fresh = []  # iteration counts of the solves with a freshly built preconditioner
         t_asm += time.perf_counter() - t0
-        for k in range(self.gdim):
+        # the components group by group: each group's matrix lifts its right-hand sides
+        # before its constrained rows and columns become identity (``assembly``)
+        for k in sorted(range(self.gdim), key=lambda j: self.group_of[j]):
             t0 = time.perf_counter()
-            bcs = self.comp_bcs[k]
             if done != self.group_of[k]:
-                assemble_matrix(A, self.a_u, bcs, None if ex is None else ex[0])
-                self.ksp_u.setOperators(A)
                 done = self.group_of[k]
-            assemble_rhs(
-                self.bu,
-                self.L_u[k],
-                self.a_u,
-                bcs,
-                None if ex is None else ex[1][k],
-                None if ex is None else ex[0],
-            )
+                group = [j for j in range(self.gdim) if self.group_of[j] == done]
+                for j in group:
+                    assemble_rhs(self.bu[j], self.L_u[j], None if ex is None else ex[1][j])
+                lifts = [(self.bu[j], self.comp_bcs[j]) for j in group]
+                extra = None if ex is None else ex[0]
+                assemble_matrix(A, self.a_u, self.comp_bcs[k], extra, lift_rhs=lifts)
+                self.ksp_u.setOperators(A)
             c = self.comp[k]
             c.x.array[:] = s.solution_n.x.array[self.w_u[k]]  # start from u^n
             t1 = time.perf_counter()
-            self.ksp_u.solve(self.bu, c.x.petsc_vec)
+            self.ksp_u.solve(self.bu[k], c.x.petsc_vec)
             if reuse and self.ksp_u.getConvergedReason() < 0:  # the old one failed: rebuild
                 reuse = False
                 self.ksp_u.getPC().setReusePreconditioner(False)
                 self.ksp_u.setTolerances(max_it=self._u_max_it)
                 its["u"] += self.ksp_u.getIterationNumber()
                 c.x.array[:] = s.solution_n.x.array[self.w_u[k]]
-                self.ksp_u.solve(self.bu, c.x.petsc_vec)
+                self.ksp_u.solve(self.bu[k], c.x.petsc_vec)
             self._check(self.ksp_u, "velocity")
             its["u"] += self.ksp_u.getIterationNumber()
             if not reuse:
@@ -575,13 +577,17 @@ class ProjectionStep:
                 self.M_out.assemble()
                 self.ksp_out.setOperators(self.M_out)
             self._outlet_pressure()
-        if k_changed:
+        assemble_rhs(self.bp, self.L_p)
+        if k_changed:  # P0 unconstrained (the lifting's), P constrained (a cheap P1 form)
+            self.P0.zeroEntries()
+            fpetsc.assemble_matrix(self.P0, self.a_p)
+            self.P0.assemble()
             self.P.zeroEntries()
             fpetsc.assemble_matrix(self.P, self.a_p, bcs=self.bcs_p)
             self.P.assemble()
             self._nullspace()
             self.ksp_p.setOperators(self.P)
-        assemble_rhs(self.bp, self.L_p, self.a_p, self.bcs_p)
+        lift(self.bp, self.P0, self.bcs_p)
         if self._ns is not None:
             self._ns.remove(self.bp)
         t1 = time.perf_counter()
@@ -597,7 +603,8 @@ class ProjectionStep:
         for k in range(self.gdim):
             t0 = time.perf_counter()
             M, ksp = self.M[self.group_of[k]]
-            assemble_rhs(self.bm, self.L_m[k], self.a_m, self.comp_bcs[k])
+            assemble_rhs(self.bm, self.L_m[k])
+            lift(self.bm, self.M0, self.comp_bcs[k])
             t1 = time.perf_counter()
             c = self.comp[k]  # u*_k: the start
             ksp.solve(self.bm, c.x.petsc_vec)

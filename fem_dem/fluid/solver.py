@@ -20,6 +20,7 @@ from dolfinx import default_scalar_type, fem
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem import kernels
 from fem_dem.fluid import steady
 from fem_dem.fluid.boundary import Outlet, build_dirichlet
 from fem_dem.fluid.cell_forms import CellForms, cell_measure
@@ -716,7 +717,7 @@ class FluidSolver:
         V0 = fem.functionspace(self.mesh, ("DG", 0))
         speed = fem.Function(V0)
         speed.interpolate(
-            fem.Expression(ufl.sqrt(ufl.dot(u, u)), V0.element.interpolation_points())
+            kernels.expression(ufl.sqrt(ufl.dot(u, u)), V0.element.interpolation_points())
         )
         n = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
         local = np.min(self.h.x.array[:n] / np.maximum(speed.x.array[:n], 1e-300))
@@ -728,8 +729,8 @@ class FluidSolver:
     def normalize_pressure(self) -> None:
         """Zero mean pressure (only when no boundary fixes the pressure level)."""
         p = ufl.split(self.solution)[1]
-        vol = self.comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(self.mesh))))
-        mean = self.comm.allreduce(fem.assemble_scalar(fem.form(p * ufl.dx))) / vol
+        vol = self.comm.allreduce(fem.assemble_scalar(kernels.form(1.0 * ufl.dx(self.mesh))))
+        mean = self.comm.allreduce(fem.assemble_scalar(kernels.form(p * ufl.dx))) / vol
         self.solution.x.array[self._Q_to_W] -= mean
 
     # ------------------------------------------------------------ steady solve

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 import ufl
-from dolfinx import fem
 from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem import kernels
 from fem_dem.fluid.schemes import ksp_prefix
 from forms.navier_stokes import exchange_residual
 
@@ -35,7 +35,7 @@ def solve_steady(solver, convection: bool = True, rtol: float = 1e-10, max_it: i
         dxe = ufl.Measure("dx", solver.mesh, metadata=md)
         F += exchange_residual(u, v, solver.exchange, dxe, p)
     J = ufl.derivative(F, solver.solution, ufl.TrialFunction(solver.W))
-    Fc, Jc = fem.form(F), fem.form(J)
+    Fc, Jc = kernels.form(F), kernels.form(J)
     A = fpetsc.create_matrix(Jc)
     r = fpetsc.create_vector(Fc)
     dx = A.createVecRight()

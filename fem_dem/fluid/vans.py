@@ -19,6 +19,7 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
+from fem_dem import kernels
 from fem_dem.fluid.solver import FluidSolver
 from forms.vans import vans_residual
 
@@ -71,7 +72,7 @@ class VANSSolver(FluidSolver):
         # alpha in every component of the velocity space (the inlet's scaling)
         self._alpha_V = fem.Function(self.V)
         gdim = self.mesh.geometry.dim
-        self._alpha_expr = fem.Expression(
+        self._alpha_expr = kernels.expression(
             ufl.as_vector([self.alpha] * gdim), self.V.element.interpolation_points()
         )
         self.mass_source = mass_source
@@ -221,7 +222,7 @@ class VANSSolver(FluidSolver):
         u = ufl.split(self.solution)[0]
 
         def integral(expr):
-            return self.comm.allreduce(fem.assemble_scalar(fem.form(expr)), op=MPI.SUM)
+            return self.comm.allreduce(fem.assemble_scalar(kernels.form(expr)), op=MPI.SUM)
 
         q_in = -integral(self.alpha * ufl.dot(u, n) * ds(tag_in))
         q_out = integral(self.alpha * ufl.dot(u, n) * ds(tag_out))

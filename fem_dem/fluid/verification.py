@@ -17,6 +17,7 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
+from fem_dem import kernels
 from fem_dem.fluid.boundary import Inlet, Outlet
 from fem_dem.mesh import Tags
 
@@ -181,7 +182,7 @@ def errors(solver, u_exact, p_exact, degree: int = 8) -> tuple[float, float, flo
     e_u, e_p = u_h - u_exact, p_h - p_exact
 
     def integral(expr):
-        return solver.comm.allreduce(fem.assemble_scalar(fem.form(expr * dx)), op=MPI.SUM)
+        return solver.comm.allreduce(fem.assemble_scalar(kernels.form(expr * dx)), op=MPI.SUM)
 
     return (
         np.sqrt(integral(ufl.inner(e_u, e_u))),

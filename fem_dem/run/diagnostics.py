@@ -7,6 +7,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fem_dem import case as cs
+from fem_dem import kernels
 from fem_dem.run.errors import TOUCH
 
 
@@ -129,8 +130,8 @@ def _cell_means(fluid, expr, n: int) -> np.ndarray:
 
     V0 = fluid.chi.function_space
     v = ufl.TestFunction(V0)
-    num = fem.assemble_vector(fem.form(expr * v * ufl.dx)).array
-    vol = fem.assemble_vector(fem.form(v * ufl.dx)).array
+    num = fem.assemble_vector(kernels.form(expr * v * ufl.dx)).array
+    vol = fem.assemble_vector(kernels.form(v * ufl.dx)).array
     dofs = V0.dofmap.list[:n, 0]
     return num[dofs] / vol[dofs]
 

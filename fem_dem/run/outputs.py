@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from fem_dem import case as cs
+from fem_dem import kernels
 
 
 # ----------------------------------------------------------------------- writers
@@ -145,7 +146,7 @@ def snapshot(sim, path: Path, comm) -> None:
     vals = []
     for expr in (ufl.sqrt(ufl.dot(fl.u, fl.u)), fl.solution.sub(1)):
         f = fem.Function(DG0)
-        f.interpolate(fem.Expression(expr, DG0.element.interpolation_points()))
+        f.interpolate(kernels.expression(expr, DG0.element.interpolation_points()))
         vals.append(f.x.array[:n].copy())
     vals.append(fl.solid_fraction.x.array[:n].copy())
     topo, types, geo = plot.vtk_mesh(msh, tdim, np.arange(n, dtype=np.int32))

@@ -36,6 +36,7 @@ from dolfinx.fem import petsc as fpetsc
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from fem_dem import kernels
 from fem_dem.coupling.drag import void_fraction_3d
 from fem_dem.coupling.sinks.base import UnresolvedSink
 from fem_dem.coupling.solid_fraction import ParticleSubset, SolidProjector
@@ -131,16 +132,16 @@ class Averaged(UnresolvedSink):
             else SolidProjector(msh, order=params.ball_order, exact=projector.exact)
         )
         up = ufl.split(solver.solution)
-        self._u_form = fem.form(ufl.inner(up[0], v0) * ufl.dx)  # int_c u dx
-        self._gradp_form = fem.form(ufl.inner(ufl.grad(up[1]), v0) * ufl.dx)
+        self._u_form = kernels.form(ufl.inner(up[0], v0) * ufl.dx)  # int_c u dx
+        self._gradp_form = kernels.form(ufl.inner(ufl.grad(up[1]), v0) * ufl.dx)
         if self._vans or self._p1_void:
             # the spread solid fraction (DG0) projected onto P1 with a lumped mass
             # (bounds kept)
             P1 = (solver.alpha if self._vans else solver.pressure_fraction).function_space
             v1 = ufl.TestFunction(P1)
             self._phi_cells = fem.Function(fem.functionspace(msh, ("DG", 0)))
-            self._phi_form = fem.form(self._phi_cells * v1 * ufl.dx)
-            lumped = fem.assemble_vector(fem.form(v1 * ufl.dx))
+            self._phi_form = kernels.form(self._phi_cells * v1 * ufl.dx)
+            lumped = fem.assemble_vector(kernels.form(v1 * ufl.dx))
             lumped.scatter_reverse(la.InsertMode.add)
             lumped.scatter_forward()
             self._lumped = lumped.array.copy()
@@ -150,16 +151,16 @@ class Averaged(UnresolvedSink):
             # G_a = int N_j d_a p dx per P1 node, mapped back onto the cells
             # (_pressure_gradient_cells): it sums to int (1 - alpha) grad p (VANS) or to
             # int phi_u grad p (the averaged sink's P1 pressure fraction)
-            self._G_forms = [fem.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
-            self._G_cell_form = fem.form(self._p1 * w0 * ufl.dx)
+            self._G_forms = [kernels.form(ufl.grad(up[1])[a] * v1 * ufl.dx) for a in range(g)]
+            self._G_cell_form = kernels.form(self._p1 * w0 * ufl.dx)
             self._alpha_p1 = solver.alpha if self._vans else fem.Function(P1)
-            self._alpha_cell_form = fem.form(self._alpha_p1 * w0 * ufl.dx)
+            self._alpha_cell_form = kernels.form(self._alpha_p1 * w0 * ufl.dx)
             self._filter = None
             Ls = float(params.void_fraction_filter)
             if Ls > 0:  # Helmholtz: (phi_s, v) + Ls^2 (grad phi_s, grad v) = (phi, v)
                 w1 = ufl.TrialFunction(P1)
                 A = fpetsc.assemble_matrix(
-                    fem.form((w1 * v1 + Ls**2 * ufl.inner(ufl.grad(w1), ufl.grad(v1))) * ufl.dx)
+                    kernels.form((w1 * v1 + Ls**2 * ufl.inner(ufl.grad(w1), ufl.grad(v1))) * ufl.dx)
                 )
                 A.assemble()
                 ksp = PETSc.KSP().create(msh.comm)
