@@ -11,7 +11,7 @@ derivation in ``forms/pressure_correction.py``):
    ``k = 1/(rho a0/dt + sigma)``: CG + BoomerAMG (GAMG without hypre); its matrix and
    preconditioner are rebuilt only when ``k`` changed (the time step, the solid
    fraction, the exchange);
-3. the correction ``u* - k grad phi`` projected onto P2: CG + Jacobi on the (constant)
+3. the correction ``u* - k grad phi`` projected onto P2: CG + ICC(0) on the (constant)
    mass matrix.
 
 The solution, the history and the checkpoints are the FluidSolver's own (``solution``,
@@ -73,6 +73,10 @@ DEFAULT_OPTIONS = {
     "m_ksp_max_it": 500,
     "m_pc_type": "jacobi",
 }
+# the velocity correction's P2 mass matrices: ICC(0) per rank takes a quarter of
+# Jacobi's iterations (3D duct, 276k dofs: 10 against 40 from zero, half the time);
+# the P1 and facet systems under ``m_`` keep Jacobi
+MASS_OPTIONS = {"m_pc_type": "bjacobi", "m_sub_pc_type": "icc"}
 
 
 def _ksp(comm, A, prefix: str, options: dict, sub: str):
@@ -155,10 +159,11 @@ class ProjectionStep:
         self.M0 = fpetsc.assemble_matrix(self.a_m)  # unconstrained: the lifting's
         self.M0.assemble()
         self.M = {}
+        opts_m = opts if "m_pc_type" in options else {**opts, **MASS_OPTIONS}
         for key, bcs in self.groups.items():
             M = fpetsc.assemble_matrix(self.a_m, bcs=bcs)
             M.assemble()
-            ksp = _ksp(comm, M, f"{prefix}m{len(self.M)}_", opts, "m_")
+            ksp = _ksp(comm, M, f"{prefix}m{len(self.M)}_", opts_m, "m_")
             ksp.setInitialGuessNonzero(True)
             self.M[key] = (M, ksp)
         self.bm = fpetsc.create_vector(self.L_m[0])
