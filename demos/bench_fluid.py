@@ -11,7 +11,10 @@ pressure), and the peak resident memory (summed over ranks). The means are over 
 factorizations) is left out. For each mesh and rank count with both, one line
 ``fluid-bench mesh=<name> ranks=<n> dofs=<n> baseline=<s> new=<s> speedup=<x>``
 compares "direct" (baseline) with "projection" (new), in seconds per step.
-``--3d`` adds a 3D channel with a penalized Darcy slab (projection scheme; the coupled
+``--baseline-dir DIR`` (a checkout of an older revision) repeats each projection run
+with that revision's code right after this one's and prints ``fluid-bench-step
+mesh=.. ranks=.. dofs=.. old=<s> new=<s> speedup=<x>`` (seconds per step, assembly and
+solve). ``--3d`` adds a 3D channel with a penalized Darcy slab (projection scheme; the coupled
 MUMPS step on the smallest box only), of ``--3d-sizes`` boxes across (16: 276k dofs; 25:
 1.05M). A line ``fluid-bench-dof mesh=.. ranks=.. dofs=.. us_per_dof_step=..`` per
 projection run gives its cost per dof and step (core-microseconds).
@@ -29,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
 import subprocess
 import sys
@@ -116,14 +120,18 @@ def report(comm, s, infos, setup, dp) -> None:
         print("RESULT " + json.dumps(res), flush=True)
 
 
-def run_case(name: str, solver: str, ranks: int) -> dict:
+def run_case(name: str, solver: str, ranks: int, tree: str | None = None) -> dict:
+    """One worker run in a fresh process; ``tree``: a checkout of another revision whose
+    code (its fem_dem, forms and this script) runs instead of this one's."""
+    script = __file__ if tree is None else os.path.join(tree, "demos", "bench_fluid.py")
+    env = None if tree is None else {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
     if name.startswith("3d-"):
-        cmd = [sys.executable, __file__, "--worker-3d", name[3:], solver]
+        cmd = [sys.executable, script, "--worker-3d", name[3:], solver]
     else:
-        cmd = [sys.executable, __file__, "--worker", str(MESHES[name]), solver]
+        cmd = [sys.executable, script, "--worker", str(MESHES[name]), solver]
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks)] + cmd
-    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
     for line in out.stdout.splitlines():
         if line.startswith("RESULT "):
             return json.loads(line[7:])
@@ -147,6 +155,12 @@ def main() -> None:
         default="16",
         help="with --3d: the projection runs' box counts n across (2.5n x n x n boxes; "
         "16: 276k dofs, 25: 1.05M)",
+    )
+    parser.add_argument(
+        "--baseline-dir",
+        help="a checkout of an older revision (git worktree add DIR REV): each projection "
+        "run is repeated with its code, right after this one's, and a fluid-bench-step "
+        "line compares the two",
     )
     parser.add_argument("--worker-3d", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--meshes", default=",".join(MESHES), help="comma-separated subset")
@@ -172,7 +186,7 @@ def main() -> None:
     )
     print(head)
     print("-" * len(head))
-    runs, per_step = [], {}
+    runs, per_step, old_steps = [], {}, {}
     jobs = [(m, solver) for m in meshes for solver in args.solvers.split(",")]
     if args.three_d:
         jobs += [("3d-8", "direct"), ("3d-8", "projection")]
@@ -189,6 +203,14 @@ def main() -> None:
                 continue
             runs.append((label, r))
             per_step[(m, solver, ranks)] = (r["dofs"], r["assemble_s"] + r["solve_s"])
+            if args.baseline_dir and solver == "projection":
+                try:
+                    old = run_case(m, solver, ranks, args.baseline_dir)
+                except RuntimeError as err:
+                    runs.append((f"{label} (baseline)", None))
+                    print(f"{m:>7} baseline failed: {str(err).strip().splitlines()[-1]}")
+                else:
+                    old_steps[(m, ranks)] = old["assemble_s"] + old["solve_s"]
             print(
                 f"{m:>7} {r['dofs']:8d} {solver:>18} {ranks:5d} {r['assemble_s']:10.3f} "
                 f"{r['solve_s']:8.3f} {r['iterations']:6.1f} {r['max_iterations']:5d} "
@@ -203,6 +225,12 @@ def main() -> None:
                     f"fluid-bench mesh={m} ranks={ranks} dofs={base[0]} baseline={base[1]:.3f} "
                     f"new={new[1]:.3f} speedup={base[1] / new[1]:.1f}"
                 )
+    for (m, ranks), old in old_steps.items():  # the same step, this code against the baseline's
+        dofs, new = per_step[(m, "projection", ranks)]
+        print(
+            f"fluid-bench-step mesh={m} ranks={ranks} dofs={dofs} old={old:.3f} new={new:.3f} "
+            f"speedup={old / new:.2f}"
+        )
     for (m, solver, ranks), (dofs, step) in per_step.items():  # the cost per dof
         if solver == "projection":
             print(

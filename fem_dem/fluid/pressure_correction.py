@@ -73,6 +73,17 @@ DEFAULT_OPTIONS = {
     "m_ksp_max_it": 500,
     "m_pc_type": "jacobi",
 }
+# the velocity step's preconditioner on several ranks, by dimension. In 2D block-Jacobi
+# ILU(0) loses the coupling across the partition, which the convective operator of the
+# fine filter mesh needs (2 ranks, 294k dofs: > 500 iterations, ASM(1) + ILU(0) > 200);
+# hypre's parallel ILU (Euclid) keeps the serial count (25 for 2 components). In 3D
+# Euclid's set-up is the cost (2 ranks, 276k dofs: 4.7 s, then 4 iterations in 0.09 s
+# per component), where overlapping Schwarz with ILU(0) on each rank's part converges
+# in 7 iterations (0.04 s) after a 0.05 s set-up
+PARALLEL_VELOCITY = {
+    2: {"u_pc_type": "hypre", "u_pc_hypre_type": "euclid"},
+    3: {"u_pc_type": "asm", "u_pc_asm_overlap": 1, "u_sub_pc_type": "ilu"},
+}
 # the velocity correction's P2 mass matrices: ICC(0) per rank takes a quarter of
 # Jacobi's iterations (3D duct, 276k dofs: 10 against 40 from zero, half the time);
 # the P1 and facet systems under ``m_`` keep Jacobi
@@ -127,13 +138,9 @@ class ProjectionStep:
         opts = {**DEFAULT_OPTIONS, **options}
         if "p_pc_type" not in opts:
             opts["p_pc_type"] = "hypre" if has_hypre() else "gamg"
-        if solver.comm.size > 1 and has_hypre() and "u_pc_type" not in options:
-            # block-Jacobi ILU loses the coupling across the partition, which this
-            # convective operator needs (2 ranks, 294k dofs: > 500 iterations); hypre's
-            # parallel ILU (Euclid) keeps the serial count (26 for 2 components)
-            opts["u_pc_type"] = "hypre"
-            opts["u_pc_hypre_type"] = "euclid"
+        if solver.comm.size > 1 and "u_pc_type" not in options:
             opts.pop("u_sub_pc_type", None)
+            opts.update(PARALLEL_VELOCITY[gdim] if has_hypre() else PARALLEL_VELOCITY[3])
         self._opts, self._prefix = opts, prefix
         self._scalar_bcs()
         self._build_forms()
