@@ -43,12 +43,15 @@ def _cpu_signature() -> str:
 @functools.lru_cache(maxsize=1)
 def jit_options() -> dict:
     """The JIT options of fem-dem's forms: ``FEM_DEM_JIT_FLAGS`` or ``DEFAULT_FLAGS``,
-    and the CPU's signature as a macro when ``-march=native`` is among them."""
+    the CPU's signature as a macro when ``-march=native`` is among them, and the wait
+    for a compilation another process runs."""
     env = os.environ.get("FEM_DEM_JIT_FLAGS")
     flags = list(DEFAULT_FLAGS) if env is None else env.split()
     if "-march=native" in flags:
         flags.append(f"-DFEM_DEM_CPU={_cpu_signature()}")
-    return {"cffi_extra_compile_args": flags}
+    # a process that finds another compiling the same form waits for it up to
+    # ``timeout`` seconds (dolfinx's 10 s is short for -O3 on the largest forms)
+    return {"cffi_extra_compile_args": flags, "timeout": 120}
 
 
 def form(f, **kwargs):
