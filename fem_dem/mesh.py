@@ -96,7 +96,7 @@ def box(comm: MPI.Comm, lo, hi, n) -> TaggedMesh:
     return TaggedMesh(msh, _tag_box_facets(msh, lo, hi))
 
 
-def _from_gmsh(comm: MPI.Comm, build, **kwargs) -> TaggedMesh:
+def _from_gmsh(comm: MPI.Comm, build, gdim: int = 2, **kwargs) -> TaggedMesh:
     import gmsh
     from dolfinx.io import gmshio
 
@@ -107,7 +107,7 @@ def _from_gmsh(comm: MPI.Comm, build, **kwargs) -> TaggedMesh:
     try:
         if comm.rank == 0:
             build(**kwargs)
-        msh, cell_tags, facet_tags = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+        msh, cell_tags, facet_tags = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
     finally:
         if comm.rank == 0:
             gmsh.model.remove()
@@ -142,11 +142,19 @@ def filter_channel(
     fine_width: float = _RIG.fine_width,
     fine_width_down: float | None = None,
     h_band: float | None = None,
+    depth: float = 0.0,
+    half_depth: bool = False,
 ) -> TaggedMesh:
     """The filter channel of docs/method.md section 7 (graded gmsh mesh, FILTER cell tag).
 
-    Lengths in m. The filter band starts at ``x = length_up``.
+    Lengths in m. The filter band starts at ``x = length_up``. ``depth > 0``: the 3D
+    channel, ``z in [0, depth]`` (``half_depth``: ``[0, depth / 2]``, the mid-depth plane
+    tagged ``Tags.SYMMETRY``); ``depth = 0``: the 2D channel.
     """
+    if depth < 0:
+        raise ValueError(f"filter_channel: depth must be >= 0 (0: 2D), got {depth}")
+    if half_depth and depth == 0:
+        raise ValueError("filter_channel: half_depth needs a depth > 0 (a 3D channel)")
     for name, v in dict(
         length_up=length_up,
         length_down=length_down,
@@ -164,6 +172,7 @@ def filter_channel(
     return _from_gmsh(
         comm,
         geometries.filter_channel,
+        gdim=3 if depth > 0 else 2,
         length_up=length_up,
         length_down=length_down,
         height=height,
@@ -173,4 +182,6 @@ def filter_channel(
         fine_width=fine_width,
         fine_width_down=fine_width_down,
         h_band=h_band,
+        depth=depth,
+        half_depth=half_depth,
     )

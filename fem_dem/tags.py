@@ -16,6 +16,7 @@ class Tags:
     OUTLET = 2  # x = x_max
     WALL = 3  # y = y_min, y = y_max (and z in 3D)
     CYLINDER = 4  # the DFG 2D-1 cylinder
+    SYMMETRY = 5  # a symmetry plane (the 3D filter channel's mid-depth, half-depth case)
     FLUID = 10  # cells of the liquid
     FILTER = 11  # cells of the filter band (its Darcy term)
 
@@ -26,12 +27,13 @@ NAMES = {
     Tags.OUTLET: "outlet",
     Tags.WALL: "wall",
     Tags.CYLINDER: "cylinder",
+    Tags.SYMMETRY: "symmetry",
     Tags.FLUID: "fluid",
     Tags.FILTER: "filter",
 }
 
 
-FACETS = (Tags.INLET, Tags.OUTLET, Tags.WALL, Tags.CYLINDER)  # the boundary tags
+FACETS = (Tags.INLET, Tags.OUTLET, Tags.WALL, Tags.CYLINDER, Tags.SYMMETRY)  # the boundary tags
 
 
 def tag_name(tag) -> str:

@@ -14,6 +14,7 @@ from fem_dem.cases.filter_geometry import FilterGeometry
 from fem_dem.tags import NAMES, Tags
 
 INLET, OUTLET, WALL, CYLINDER = Tags.INLET, Tags.OUTLET, Tags.WALL, Tags.CYLINDER
+SYMMETRY = Tags.SYMMETRY
 FLUID, FILTER = Tags.FLUID, Tags.FILTER
 
 
@@ -89,8 +90,10 @@ def filter_channel(
     fine_width: float = _RIG.fine_width,
     fine_width_down: float | None = None,
     h_band: float | None = None,
+    depth: float = 0.0,
+    half_depth: bool = False,
 ) -> None:
-    """The filter channel: a 2D channel with a porous filter band across it.
+    """The filter channel: a channel with a porous filter band across it, 2D or 3D.
 
     The band ``x in [length_up, length_up + filter_thickness]`` is its own surface
     (tag FILTER); cells are ``h_filter`` within ``fine_width`` upstream of the band
@@ -99,29 +102,56 @@ def filter_channel(
     the band itself, growing to ``h_filter`` over ``2 h_filter`` on either side (a VANS
     mesh keeps its cells of 1.5 d at the deposit while the band, whose Darcy flow has a
     wall layer of ``sqrt(K_f)``, loses less flow to the cells at the walls).
+
+    ``depth > 0``: the channel extruded to ``z in [0, depth]`` (tetrahedra; the band a
+    slab across the whole cross-section, walls at y and z), the size fields the same
+    for every z. ``half_depth``: only ``z in [0, depth / 2]``, the plane
+    ``z = depth / 2`` tagged SYMMETRY (the mid-depth plane of a symmetric flow).
     """
     down_w = fine_width if fine_width_down is None else fine_width_down
     L = length_up + filter_thickness + length_down
+    dim = 3 if depth > 0 else 2
+    z1 = 0.5 * depth if half_depth else depth
     gmsh.model.add("filter_channel")
-    up = gmsh.model.occ.addRectangle(0, 0, 0, length_up, height)
-    band = gmsh.model.occ.addRectangle(length_up, 0, 0, filter_thickness, height)
-    down = gmsh.model.occ.addRectangle(length_up + filter_thickness, 0, 0, length_down, height)
-    out, out_map = gmsh.model.occ.fragment([(2, up), (2, down)], [(2, band)])
-    gmsh.model.occ.synchronize()
-    band_surfs = [s for _, s in out_map[2]]
-    fluid_surfs = [s for _, s in out if s not in band_surfs]
-    gmsh.model.addPhysicalGroup(2, fluid_surfs, FLUID, name=NAMES[FLUID])
-    gmsh.model.addPhysicalGroup(2, band_surfs, FILTER, name=NAMES[FILTER])
-    curves = gmsh.model.getBoundary(out, oriented=False, combined=True)
-    groups = _boundary_groups(curves, 0.0, L, 0.0, height, 1e-9)
-    for tag in (INLET, OUTLET, WALL):
-        gmsh.model.addPhysicalGroup(1, groups[tag], tag, name=NAMES[tag])
+    occ = gmsh.model.occ
+    if dim == 2:
+        up = occ.addRectangle(0, 0, 0, length_up, height)
+        band = occ.addRectangle(length_up, 0, 0, filter_thickness, height)
+        down = occ.addRectangle(length_up + filter_thickness, 0, 0, length_down, height)
+    else:
+        up = occ.addBox(0, 0, 0, length_up, height, z1)
+        band = occ.addBox(length_up, 0, 0, filter_thickness, height, z1)
+        down = occ.addBox(length_up + filter_thickness, 0, 0, length_down, height, z1)
+    out, out_map = occ.fragment([(dim, up), (dim, down)], [(dim, band)])
+    occ.synchronize()
+    band_parts = [s for _, s in out_map[2]]
+    fluid_parts = [s for _, s in out if s not in band_parts]
+    gmsh.model.addPhysicalGroup(dim, fluid_parts, FLUID, name=NAMES[FLUID])
+    gmsh.model.addPhysicalGroup(dim, band_parts, FILTER, name=NAMES[FILTER])
+    faces = gmsh.model.getBoundary(out, oriented=False, combined=True)
+    if dim == 2:
+        groups = _boundary_groups(faces, 0.0, L, 0.0, height, 1e-9)
+    else:
+        groups = {INLET: [], OUTLET: [], WALL: [], SYMMETRY: []}
+        for _, f in faces:
+            xc, _, zc = occ.getCenterOfMass(2, f)
+            if abs(xc) < 1e-9:
+                groups[INLET].append(f)
+            elif abs(xc - L) < 1e-9:
+                groups[OUTLET].append(f)
+            elif half_depth and abs(zc - z1) < 1e-9:
+                groups[SYMMETRY].append(f)
+            else:
+                groups[WALL].append(f)
+    for tag in (INLET, OUTLET, WALL) + ((SYMMETRY,) if half_depth and dim == 3 else ()):
+        gmsh.model.addPhysicalGroup(dim - 1, groups[tag], tag, name=NAMES[tag])
 
+    z_range = {"ZMin": -1.0, "ZMax": z1 + 1.0} if dim == 3 else {}
     f_box = gmsh.model.mesh.field.add("Box")
     gmsh.model.mesh.field.setNumber(f_box, "VIn", h_filter)
     gmsh.model.mesh.field.setNumber(f_box, "VOut", h_coarse)
     x0, x1 = length_up - fine_width, length_up + filter_thickness + down_w
-    for k, v in {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0}.items():
+    for k, v in {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0, **z_range}.items():
         gmsh.model.mesh.field.setNumber(f_box, k, v)
     gmsh.model.mesh.field.setNumber(f_box, "Thickness", 3 * fine_width)
     field = f_box
@@ -130,19 +160,38 @@ def filter_channel(
         gmsh.model.mesh.field.setNumber(f_band, "VIn", h_band)
         gmsh.model.mesh.field.setNumber(f_band, "VOut", h_coarse)
         x0, x1 = length_up, length_up + filter_thickness
-        for k, v in {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0}.items():
+        box = {"XMin": x0, "XMax": x1, "YMin": -1.0, "YMax": height + 1.0, **z_range}
+        for k, v in box.items():
             gmsh.model.mesh.field.setNumber(f_band, k, v)
         gmsh.model.mesh.field.setNumber(f_band, "Thickness", 2 * h_filter)
         field = gmsh.model.mesh.field.add("Min")
         gmsh.model.mesh.field.setNumbers(field, "FieldsList", [f_box, f_band])
     gmsh.model.mesh.field.setAsBackgroundMesh(field)
-    _mesh_2d(1)
+    if dim == 2:
+        _mesh_2d(1)
+    else:
+        _mesh_3d()
 
 
-def _mesh_2d(order: int) -> None:
+def _mesh_sizes_from_field() -> None:
     gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
     gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
     gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+
+
+def _mesh_3d() -> None:
+    """Tetrahedra from the size field: Delaunay with gmsh's quality optimisation, one
+    thread (the same mesh every run)."""
+    _mesh_sizes_from_field()
+    gmsh.option.setNumber("Mesh.Algorithm", 6)
+    gmsh.option.setNumber("Mesh.Algorithm3D", 1)  # Delaunay
+    gmsh.option.setNumber("General.NumThreads", 1)
+    gmsh.option.setNumber("Mesh.Optimize", 1)
+    gmsh.model.mesh.generate(3)
+
+
+def _mesh_2d(order: int) -> None:
+    _mesh_sizes_from_field()
     gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay
     gmsh.model.mesh.generate(2)
     if order > 1:

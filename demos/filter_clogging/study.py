@@ -156,6 +156,8 @@ def darcy_bound_of(out: Path) -> float | None:
         return None  # the checkpoint is not the run's end
     sim.forces.prepare(sim.dem.state, None)  # the particles' penalty, as a step makes it
     b = darcy_column_bound(sim.fluid, case)
+    if not b:
+        return None
     diag["dp_darcy_bound_clean"] = b["dp_bound_clean"]
     diag["dp_deposit_darcy_bound"] = b["dp_deposit_bound"]
     s.write_text(json.dumps(d, indent=1, default=str))

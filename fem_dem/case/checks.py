@@ -154,6 +154,14 @@ def _check_mesh(ctx: CheckContext) -> None:
                 f"({m.h_filter:g} m) must not exceed mesh.h_coarse ({m.h_coarse:g} m)",
             )
         )
+    if m.kind == "filter_channel" and m.half_depth and m.depth == 0:
+        problems.append(
+            Problem(
+                "mesh.half_depth",
+                "needs a 3D channel: give mesh.depth (e.g. the rig's 0.0314 m), or "
+                "remove half_depth",
+            )
+        )
     if (
         m.kind == "filter_channel"
         and m.h_band >= m.h_filter

@@ -50,6 +50,29 @@ def fine_down(m: MeshSection) -> float:
 
 _MESH_INFO_CACHE: dict = {}
 
+# cells per h^2 (2D) and per h^3 (3D) that gmsh's graded meshes hold (measured on the
+# filter channel: 2D triangles about 0.3 h^2, 3D tetrahedra about 0.11 h^3)
+_CELL_SIZE = {2: 0.3, 3: 0.11}
+
+
+def _filter_channel_info(case: Case) -> MeshInfo:
+    """The filter channel's bounds, tags and an estimate of its cell count (fine zone,
+    coarse rest, the band's own cells and the layers about it), in 2D or 3D."""
+    m = case.mesh
+    dim = 3 if m.depth > 0 else 2
+    span = [m.length, m.height] + ([0.5 * m.depth if m.half_depth else m.depth] if dim == 3 else [])
+    lo, hi = np.zeros(dim), np.array(span)
+    cross = float(np.prod(span[1:]))  # the cross-section (2D: the height)
+    c = _CELL_SIZE[dim]
+    fine = min(m.fine_width + fine_down(m) + case.filter.thickness, m.length)
+    cells = fine * cross / (c * m.h_filter**dim) + (m.length - fine) * cross / (c * m.h_coarse**dim)
+    h_min = min(m.h_filter, m.h_band) if m.h_band > 0 else m.h_filter
+    if h_min < m.h_filter:  # the band's own cells, and the layers around it
+        ring = 4 * m.h_filter * cross / (c * (0.5 * (h_min + m.h_filter)) ** dim)
+        cells += case.filter.thickness * cross / (c * h_min**dim) + ring
+    tags = ["inlet", "outlet", "wall"] + (["symmetry"] if dim == 3 and m.half_depth else [])
+    return MeshInfo(dim, lo, hi, tags, h_min, m.h_coarse, m.h_filter, int(cells))
+
 
 def mesh_info(case: Case) -> MeshInfo:
     m = case.mesh
@@ -64,17 +87,7 @@ def mesh_info(case: Case) -> MeshInfo:
         tags = ["inlet", "outlet", "wall"]
         return MeshInfo(dim, lo, hi, tags, float(dx.min()), h, h, cells)
     if m.kind == "filter_channel":
-        lo, hi = np.zeros(2), np.array([m.length, m.height])
-        fine = min(m.fine_width + fine_down(m) + case.filter.thickness, m.length)
-        area_fine, area = fine * m.height, m.length * m.height
-        cells = area_fine / (0.3 * m.h_filter**2) + (area - area_fine) / (0.3 * m.h_coarse**2)
-        h_min = min(m.h_filter, m.h_band) if m.h_band > 0 else m.h_filter
-        if h_min < m.h_filter:  # the band's own cells, and the layers around it
-            ring = 4 * m.h_filter * m.height / (0.3 * (0.5 * (h_min + m.h_filter)) ** 2)
-            cells += case.filter.thickness * m.height / (0.3 * h_min**2) + ring
-        return MeshInfo(
-            2, lo, hi, ["inlet", "outlet", "wall"], h_min, m.h_coarse, m.h_filter, int(cells)
-        )
+        return _filter_channel_info(case)
     # gmsh file
     path = case.resolve(m.file) if m.file else None
     key = (str(path), path.stat().st_mtime if path and path.exists() else None)

@@ -54,8 +54,8 @@ class MeshSection:
 
     kind: str = K(
         "filter_channel",
-        "rectangle (2D, triangles), box (3D, tetrahedra), filter_channel (2D, graded gmsh "
-        "mesh fitted to the [filter] band) or gmsh (a .msh file)",
+        "rectangle (2D, triangles), box (3D, tetrahedra), filter_channel (graded gmsh "
+        "mesh fitted to the [filter] band: 2D, or 3D with a depth) or gmsh (a .msh file)",
         choices=MESH_KINDS,
     )
     lo: list = K([0.0, 0.0], "lower corner", "m", "vec", applies=BOX)
@@ -72,6 +72,21 @@ class MeshSection:
         applies=("filter_channel",),
     )
     height: float = K(_FG.height, "channel height (y)", "m", gt=0, applies=("filter_channel",))
+    depth: float = K(
+        0.0,
+        "channel depth (z): 0 is the 2D channel, > 0 the 3D one (tetrahedra, walls at "
+        "y and z; the rig's depth is 0.0314)",
+        "m",
+        ge=0,
+        applies=("filter_channel",),
+    )
+    half_depth: bool = K(
+        False,
+        "3D only: mesh z in [0, depth / 2], the mid-depth plane a boundary tag "
+        "'symmetry' (give it a symmetry condition): half the cells for a flow and a "
+        "deposit symmetric about mid-depth",
+        applies=("filter_channel",),
+    )
     h_filter: float = K(
         _FG.h_filter, "cell size near the filter band", "m", gt=0, applies=("filter_channel",)
     )

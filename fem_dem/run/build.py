@@ -35,7 +35,11 @@ def build_mesh(case: cs.Case, comm):
             fine_width=m.fine_width,
             fine_width_down=cs.fine_down(m),
             h_band=m.h_band or None,
+            depth=m.depth,
+            half_depth=m.half_depth,
         )
+        if m.half_depth:
+            names["symmetry"] = fm.Tags.SYMMETRY
         return tm, names, (fm.Tags.FILTER if f.enabled else None)
     else:
         from dolfinx.io import gmshio
@@ -139,6 +143,8 @@ def _face_tags(case: cs.Case) -> list:
     for k in range(info.dim):
         for side, coord in (("lo", info.lo[k]), ("hi", info.hi[k])):
             tag = "wall" if k else ("inlet" if side == "lo" else "outlet")
+            if k == 2 and side == "hi" and "symmetry" in info.tags:  # the mid-depth plane
+                tag = "symmetry"
             out.append((k, side, tag, float(coord)))
     return out
 

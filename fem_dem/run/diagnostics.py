@@ -272,8 +272,11 @@ class FilterDiagnostics:
 
     def summary(self, sim) -> dict:
         """The summary's diagnostics at the end: the clean filter's and the deposit's
-        Darcy bounds. Collective."""
+        Darcy bounds, none where ``darcy_column_bound`` has none (a parabolic inflow
+        ...). Collective."""
         bound = darcy_column_bound(sim.fluid, self.case)
+        if not bound:
+            return {}
         return {
             "dp_darcy_bound_clean": bound["dp_bound_clean"],
             "dp_deposit_darcy_bound": bound["dp_deposit_bound"],
