@@ -59,6 +59,8 @@ import ufl
 from forms.navier_stokes import stabilization_parameters
 
 __all__ = [
+    "graddiv_forms",
+    "graddiv_parameter",
     "correction_coefficient",
     "vans_weights",
     "outlet_pressure",
@@ -170,6 +172,37 @@ def supg_parameter(b, h, rho, mu, sigma, dt, tau_resistance=None):
     plus ``tau_resistance``, the exchange's mean, if given)."""
     resistance = sigma if tau_resistance is None else sigma + tau_resistance
     return stabilization_parameters(b, h, rho, mu, resistance, dt)[0]
+
+
+def graddiv_parameter(b, h, rho):
+    """``tau_C = rho |b| h / 2`` of ``forms.navier_stokes.stabilization_parameters``
+    (VANS: ``rho alpha``, as the coupled VANS form takes it)."""
+    return stabilization_parameters(b, h, rho, 1.0, 0.0, None)[1]
+
+
+def graddiv_forms(w, z, u_known, tau_c, dx, alpha=None, alpha_rate=None, mass_source=None):
+    """The grad-div term ``(tau_C R(u), R_v)`` of the coupled scheme split by component
+    ("sparse" grad-div with the off-diagonal part from the velocities already known):
+    component ``k`` carries ``(tau_C d_k(alpha w), d_k(alpha z))`` in its matrix and
+    ``-(tau_C (R(u_known) - d_k(alpha u_known_k)), d_k(alpha z))`` in its right-hand
+    side, ``R(u) = div(alpha u) (+ d(alpha)/dt - g)`` (``alpha = 1``: ``div u``), with
+    ``u_known`` the step's components already solved and the extrapolated velocity for
+    the rest. At the exact solution ``R = 0`` and the term vanishes (consistency, to the
+    extrapolation's O(dt^2) in the not-yet-solved components). It restores what the
+    projection's component-wise velocity step otherwise lacks at high cell Reynolds
+    numbers: the control of ``div u`` by the velocity step itself.
+
+    Returns ([a_0, ...], [L_0, ...]) as UFL forms, one pair per component."""
+    gdim = len(u_known)
+    wa = (lambda f: f) if alpha is None else (lambda f: alpha * f)
+    r = ufl.div(wa(u_known))
+    if alpha_rate is not None:
+        r = r + alpha_rate
+    if mass_source is not None:
+        r = r - mass_source
+    a = [tau_c * wa(w).dx(k) * wa(z).dx(k) * dx for k in range(gdim)]
+    L = [-tau_c * (r - wa(u_known[k]).dx(k)) * wa(z).dx(k) * dx for k in range(gdim)]
+    return a, L
 
 
 def correction_coefficient(bdf, rho, sigma, beta=None):

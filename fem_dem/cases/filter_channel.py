@@ -38,6 +38,8 @@ class FilterChannel:
         fluid: FluidParameters (water by default; K_f is the filter's permeability).
         probe_distance: the pressure drop is the difference of cross-section means at
             this distance upstream of the filter face and downstream of its back (m).
+        depth: 0 for the 2D channel, else the 3D channel's depth (m; ``pressure_drop``
+            is 2D only).
     """
 
     geometry: FilterGeometry = field(default_factory=FilterGeometry)
@@ -47,6 +49,7 @@ class FilterChannel:
     probe_distance: float = PROBE_DISTANCE
     linear_solver: str = "direct"
     petsc_options: dict | None = None
+    depth: float = 0.0
     comm: MPI.Comm = field(default_factory=lambda: MPI.COMM_WORLD)
 
     def __post_init__(self):
@@ -66,6 +69,7 @@ class FilterChannel:
             g.h_filter,
             g.h_coarse,
             g.fine_width,
+            depth=self.depth,
         )
         bcs = {
             Tags.INLET: Inlet(U=self.U, profile="uniform", ramp_time=self.ramp_time),

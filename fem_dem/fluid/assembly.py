@@ -16,7 +16,14 @@ import numpy as np
 from dolfinx.fem import petsc as fpetsc
 from petsc4py import PETSc
 
-__all__ = ["assemble_matrix", "assemble_rhs", "constrained_rows", "lift"]
+__all__ = [
+    "assemble_matrix",
+    "assemble_rhs",
+    "assemble_unconstrained",
+    "constrain",
+    "constrained_rows",
+    "lift",
+]
 
 
 def assemble_matrix(A, a, bcs, extra=None, lift_rhs=()) -> None:
@@ -24,15 +31,25 @@ def assemble_matrix(A, a, bcs, extra=None, lift_rhs=()) -> None:
     identity rows and columns on the ``bcs`` dofs. Each ``(b, bcs_b)`` of ``lift_rhs``
     (right-hand sides assembled by ``assemble_rhs``, Dirichlet conditions on the same
     dofs as ``bcs``) is lifted first: ``b -= A g``, then ``b = g`` on those dofs."""
+    assemble_unconstrained(A, a, extra)
+    constrain(A, bcs, lift_rhs)
+
+
+def assemble_unconstrained(A, a, extra=None) -> None:
+    """``a`` (+ ``extra``) into ``A``, no constraints."""
     A.zeroEntries()
     fpetsc.assemble_matrix(A, a)
     if extra is not None:
         fpetsc.assemble_matrix(A, extra)
     A.assemble()
+
+
+def constrain(A, bcs, lift_rhs=()) -> None:
+    """The right-hand sides of ``lift_rhs`` lifted by the assembled, unconstrained ``A``
+    (``lift``), then ``A``'s rows and columns of the ``bcs`` dofs identity."""
     for b, bcs_b in lift_rhs:
         lift(b, A, bcs_b)
-    rows = constrained_rows(bcs)
-    A.zeroRowsColumnsLocal(rows, diag=1.0)
+    A.zeroRowsColumnsLocal(constrained_rows(bcs), diag=1.0)
 
 
 def assemble_rhs(b, L, extra=None) -> None:

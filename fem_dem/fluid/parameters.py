@@ -25,8 +25,11 @@ class FluidParameters:
             penalty parameter (small for impermeable particles).
         eta: exponent of the solid fraction in the penalty ``chi^eta mu/K``.
         K_f: permeability of the filter zone (m^2), used in cells tagged FILTER.
-        stabilization: SUPG + grad-div (consistent, vanishes under refinement; the
-            projection scheme has SUPG only: its correction makes u solenoidal).
+        stabilization: SUPG + grad-div (consistent, vanishes under refinement).
+        projection_graddiv: the projection scheme's grad-div term (with
+            ``stabilization``; ``fem_dem.fluid.pressure_correction``): True, False, or
+            None (the default) for 3D only. Without it the 3D filter channel's clean flow
+            blew up within 0.1 s; in 2D the shipped cases run without it.
         body_force: constant body force per unit volume (N/m^3), length gdim, or None.
         scheme: the transient step: "coupled" (the velocity-pressure system in one
             linear solve, ``linear_solver``) or "projection" (incremental pressure
@@ -40,6 +43,7 @@ class FluidParameters:
     eta: float = 2.0
     K_f: float = 1.0e-10
     stabilization: bool = True
+    projection_graddiv: bool | None = None
     body_force: tuple | None = None
     scheme: str = "coupled"
 
@@ -53,6 +57,11 @@ class FluidParameters:
         if not isinstance(self.stabilization, bool | np.bool_):
             raise TypeError(
                 f"FluidParameters.stabilization must be True or False, got {self.stabilization!r}"
+            )
+        if self.projection_graddiv not in (None, True, False):
+            raise TypeError(
+                "FluidParameters.projection_graddiv must be None (3D only), True or False, "
+                f"got {self.projection_graddiv!r}"
             )
         if self.scheme not in SCHEMES:
             raise ValueError(

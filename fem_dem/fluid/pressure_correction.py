@@ -37,13 +37,21 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fem_dem import kernels
-from fem_dem.fluid.assembly import assemble_matrix, assemble_rhs, lift
+from fem_dem.fluid.assembly import (
+    assemble_matrix,
+    assemble_rhs,
+    assemble_unconstrained,
+    constrain,
+    lift,
+)
 from fem_dem.fluid.cell_forms import CellForms, cell_measure
 from fem_dem.fluid.linear_solvers import has_hypre
 from fem_dem.fluid.schemes import StepInfo
 from forms.pressure_correction import (
     correction_coefficient,
     correction_forms,
+    graddiv_forms,
+    graddiv_parameter,
     outlet_pressure,
     pressure_forms,
     supg_parameter,
@@ -84,6 +92,9 @@ PARALLEL_VELOCITY = {
     2: {"u_pc_type": "hypre", "u_pc_hypre_type": "euclid"},
     3: {"u_pc_type": "asm", "u_pc_asm_overlap": 1, "u_sub_pc_type": "ilu"},
 }
+# block Gauss-Seidel sweeps over the velocity components for the grad-div coupling
+# (``ProjectionStep._velocity_graddiv``)
+GRADDIV_SWEEPS = 3
 # the velocity correction's P2 mass matrices: ICC(0) per rank takes a quarter of
 # Jacobi's iterations (3D duct, 276k dofs: 10 against 40 from zero, half the time);
 # the P1 and facet systems under ``m_`` keep Jacobi
@@ -146,6 +157,16 @@ class ProjectionStep:
         self._build_forms()
         comm = s.comm
         self.A = fpetsc.create_matrix(self.a_u)
+        if self.graddiv:  # the components' shared part, unconstrained, and each one's
+            self.A_base = fpetsc.create_matrix(self.a_u)
+            self.A_k = [fpetsc.create_matrix(self.a_u) for _ in range(gdim)]
+            self.bu_base = [fpetsc.create_vector(L) for L in self.L_u]
+            self.b_g = fpetsc.create_vector(self.L_g[0])
+            self.ksp_k = [
+                _ksp(comm, A, f"{prefix}u{k}_", opts, "u_") for k, A in enumerate(self.A_k)
+            ]
+            for ksp in self.ksp_k:
+                ksp.setInitialGuessNonzero(True)
         self.bu = [fpetsc.create_vector(L) for L in self.L_u]  # one per component
         self.ksp_u = _ksp(comm, self.A, prefix + "u_", opts, "u_")
         self.ksp_u.setInitialGuessNonzero(True)
@@ -258,6 +279,25 @@ class ProjectionStep:
         a, Ls = velocity_forms(w, z, **coeffs)
         self.a_u = kernels.form(a)
         self.L_u = [kernels.form(L) for L in Ls]
+        # with SUPG (in 3D, by default: FluidParameters.projection_graddiv), the coupled
+        # scheme's grad-div term split by component (``graddiv_forms``): each component
+        # its own matrix, the shared one plus its grad-div part; the components solved in
+        # turn, each seeing the latest of the others (``_velocity_graddiv``)
+        gd = s.params.projection_graddiv
+        self.graddiv = bool(s.params.stabilization) and (self.gdim == 3 if gd is None else gd)
+        if self.graddiv:
+            self.tau_c = fem.Function(DG0, name="tau_graddiv")
+            self._tau_c_expr = kernels.expression(
+                graddiv_parameter(b, s.h, rho_a), DG0.element.interpolation_points()
+            )
+            self.u_known = fem.Function(s.V)
+            rate = None if vans is None else vans["alpha_rate"]
+            source = None if vans is None else vans["mass_source"]
+            ag, Lg = graddiv_forms(
+                w, z, self.u_known, self.tau_c, coeffs["dx"], alpha, rate, source
+            )
+            self.a_g = [kernels.form(f) for f in ag]
+            self.L_g = [kernels.form(f) for f in Lg]
         # the star velocity as a vector Function of V
         self.u_star = fem.Function(s.V)
         self.phi = fem.Function(Q)
@@ -519,7 +559,8 @@ class ProjectionStep:
         for k in range(self.gdim):
             self.bc_values[k].x.array[:] = wv[self.w_u[k]]
         # 1. velocity (the preconditioner reused while it works, one matrix group only)
-        reuse = len(self.groups) == 1 and self._u_fresh_its is not None and s.n_steps >= 2
+        single = len(self.groups) == 1 and not self.graddiv  # one matrix for all
+        reuse = single and self._u_fresh_its is not None and s.n_steps >= 2
         if reuse and self._kept_pending:  # a restored solver: the continued one's
             reuse = self._rebuild_kept()
         self._kept_pending = False
@@ -535,9 +576,14 @@ class ProjectionStep:
         self.ksp_u.setTolerances(max_it=leash)
         fresh = []  # iteration counts of the solves with a freshly built preconditioner
         t_asm += time.perf_counter() - t0
+        if self.graddiv:
+            t_asm, t_sol = self._velocity_graddiv(ex, its, t_asm, t_sol)
+            order = ()
+        else:
+            order = sorted(range(self.gdim), key=lambda j: self.group_of[j])
         # the components group by group: each group's matrix lifts its right-hand sides
         # before its constrained rows and columns become identity (``assembly``)
-        for k in sorted(range(self.gdim), key=lambda j: self.group_of[j]):
+        for k in order:
             t0 = time.perf_counter()
             if done != self.group_of[k]:
                 done = self.group_of[k]
@@ -570,7 +616,6 @@ class ProjectionStep:
             self._u_fresh_its = max(fresh)
             # the matrix the kept preconditioner is built from (this step's: nothing of
             # it has changed since it was assembled); several groups keep none
-            single = len(self.groups) == 1
             self.kept = dict(self._ingredients(), fresh_its=self._u_fresh_its) if single else None
         t0 = time.perf_counter()
         us = self.u_star.x.array.reshape(-1, self.gdim)
@@ -578,6 +623,55 @@ class ProjectionStep:
             us[:, k] = self.comp[k].x.array
         # 2. pressure increment (its outlet values from the traction condition)
         return self._pressure_and_correction(self._k_changed(), its, t_asm, t_sol, t0)
+
+    def _velocity_graddiv(self, ex, its, t_asm, t_sol):
+        """The velocity step with the grad-div term (``graddiv_forms``): each component's
+        matrix the shared one plus its grad-div part, assembled once; then
+        ``GRADDIV_SWEEPS`` block Gauss-Seidel sweeps over the components, each
+        component's right-hand side carrying the grad-div coupling to the others at
+        their latest values (the extrapolation before the first sweep). The sweeps
+        converge to the step with the whole grad-div term implicit, as the coupled
+        scheme has it: with one sweep (the coupling explicit) the 3D filter channel's
+        clean flow still blew up at 0.1 s, with three it runs as the coupled scheme's.
+        Each component keeps its own solver; their preconditioners are rebuilt every
+        step. Returns the assembly and solve times, added."""
+        s = self.s
+        t0 = time.perf_counter()
+        self.tau_c.interpolate(self._tau_c_expr)
+        e1, e2 = float(s.bdf.e1.value), float(s.bdf.e2.value)
+        known = self.u_known.x.array.reshape(-1, self.gdim)
+        wn, wnm1 = s.solution_n.x.array, s.solution_nm1.x.array
+        for k in range(self.gdim):
+            known[:, k] = e1 * wn[self.w_u[k]] + e2 * wnm1[self.w_u[k]]
+        assemble_unconstrained(self.A_base, self.a_u, None if ex is None else ex[0])
+        for k in range(self.gdim):
+            A, b = self.A_k[k], self.bu_base[k]
+            assemble_rhs(b, self.L_u[k], None if ex is None else ex[1][k])
+            A.zeroEntries()
+            fpetsc.assemble_matrix(A, self.a_g[k])
+            A.assemble()
+            A.axpy(1.0, self.A_base, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            constrain(A, self.comp_bcs[k], [(b, self.comp_bcs[k])])
+            self.ksp_k[k].setOperators(A)
+            self.comp[k].x.array[:] = wn[self.w_u[k]]  # start from u^n
+        t_asm += time.perf_counter() - t0
+        for _ in range(GRADDIV_SWEEPS):
+            for k in range(self.gdim):
+                t0 = time.perf_counter()
+                b = self.bu[k]
+                assemble_rhs(self.b_g, self.L_g[k])  # the coupling (ghosts zeroed, summed)
+                b.waxpy(1.0, self.b_g, self.bu_base[k])
+                fpetsc.set_bc(b, self.comp_bcs[k])  # the constrained rows keep g
+                t1 = time.perf_counter()
+                c = self.comp[k]
+                self.ksp_k[k].solve(b, c.x.petsc_vec)
+                self._check(self.ksp_k[k], "velocity")
+                its["u"] += self.ksp_k[k].getIterationNumber()
+                c.x.scatter_forward()
+                known[:, k] = c.x.array  # the components after this one see it
+                t_asm += t1 - t0
+                t_sol += time.perf_counter() - t1
+        return t_asm, t_sol
 
     def _pressure_and_correction(self, k_changed, its, t_asm, t_sol, t0):
         """Steps 2 and 3 (``step``): the pressure increment and the correction."""

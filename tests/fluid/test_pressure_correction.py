@@ -196,6 +196,30 @@ def test_penalized_block_stays_penalized(dt):
     assert leak_p == pytest.approx(leak_c, rel=0.05)
 
 
+def test_projection_3d_filter_channel_stays_bounded():
+    """The 3D filter channel (the rig's 31.4 mm depth, cells of 5 to 8 mm, cell Reynolds
+    numbers in the thousands), uniform inflow at 0.885 m/s, steps of 2 ms to 0.08 s:
+    the liquid's speed stays that of a duct flow developing from a plug (the coupled
+    scheme's maximum on such a mesh: 1.41 m/s). The projection step carries the
+    grad-div term by component for this (``graddiv_forms``): without it the same flow
+    reached 3.4 m/s by 0.08 s (and 13 m/s at 0.1 s on a like mesh before it blew up)."""
+    case = FilterChannel(
+        U=0.885,
+        geometry=FilterGeometry(h_filter=5e-3, h_coarse=8e-3, fine_width=0.02),
+        fluid=FluidParameters(rho=998.0, mu=1e-3, scheme="projection"),
+        depth=0.0314,
+    )
+    assert case.solver.mesh.geometry.dim == 3
+    speeds = []
+    for _ in range(40):
+        case.solver.step(2e-3)
+        speeds.append(case.max_speed())
+    print("max speed every 10 steps", speeds[9::10])
+    assert case.solver.pressure_correction.graddiv
+    assert max(speeds) < 1.6
+    assert speeds[-1] > 0.885  # the flow is there
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_projection_parallel_equals_serial():
