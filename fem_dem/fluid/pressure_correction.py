@@ -286,18 +286,7 @@ class ProjectionStep:
         gd = s.params.projection_graddiv
         self.graddiv = bool(s.params.stabilization) and (self.gdim == 3 if gd is None else gd)
         if self.graddiv:
-            self.tau_c = fem.Function(DG0, name="tau_graddiv")
-            self._tau_c_expr = kernels.expression(
-                graddiv_parameter(b, s.h, rho_a), DG0.element.interpolation_points()
-            )
-            self.u_known = fem.Function(s.V)
-            rate = None if vans is None else vans["alpha_rate"]
-            source = None if vans is None else vans["mass_source"]
-            ag, Lg = graddiv_forms(
-                w, z, self.u_known, self.tau_c, coeffs["dx"], alpha, rate, source
-            )
-            self.a_g = [kernels.form(f) for f in ag]
-            self.L_g = [kernels.form(f) for f in Lg]
+            self._graddiv_forms(w, z, b, rho_a, alpha, vans, coeffs["dx"], DG0)
         # the star velocity as a vector Function of V
         self.u_star = fem.Function(s.V)
         self.phi = fem.Function(Q)
@@ -329,6 +318,83 @@ class ProjectionStep:
         self.a_m = kernels.form(am)
         self.L_m = [kernels.form(L) for L in Lm]
         self.comp = [fem.Function(S) for _ in range(self.gdim)]
+
+    def _graddiv_forms(self, w, z, b, rho_a, alpha, vans, dx, DG0):
+        """The grad-div term's forms (``graddiv_forms``). With an inlet, its scale is
+        constant in time, ``tau_C = rho U h / 2`` with ``U`` the fastest inlet's mean
+        speed: the components' grad-div matrices are assembled once (``G1``), and a
+        VANS solver adds each step only their change on the cells where the void
+        fraction is below 1 (``CellForms``). Without an inlet the scale is the coupled
+        scheme's ``rho |b| h / 2`` at the extrapolated velocity, and the matrices are
+        assembled every step."""
+        from fem_dem.fluid.boundary import Inlet
+
+        s = self.s
+        self.tau_c = fem.Function(DG0, name="tau_graddiv")
+        speeds = [c.U for c in s.conditions.values() if isinstance(c, Inlet)]
+        self._u_ref = max(speeds) if speeds else None
+        if self._u_ref is None:
+            self._tau_c_expr = kernels.expression(
+                graddiv_parameter(b, s.h, rho_a), DG0.element.interpolation_points()
+            )
+        else:
+            self._tau_c_expr = None
+            self.tau_c.interpolate(
+                kernels.expression(
+                    0.5 * s.rho * self._u_ref * s.h, DG0.element.interpolation_points()
+                )
+            )
+        self.u_known = fem.Function(s.V)
+        rate = None if vans is None else vans["alpha_rate"]
+        source = None if vans is None else vans["mass_source"]
+        ag, Lg = graddiv_forms(w, z, self.u_known, self.tau_c, dx, alpha, rate, source)
+        self.a_g = [kernels.form(f) for f in ag]
+        self.L_g = [kernels.form(f) for f in Lg]
+        self.G1 = None  # the constant part's matrices, at the first step
+        self._gd_cells = None
+        if self._u_ref is not None:
+            dx2 = ufl.Measure("dx", domain=s.mesh, metadata={"quadrature_degree": 2})
+            a1, _ = graddiv_forms(w, z, self.u_known, self.tau_c, dx2)
+            self.a_g1 = [kernels.form(f) for f in a1]
+            if alpha is not None:  # the change where alpha < 1, on those cells
+                dxc = cell_measure(s.mesh, 4)
+                ac, _ = graddiv_forms(w, z, self.u_known, self.tau_c, dxc, alpha)
+                a1c, _ = graddiv_forms(w, z, self.u_known, self.tau_c, dxc)
+                self._gd_cells = CellForms([f - g for f, g in zip(ac, a1c, strict=True)])
+
+    def _graddiv_matrix(self, k, A):
+        """Component ``k``'s grad-div part into ``A`` (zeroed here, not yet assembled):
+        the constant part (``G1``, assembled once) and, for VANS, its change on the
+        cells where the void fraction is below 1; or, without an inlet, the form
+        assembled afresh."""
+        A.zeroEntries()
+        if self._u_ref is None:
+            fpetsc.assemble_matrix(A, self.a_g[k])
+            A.assemble()
+            return
+        if self.G1 is None:
+            self.G1 = []
+            for f, Ak in zip(self.a_g1, self.A_k, strict=True):
+                G = fpetsc.assemble_matrix(f)
+                G.assemble()
+                self.G1.append(G)
+                # a fresh matrix's first assembly keeps only the entries set: set them all
+                fpetsc.assemble_matrix(Ak, f)
+                Ak.assemble()
+            A.zeroEntries()
+        if self._gd_cells is not None:
+            cells = self._porous_cells()
+            if len(cells):
+                fpetsc.assemble_matrix(A, self._gd_cells.on(cells)[k])
+        A.assemble()
+        A.axpy(1.0, self.G1[k], structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+
+    def _porous_cells(self) -> np.ndarray:
+        """The local cells (owned and ghosts) with a void fraction below 1 at a vertex."""
+        alpha = self.s.alpha
+        dofs = alpha.function_space.dofmap.list
+        low = alpha.x.array < 1.0 - 1e-12
+        return np.flatnonzero(low[dofs].any(axis=1)).astype(np.int32)
 
     def _outlet_pressure_forms(self, ds):
         """The pressure on traction (outlet) boundaries at t^{n+1}, from the traction
@@ -637,7 +703,8 @@ class ProjectionStep:
         step. Returns the assembly and solve times, added."""
         s = self.s
         t0 = time.perf_counter()
-        self.tau_c.interpolate(self._tau_c_expr)
+        if self._tau_c_expr is not None:
+            self.tau_c.interpolate(self._tau_c_expr)
         e1, e2 = float(s.bdf.e1.value), float(s.bdf.e2.value)
         known = self.u_known.x.array.reshape(-1, self.gdim)
         wn, wnm1 = s.solution_n.x.array, s.solution_nm1.x.array
@@ -647,9 +714,7 @@ class ProjectionStep:
         for k in range(self.gdim):
             A, b = self.A_k[k], self.bu_base[k]
             assemble_rhs(b, self.L_u[k], None if ex is None else ex[1][k])
-            A.zeroEntries()
-            fpetsc.assemble_matrix(A, self.a_g[k])
-            A.assemble()
+            self._graddiv_matrix(k, A)
             A.axpy(1.0, self.A_base, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
             constrain(A, self.comp_bcs[k], [(b, self.comp_bcs[k])])
             self.ksp_k[k].setOperators(A)
