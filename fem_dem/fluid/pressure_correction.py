@@ -382,17 +382,17 @@ class ProjectionStep:
                 fpetsc.assemble_matrix(Ak, f)
                 Ak.assemble()
             A.zeroEntries()
-        if self._gd_cells is not None:
-            cells = self._porous_cells()
-            if len(cells):
-                fpetsc.assemble_matrix(A, self._gd_cells.on(cells)[k])
+        if self._gd_cells is not None:  # on every rank (its flush is collective)
+            fpetsc.assemble_matrix(A, self._gd_cells.on(self._porous_cells())[k])
         A.assemble()
         A.axpy(1.0, self.G1[k], structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
 
     def _porous_cells(self) -> np.ndarray:
-        """The local cells (owned and ghosts) with a void fraction below 1 at a vertex."""
+        """The owned cells with a void fraction below 1 at a vertex (owned only: a form
+        integrated on a ghost cell as well would count it on two ranks)."""
         alpha = self.s.alpha
-        dofs = alpha.function_space.dofmap.list
+        n_own = self.s.mesh.topology.index_map(self.s.mesh.topology.dim).size_local
+        dofs = alpha.function_space.dofmap.list[:n_own]
         low = alpha.x.array < 1.0 - 1e-12
         return np.flatnonzero(low[dofs].any(axis=1)).astype(np.int32)
 

@@ -44,6 +44,16 @@ DEPOSIT_COLUMNS = (
     "deposit_porosity",
     "deposit_porosity_3d",
 )
+# the 3D case's: the true porosity, the covered share of the filter face and the
+# deposit's extent along z (across the depth)
+DEPOSIT_COLUMNS_3D = (
+    "deposited",
+    "deposit_x",
+    "deposit_y",
+    "deposit_z",
+    "deposit_porosity",
+    "face_coverage",
+)
 
 
 def deposit_region(x, r, x_face: float, y_lo: float, y_hi: float, cells_per_radius: int = 16):
@@ -57,29 +67,63 @@ def deposit_region(x, r, x_face: float, y_lo: float, y_hi: float, cells_per_radi
     a raster of ``cells_per_radius`` pixels per smallest radius with two Euclidean
     distance transforms. The porosity is one minus the disks' exact area over the
     region's."""
+    return closed_region(x[:, :2], r, x_face, [y_lo], [y_hi], cells_per_radius)
+
+
+def closed_region(x, r, x_face: float, lo, hi, cells_per_radius: int):
+    """``deposit_region`` in 2D or 3D (``x`` of shape (n, dim)): the measure (m^2 or
+    m^3) of the particles closed by a ball of their mean radius, with the walls
+    ``lo[k] <= x[k + 1] <= hi[k]`` and the face ``x[0] = x_face`` solid, and its
+    porosity (one minus the particles' exact area or volume over it). In 3D a symmetry
+    plane among the walls counts as a wall (the pores against it filled)."""
     from scipy.ndimage import distance_transform_edt
 
+    dim = x.shape[1]
     rho = float(r.mean())
     h = float(r.min()) / cells_per_radius
     m = 3.0 * rho
-    x0 = float((x[:, 0] - r).min()) - m
-    x1 = x_face + m
-    y0 = max(float((x[:, 1] - r).min()) - m, y_lo - m)
-    y1 = min(float((x[:, 1] + r).max()) + m, y_hi + m)
-    gx = x0 + h * (np.arange(int(np.ceil((x1 - x0) / h))) + 0.5)
-    gy = y0 + h * (np.arange(int(np.ceil((y1 - y0) / h))) + 0.5)
-    X, Y = np.meshgrid(gx, gy, indexing="ij")
-    channel = (Y >= y_lo) & (Y <= y_hi) & (X <= x_face)
+    spans = [(float((x[:, 0] - r).min()) - m, x_face + m)]
+    for k in range(1, dim):
+        spans.append(
+            (
+                max(float((x[:, k] - r).min()) - m, lo[k - 1] - m),
+                min(float((x[:, k] + r).max()) + m, hi[k - 1] + m),
+            )
+        )
+    axes = [a0 + h * (np.arange(int(np.ceil((a1 - a0) / h))) + 0.5) for a0, a1 in spans]
+    grid = np.meshgrid(*axes, indexing="ij", sparse=True)
+    channel = grid[0] <= x_face
+    for k in range(1, dim):
+        channel = channel & (grid[k] >= lo[k - 1]) & (grid[k] <= hi[k - 1])
     solid = ~channel
-    for (cx, cy), rr in zip(x[:, :2], r, strict=True):
-        i0, i1 = np.searchsorted(gx, [cx - rr, cx + rr])
-        j0, j1 = np.searchsorted(gy, [cy - rr, cy + rr])
-        sub = (X[i0:i1, j0:j1] - cx) ** 2 + (Y[i0:i1, j0:j1] - cy) ** 2 <= rr * rr
-        solid[i0:i1, j0:j1] |= sub
+    for c, rr in zip(x, r, strict=True):
+        box = tuple(slice(*np.searchsorted(axes[k], [c[k] - rr, c[k] + rr])) for k in range(dim))
+        d2 = sum(
+            (grid[k][tuple(b if j == k else slice(None) for j, b in enumerate(box))] - c[k]) ** 2
+            for k in range(dim)
+        )
+        solid[box] |= d2 <= rr * rr
     dilated = distance_transform_edt(~solid) * h <= rho
     closed = distance_transform_edt(dilated) * h > rho
-    area = float((closed & channel).sum()) * h * h
-    return area, 1.0 - np.pi * float((r**2).sum()) / area
+    measure = float((closed & channel).sum()) * h**dim
+    particles = np.pi * float((r**2).sum()) if dim == 2 else 4.0 / 3.0 * np.pi * float((r**3).sum())
+    return measure, 1.0 - particles / measure
+
+
+def face_coverage(x, r, lo, hi, pixels_per_radius: int = 16) -> float:
+    """The share of the filter face (``lo <= (y, z) <= hi``) the deposit's shadow
+    along x covers: each particle's disk of radius ``r`` about its ``(y, z)``, on a
+    raster of ``pixels_per_radius`` pixels per smallest radius."""
+    h = float(r.min()) / pixels_per_radius
+    gy = lo[0] + h * (np.arange(int(np.ceil((hi[0] - lo[0]) / h))) + 0.5)
+    gz = lo[1] + h * (np.arange(int(np.ceil((hi[1] - lo[1]) / h))) + 0.5)
+    Y, Z = np.meshgrid(gy, gz, indexing="ij", sparse=True)
+    covered = np.zeros((len(gy), len(gz)), dtype=bool)
+    for (cy, cz), rr in zip(x[:, 1:3], r, strict=True):
+        i = slice(*np.searchsorted(gy, [cy - rr, cy + rr]))
+        j = slice(*np.searchsorted(gz, [cz - rr, cz + rr]))
+        covered[i, j] |= (Y[i] - cy) ** 2 + (Z[:, j] - cz) ** 2 <= rr * rr
+    return float(covered.mean())
 
 
 def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
@@ -89,11 +133,14 @@ def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
     upstream (m); ``deposit_y``: the deposit's extent across the channel (the highest
     surface minus the lowest, along y); in 2D, when ``porosity``, the
     ``deposit_porosity`` in the region the deposit occupies (``deposit_region``) and
-    ``deposit_porosity_3d``, its 3D equivalent (Hoomans et al., drag.void_fraction_3d).
+    ``deposit_porosity_3d``, its 3D equivalent (Hoomans et al., drag.void_fraction_3d);
+    in 3D ``deposit_z`` (its extent along z, across the depth), the true
+    ``deposit_porosity`` (``closed_region`` of the spheres, 6 voxels per radius, on
+    ``porosity`` rows) and the ``face_coverage`` (``face_coverage``).
     Blank ("") where there is no deposit (or no porosity asked for)."""
     s = dem.state
     dep = deposited(case, dem)
-    out = dict.fromkeys(DEPOSIT_COLUMNS, "")
+    out = dict.fromkeys(DEPOSIT_COLUMNS if s.dim == 2 else DEPOSIT_COLUMNS_3D, "")
     out["deposited"] = int(dep.sum())
     if not dep.any():
         return out
@@ -107,6 +154,13 @@ def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
         _, eps = deposit_region(x, r, case.filter.x, float(info.lo[1]), float(info.hi[1]))
         out["deposit_porosity"] = eps
         out["deposit_porosity_3d"] = float(void_fraction_3d(min(max(eps, 0.0), 1.0)))
+    if s.dim == 3:
+        info = cs.mesh_info(case)
+        lo, hi = [float(v) for v in info.lo[1:]], [float(v) for v in info.hi[1:]]
+        out["deposit_z"] = float((x[:, 2] + r).max() - (x[:, 2] - r).min())
+        out["face_coverage"] = face_coverage(x, r, lo, hi)
+        if porosity:
+            out["deposit_porosity"] = closed_region(x, r, case.filter.x, lo, hi, 6)[1]
     return out
 
 
@@ -262,8 +316,9 @@ class FilterDiagnostics:
         }
 
     def columns(self) -> list:
-        """The time series' columns of the deposit (its porosity in 2D only)."""
-        return list(DEPOSIT_COLUMNS if self.case.dim == 2 else DEPOSIT_COLUMNS[:3])
+        """The time series' columns of the deposit (2D: with the 3D equivalent of its
+        porosity; 3D: its extent across the depth and the face's covered share)."""
+        return list(DEPOSIT_COLUMNS if self.case.dim == 2 else DEPOSIT_COLUMNS_3D)
 
     def values(self, sim, output: bool) -> dict:
         """This step's deposit (its porosity, a raster computation, on ``output`` steps)."""

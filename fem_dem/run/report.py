@@ -45,13 +45,23 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
     if "dp_inlet_outlet" in m:
         lines.append(f"  pressure drop, inlet - outlet    {fmt(m['dp_inlet_outlet'], unit=' Pa')}")
     if "deposited" in f:
-        lines.append(
+        txt = (
             f"  deposit (at the end)             {f.get('deposited')} of {f.get('particles')} "
             f"particles deposited, x spread {fmt(f.get('deposit_x'), 1e3, ' mm', 3)}, "
-            f"y spread {fmt(f.get('deposit_y'), 1e3, ' mm', 3)}, porosity "
-            f"{fmt(f.get('deposit_porosity'), digits=3)} (3D equivalent "
-            f"{fmt(f.get('deposit_porosity_3d'), digits=3)})"
+            f"y spread {fmt(f.get('deposit_y'), 1e3, ' mm', 3)}, "
         )
+        if "face_coverage" in f:  # 3D: across the depth, the face covered
+            txt += (
+                f"z spread {fmt(f.get('deposit_z'), 1e3, ' mm', 3)}, porosity "
+                f"{fmt(f.get('deposit_porosity'), digits=3)}, filter face covered "
+                f"{fmt(f.get('face_coverage'), 100, ' %', 3)}"
+            )
+        else:
+            txt += (
+                f"porosity {fmt(f.get('deposit_porosity'), digits=3)} (3D equivalent "
+                f"{fmt(f.get('deposit_porosity_3d'), digits=3)})"
+            )
+        lines.append(txt)
     wall, t = summary["wall_time_s"], summary["t"]
     per = f", {wall / t:.4g} s per simulated second" if t > 0 else ""
     lines.append(

@@ -128,3 +128,34 @@ def test_mass_balance_and_checkpoint(model):
             r.set_void_fraction(alpha_at(k * dt))
             r.step(dt)
     np.testing.assert_array_equal(t.solution.x.array, s.solution.x.array)
+
+
+def duct_3d(comm):
+    """A 3D duct (VANS, projection scheme: the grad-div term by component) with a void
+    fraction dip about x = 0.15 m only: on 2 ranks most cells of one rank see alpha = 1
+    exactly, the other's the dip."""
+    from fem_dem.fluid import Inlet, Outlet, Wall
+    from fem_dem.mesh import box
+
+    tm = box(comm, (0, 0, 0), (0.2, 0.04, 0.04), (16, 4, 4))
+    bcs = {Tags.INLET: Inlet(U=0.2), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
+    params = FluidParameters(rho=998.0, mu=1e-3, scheme="projection")
+    s = VANSSolver(tm, bcs, params)
+    s.set_void_fraction(lambda x: 1.0 - 0.4 * np.exp(-(((x[0] - 0.15) / 0.01) ** 2)))
+    for _ in range(4):
+        s.step(1e-2)
+    u = s.solution.sub(0)
+    form = fem.form(ufl.inner(u, u) * ufl.dx + s.solution.sub(1) ** 2 * ufl.dx)
+    return s, s.comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
+def test_vans_projection_3d_parallel_equals_serial():
+    """The 3D VANS projection step with its grad-div term, whose change where alpha < 1
+    is assembled on those cells only: the same answer on 2 ranks as on 1 (the norms of
+    u and p after four steps to the solvers' tolerance), whichever rank holds the dip."""
+    s, par = duct_3d(MPI.COMM_WORLD)
+    assert s.pressure_correction.graddiv
+    _, ser = duct_3d(MPI.COMM_SELF)
+    assert par == pytest.approx(ser, rel=1e-7)
