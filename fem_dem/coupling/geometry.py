@@ -307,15 +307,41 @@ def _node_offset(ca, sa, r, ref_pts, k):
     )
 
 
+# a node this deep inside the previous node's cell (in its barycentric coordinates) is
+# in no other cell, even with the locator's tolerance (1e-12): that cell is the one
+# ``locate_points`` would find, without the search of its bin
+_DEEP = 1e-6
+
+
 @numba.njit(cache=True, inline="always")
-def _node_cell(x, i, ca, sa, r_i, ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps):
+def _deep_inside(p, c, x0, invJ):
+    """Whether p[0] lies in simplex c with every barycentric coordinate above _DEEP."""
+    gdim = p.shape[1]
+    tot = 0.0
+    for a in range(gdim):
+        acc = 0.0
+        for d in range(gdim):
+            acc += invJ[c, a, d] * (p[0, d] - x0[c, d])
+        if acc < _DEEP:
+            return False
+        tot += acc
+    return tot <= 1.0 - _DEEP
+
+
+@numba.njit(cache=True, inline="always")
+def _node_cell(
+    x, i, ca, sa, r_i, ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, hint
+):
     """Node k of particle i: its cell (-1 outside) and its offset from the centre; ``p``
-    (1, gdim) is scratch."""
+    (1, gdim) is scratch. ``hint``: the previous node's cell (or -1), tried first: a
+    particle's consecutive nodes mostly share a cell."""
     ox, oy, oz = _node_offset(ca, sa, r_i, ref_pts, k)
     p[0, 0] = x[i, 0] + ox
     p[0, 1] = x[i, 1] + oy
     if p.shape[1] == 3:
         p[0, 2] = x[i, 2] + oz
+    if hint >= 0 and _deep_inside(p, hint, x0, invJ):
+        return hint, ox, oy, oz
     c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
     return c, ox, oy, oz
 
@@ -353,9 +379,10 @@ def deposit_quadrature(
     for i in range(n):
         ca, sa = _azimuth(ids[i])
         scale = r[i] ** dim * wscale[i]
+        c = -1
         for k in range(m):
             c, ox, oy, oz = _node_cell(
-                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps
+                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, c
             )
             if c < 0 or c >= num_owned:
                 continue
@@ -377,8 +404,10 @@ def node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, member
     p = np.empty((1, gdim))
     for i in range(n):
         ca, sa = _azimuth(ids[i])
+        c = -1
         for k in range(m):
-            out[i, k] = _node_cell(
-                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps
+            c = _node_cell(
+                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, c
             )[0]
+            out[i, k] = c
     return out
