@@ -350,7 +350,8 @@ class Run(RunningChecks, SignalStops):
         if o.snapshots and (final or step % (o.every * o.snapshot_every) == 0):
             ok = 1
             try:
-                snapshot(sim, out / f"snapshot_{step:08d}.png", self.comm)
+                face = self.case.filter.x if self.case.filter.enabled else None
+                snapshot(sim, out / f"snapshot_{step:08d}.png", self.comm, face)
             except Exception as e:  # no display, no pyvista: the run goes on
                 self.log(f"warning: no snapshot ({e})", err=True)
                 ok = 0

@@ -131,9 +131,10 @@ def write_fields_collection(out: Path, files: list, cache: dict | None = None) -
     atomic_write(out / "fields.xdmf", '<?xml version="1.0"?>\n' + ET.tostring(root, "unicode"))
 
 
-def snapshot(sim, path: Path, comm) -> None:
+def snapshot(sim, path: Path, comm, face_x: float | None = None) -> None:
     """Liquid speed, pressure, and the solid fraction with the particles (disks in 2D),
-    in three panels, off-screen (pyvista). Collective: every rank sends its owned
+    in three panels, off-screen (pyvista); in 3D the mid-depth slice and the filter
+    face at ``face_x`` (``_snapshot_3d``). Collective: every rank sends its owned
     cells' values (cell means) to rank 0, which draws them."""
     import ufl
     from dolfinx import fem, plot
@@ -163,6 +164,9 @@ def snapshot(sim, path: Path, comm) -> None:
         grids.append(g)
     grid = grids[0].merge(grids[1:]) if len(grids) > 1 else grids[0]
     s = sim.dem.state
+    if tdim == 3:
+        _snapshot_3d(sim, grid, s, path, face_x)
+        return
     lo, hi = grid.bounds[0::2], grid.bounds[1::2]
     aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-300)
     w = 1000
@@ -200,6 +204,82 @@ def snapshot(sim, path: Path, comm) -> None:
         pl.camera.tight(padding=0.02, adjust_render_window=False)
         if k == 0:
             pl.add_text(f"t = {sim.t:.3f} s, N = {s.n}", font_size=10)
+    pl.screenshot(str(path))
+    pl.close()
+
+
+def _snapshot_3d(sim, grid, s, path: Path, face_x: float | None) -> None:
+    """The 3D snapshot (rank 0): the liquid speed and the pressure on the mid-depth
+    slice, the beads as spheres coloured by their speed over the first, and the filter
+    face (``x = face_x``; without a filter the mid-length section) seen from upstream,
+    the beads within 50 mm of it coloured by their distance (where the deposit covers
+    it)."""
+    import pyvista
+
+    lo, hi = np.array(grid.bounds[0::2]), np.array(grid.bounds[1::2])
+    mid = 0.5 * (lo + hi)
+    cut = grid.slice(normal="z", origin=(mid[0], mid[1], mid[2]))
+    beads = None
+    if s.n:
+        cloud = pyvista.PolyData(np.asarray(s.x[:, :3], dtype=float))
+        cloud["speed"] = np.linalg.norm(s.v, axis=1)
+        cloud["diameter"] = 2.0 * s.r
+        sphere = pyvista.Sphere(radius=0.5, theta_resolution=10, phi_resolution=10)
+        beads = cloud.glyph(geom=sphere, scale="diameter", orient=False)
+    w = 1000
+    aspect = (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-300)
+    hpanel = int(min(max(w * aspect * 0.8, 160), 600))
+    pl = pyvista.Plotter(off_screen=True, shape=(3, 1), window_size=(w, 3 * hpanel))
+    bar = dict(vertical=True, position_x=0.91, width=0.06, height=0.8)
+    pl.subplot(0, 0)
+    pl.add_mesh(
+        cut, scalars="speed", cmap="viridis", scalar_bar_args=dict(bar, title="liquid speed (m/s)")
+    )
+    if beads is not None:
+        pl.add_mesh(
+            beads,
+            scalars="speed",
+            cmap="plasma",
+            scalar_bar_args=dict(bar, title="bead speed (m/s)", position_x=0.02),
+        )
+    pl.view_xy()
+    pl.camera.tight(padding=0.02, adjust_render_window=False)
+    pl.add_text(f"t = {sim.t:.3f} s, N = {s.n}; mid-depth slice", font_size=10)
+    pl.subplot(1, 0)
+    pl.add_mesh(
+        cut.copy(),
+        scalars="pressure",
+        cmap="coolwarm",
+        scalar_bar_args=dict(bar, title="pressure (Pa)"),
+    )
+    pl.view_xy()
+    pl.camera.tight(padding=0.02, adjust_render_window=False)
+    pl.subplot(2, 0)
+    case_x = face_x if face_x is not None else mid[0]
+    # just upstream of the face (a slice on the band's own facets can come out empty)
+    face = grid.slice(normal="x", origin=(case_x - 1e-4, mid[1], mid[2]))
+    pl.add_mesh(face, color="lightgrey")
+    if beads is not None:
+        near = (s.x[:, 0] > case_x - 0.05) & (s.x[:, 0] <= case_x)
+        if np.any(near):
+            front = pyvista.PolyData(np.asarray(s.x[near, :3], dtype=float))
+            front["distance to the face (mm)"] = 1e3 * (case_x - s.x[near, 0])
+            front["diameter"] = 2.0 * s.r[near]
+            front = front.glyph(
+                geom=pyvista.Sphere(radius=0.5, theta_resolution=10, phi_resolution=10),
+                scale="diameter",
+                orient=False,
+            )
+            pl.add_mesh(
+                front,
+                scalars="distance to the face (mm)",
+                cmap="cividis",
+                scalar_bar_args=dict(bar, title="distance to the face (mm)"),
+            )
+    pl.view_yz(negative=True)  # from upstream (-x), looking downstream at the face
+    pl.reset_camera()  # (camera.tight loses a flat slice seen edge-on in its bounds)
+    pl.camera.zoom(1.6)
+    pl.add_text("the filter face from upstream", font_size=10)
     pl.screenshot(str(path))
     pl.close()
 
