@@ -13,6 +13,7 @@ from mpi4py import MPI
 from fem_dem import case as cs
 from fem_dem.dem import DEM, Material, ParticleState
 from fem_dem.run import deposit_metrics, deposit_region
+from fem_dem.run.diagnostics import closed_region, face_coverage
 
 R, H, XF = 1e-3, 0.04, 0.15  # radius, channel height, filter face
 CASES = Path(__file__).resolve().parents[1] / "demos" / "filter_clogging"
@@ -53,6 +54,31 @@ def test_hexagonal_patch_is_denser_than_the_square_block():
     x, r = np.array(pts), np.full(len(pts), R)
     _, eps = deposit_region(x, r, XF, 0.0, H)
     assert 1 - np.pi / (2 * np.sqrt(3)) < eps < 0.16
+
+
+def cubic_block(layers, rows, cols, x_face=XF):
+    """Spheres in a simple cubic lattice against the face x_face and the walls y = 0,
+    z = 0: ``layers`` deep along x, ``rows`` along y, ``cols`` along z."""
+    i, j, k = np.meshgrid(np.arange(layers), np.arange(rows), np.arange(cols), indexing="ij")
+    x = np.stack([x_face - R - 2 * R * i.ravel(), R + 2 * R * j.ravel(), R + 2 * R * k.ravel()], 1)
+    return x, np.full(len(x), R)
+
+
+def test_3d_cubic_block_porosity_and_face_coverage():
+    """A simple cubic block of spheres, 4 deep, filling 40 mm x 30 mm of a 40 mm x 31.4 mm
+    face: the region the 3D closing finds is the block less part of the gaps of its free
+    upstream layer (a ball of radius r reaches half way into them), so its porosity lies
+    between the packing's 1 - pi/6 with a share of that layer's gaps open and the
+    packing's; the face behind the block is covered at pi/4 of the block's share of it
+    (the disks of a square lattice), within the raster's 1 %."""
+    x, r = cubic_block(4, 20, 15)
+    vol, eps = closed_region(x, r, XF, [0.0, 0.0], [H, 0.0314], 6)
+    block = 4 * 2 * R * H * 0.030
+    packing = 1 - np.pi / 6
+    assert 0.9 * block < vol <= block * (1 + 2e-2)
+    assert packing - 0.03 < eps < packing + 0.01
+    cover = face_coverage(x, r, [0.0, 0.0], [H, 0.0314])
+    assert cover == pytest.approx(np.pi / 4 * 0.030 / 0.0314, rel=1e-2)
 
 
 def test_an_l_shaped_deposit_does_not_count_its_empty_corner():
