@@ -20,6 +20,7 @@ def fluid_parameters(case: Case) -> FluidParameters:
         K_f=case.filter.permeability,
         stabilization=fl.stabilization,
         scheme=fl.scheme,
+        projection_graddiv={"auto": None, "on": True, "off": False}[fl.projection_graddiv],
     )
 
 

@@ -13,7 +13,13 @@ _NOT_STATE = {"time.t_end", "time.speed_limit", "time.cfl_max"}
 # keys that a stored fingerprint may lack (a run fingerprinted by a version without
 # them), each at the value that behaves as a case without the key: left out of the
 # fingerprint at that value, so that such a run stays finished and resumable
-_LATER_KEYS = {"coupling.vans_model": "A", "coupling.void_fraction_kernel": "ball"}
+_LATER_KEYS = {
+    "coupling.vans_model": "A",
+    "coupling.void_fraction_kernel": "ball",
+    "mesh.depth": 0.0,
+    "mesh.half_depth": False,
+    "fluid.projection_graddiv": "auto",
+}
 
 
 def fingerprint_items(case: Case) -> dict:

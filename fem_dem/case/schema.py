@@ -183,6 +183,12 @@ class FluidSection:
         "(incremental pressure correction, faster)",
         choices=SCHEMES,
     )
+    projection_graddiv: str = K(
+        "auto",
+        "the projection scheme's grad-div term, by velocity component: auto (3D only), "
+        "on or off (docs/method.md section 2)",
+        choices=("auto", "on", "off"),
+    )
 
 
 PARTICLE_KINDS = ("none", "lattice", "file")

@@ -320,19 +320,23 @@ class ProjectionStep:
         self.comp = [fem.Function(S) for _ in range(self.gdim)]
 
     def _graddiv_forms(self, w, z, b, rho_a, alpha, vans, dx, DG0):
-        """The grad-div term's forms (``graddiv_forms``). With an inlet, its scale is
-        constant in time, ``tau_C = rho U h / 2`` with ``U`` the fastest inlet's mean
-        speed: the components' grad-div matrices are assembled once (``G1``), and a
-        VANS solver adds each step only their change on the cells where the void
-        fraction is below 1 (``CellForms``). Without an inlet the scale is the coupled
-        scheme's ``rho |b| h / 2`` at the extrapolated velocity, and the matrices are
-        assembled every step."""
+        """The grad-div term's forms (``graddiv_forms``). With inlets of a given mean
+        speed, its scale is constant in time, ``tau_C = rho U h / 2`` with ``U`` the
+        fastest inlet's: the components' grad-div matrices are assembled once (``G1``),
+        and a VANS solver adds each step only their change on the cells where the void
+        fraction is below 1 (``CellForms``); the scale has no ``alpha`` (the coupled
+        VANS form's ``rho alpha``: here the term is ``1/alpha`` times stronger in a bed).
+        Otherwise (no inlet, or an inlet profile given as a function) the scale is the
+        coupled scheme's ``rho alpha |b| h / 2`` at the extrapolated velocity, and the
+        matrices are assembled every step."""
         from fem_dem.fluid.boundary import Inlet
 
         s = self.s
         self.tau_c = fem.Function(DG0, name="tau_graddiv")
-        speeds = [c.U for c in s.conditions.values() if isinstance(c, Inlet)]
-        self._u_ref = max(speeds) if speeds else None
+        # the inlets' mean speeds (an inlet with a profile function: none, its U unused)
+        inlets = [c for c in s.conditions.values() if isinstance(c, Inlet)]
+        speeds = [abs(c.U) for c in inlets if isinstance(c.profile, str)]
+        self._u_ref = max(speeds) if speeds and len(speeds) == len(inlets) else None
         if self._u_ref is None:
             self._tau_c_expr = kernels.expression(
                 graddiv_parameter(b, s.h, rho_a), DG0.element.interpolation_points()
