@@ -136,7 +136,7 @@ def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
     ``deposit_porosity_3d``, its 3D equivalent (Hoomans et al., drag.void_fraction_3d);
     in 3D ``deposit_z`` (its extent along z, across the depth), the true
     ``deposit_porosity`` (``closed_region`` of the spheres, 6 voxels per radius, on
-    ``porosity`` rows) and the ``face_coverage`` (``face_coverage``).
+    ``porosity`` rows) and the ``face_coverage`` (``face_coverage``, on those rows too).
     Blank ("") where there is no deposit (or no porosity asked for)."""
     s = dem.state
     dep = deposited(case, dem)
@@ -158,8 +158,8 @@ def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
         info = cs.mesh_info(case)
         lo, hi = [float(v) for v in info.lo[1:]], [float(v) for v in info.hi[1:]]
         out["deposit_z"] = float((x[:, 2] + r).max() - (x[:, 2] - r).min())
-        out["face_coverage"] = face_coverage(x, r, lo, hi)
-        if porosity:
+        if porosity:  # rasters: on output rows only
+            out["face_coverage"] = face_coverage(x, r, lo, hi)
             out["deposit_porosity"] = closed_region(x, r, case.filter.x, lo, hi, 6)[1]
     return out
 
