@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from mpi4py import MPI
 
-__all__ = ["CellLocator", "unique_owner"]
+__all__ = ["CellLocator", "cell_neighbours", "unique_owner"]
 
 
 @numba.njit(cache=True)
@@ -130,6 +130,23 @@ def _locate(p, x0, invJ, gidx, lo, h, nb, start, members, eps, limit):
     return out
 
 
+def cell_neighbours(cells: np.ndarray) -> np.ndarray:
+    """For simplices ``cells`` (n, k) of vertex indices, the cell across the face
+    opposite each vertex, (n, k), -1 where no other cell of ``cells`` shares that face."""
+    n, k = cells.shape
+    faces = np.empty((n, k, k - 1), dtype=np.int64)
+    for v in range(k):
+        faces[:, v] = np.delete(cells, v, axis=1)
+    faces = np.sort(faces.reshape(n * k, k - 1), axis=1)
+    order = np.lexsort(faces.T[::-1])
+    f = faces[order]
+    same = np.all(f[1:] == f[:-1], axis=1)  # a face shared by two cells: neighbours
+    a, b = order[:-1][same], order[1:][same]
+    out = np.full(n * k, -1, dtype=np.int64)
+    out[a], out[b] = b // k, a // k
+    return out.reshape(n, k)
+
+
 def unique_owner(found: np.ndarray, key: np.ndarray, num_owned: int, comm) -> np.ndarray:
     """From each point's best owned cell on every rank (``found``, local indices, -1
     none; best = the smallest ``key`` among the owned cells that hold it), the one cell
@@ -204,6 +221,9 @@ class CellLocator:
         self.lo, self.h, self.nb = lo, h, nb
         self.start, self.members = _build_bins(X, cells, gdim, lo, h, nb)
         self.eps = 1e-12
+        # each cell's neighbour across the face opposite each of its vertices (-1: none
+        # among the local cells), for the walks of ``fem_dem.coupling.geometry``
+        self.neighbours = cell_neighbours(cells)
         # the arrays the numba kernels take, in locate_points' order
         self.kernel_args = (
             self.x0,

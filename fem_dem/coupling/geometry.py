@@ -307,41 +307,67 @@ def _node_offset(ca, sa, r, ref_pts, k):
     )
 
 
-# a node this deep inside the previous node's cell (in its barycentric coordinates) is
+# a node this deep inside a cell (in its barycentric coordinates) is
 # in no other cell, even with the locator's tolerance (1e-12): that cell is the one
 # ``locate_points`` would find, without the search of its bin
 _DEEP = 1e-6
 
 
+# the most cells a walk from the previous node's cell visits before the bin search
+_WALK_STEPS = 6
+
+
 @numba.njit(cache=True, inline="always")
-def _deep_inside(p, c, x0, invJ):
-    """Whether p[0] lies in simplex c with every barycentric coordinate above _DEEP."""
+def _walk(p, c, x0, invJ, nbr):
+    """From cell c towards p[0] across the face opposite the smallest barycentric
+    coordinate, up to _WALK_STEPS cells: the cell p lies deep inside (``_deep_inside``),
+    or -1 (a cell p is near a face of, or the walk left the local cells)."""
     gdim = p.shape[1]
-    tot = 0.0
-    for a in range(gdim):
-        acc = 0.0
-        for d in range(gdim):
-            acc += invJ[c, a, d] * (p[0, d] - x0[c, d])
-        if acc < _DEEP:
-            return False
-        tot += acc
-    return tot <= 1.0 - _DEEP
+    for _ in range(_WALK_STEPS):
+        tot = 0.0
+        low = 1e300
+        k = -1
+        deep = True
+        for a in range(gdim):
+            acc = 0.0
+            for d in range(gdim):
+                acc += invJ[c, a, d] * (p[0, d] - x0[c, d])
+            if acc < _DEEP:
+                deep = False
+            if acc < low:
+                low, k = acc, a + 1  # coordinate a belongs to the cell's vertex a + 1
+            tot += acc
+        if deep and tot <= 1.0 - _DEEP:
+            return c
+        if 1.0 - tot < low:
+            low, k = 1.0 - tot, 0
+        if low >= 0.0:  # inside c, near a face: the bin search breaks the tie
+            return -1
+        c = nbr[c, k]
+        if c < 0:
+            return -1
+    return -1
 
 
 @numba.njit(cache=True, inline="always")
 def _node_cell(
-    x, i, ca, sa, r_i, ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, hint
+    x, i, ca, sa, r_i, ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, hint, nbr
 ):
     """Node k of particle i: its cell (-1 outside) and its offset from the centre; ``p``
-    (1, gdim) is scratch. ``hint``: the previous node's cell (or -1), tried first: a
-    particle's consecutive nodes mostly share a cell."""
+    (1, gdim) is scratch. ``hint``: the previous node's cell (or -1), where a walk
+    towards the node starts (``_walk``, over the cells' neighbours ``nbr``): a
+    particle's consecutive nodes share a cell or lie a few cells apart. A node the walk
+    does not end deep inside a cell is located by the bin search; either way the cell
+    is the one ``locate_points`` gives."""
     ox, oy, oz = _node_offset(ca, sa, r_i, ref_pts, k)
     p[0, 0] = x[i, 0] + ox
     p[0, 1] = x[i, 1] + oy
     if p.shape[1] == 3:
         p[0, 2] = x[i, 2] + oz
-    if hint >= 0 and _deep_inside(p, hint, x0, invJ):
-        return hint, ox, oy, oz
+    if hint >= 0:
+        c = _walk(p, hint, x0, invJ, nbr)
+        if c >= 0:
+            return c, ox, oy, oz
     c = locate_points(p, x0, invJ, gidx, lo, h, nb, start, members, eps)[0]
     return c, ox, oy, oz
 
@@ -369,9 +395,11 @@ def deposit_quadrature(
     wscale,
     vol,
     us,
+    nbr,
 ):
     """Add particle volumes (vol, (ncells,)) and volume x velocity (us, (ncells, 3));
-    particle i's node weights are multiplied by wscale[i]."""
+    particle i's node weights are multiplied by wscale[i]. ``nbr``: the cells'
+    neighbours (``CellLocator.neighbours``)."""
     n = x.shape[0]
     m = ref_pts.shape[0]
     gdim = x0.shape[1]
@@ -382,7 +410,25 @@ def deposit_quadrature(
         c = -1
         for k in range(m):
             c, ox, oy, oz = _node_cell(
-                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, c
+                x,
+                i,
+                ca,
+                sa,
+                r[i],
+                ref_pts,
+                k,
+                p,
+                x0,
+                invJ,
+                gidx,
+                lo,
+                h,
+                nb,
+                start,
+                members,
+                eps,
+                c,
+                nbr,
             )
             if c < 0 or c >= num_owned:
                 continue
@@ -395,8 +441,9 @@ def deposit_quadrature(
 
 
 @numba.njit(cache=True)
-def node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, members, eps):
-    """Cell of every quadrature node of every particle, shape (n, m); -1 outside."""
+def node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, members, eps, nbr):
+    """Cell of every quadrature node of every particle, shape (n, m); -1 outside.
+    ``nbr``: the cells' neighbours (``CellLocator.neighbours``)."""
     n = x.shape[0]
     m = ref_pts.shape[0]
     gdim = x0.shape[1]
@@ -407,7 +454,25 @@ def node_cells(x, r, ids, ref_pts, dim, x0, invJ, gidx, lo, h, nb, start, member
         c = -1
         for k in range(m):
             c = _node_cell(
-                x, i, ca, sa, r[i], ref_pts, k, p, x0, invJ, gidx, lo, h, nb, start, members, eps, c
+                x,
+                i,
+                ca,
+                sa,
+                r[i],
+                ref_pts,
+                k,
+                p,
+                x0,
+                invJ,
+                gidx,
+                lo,
+                h,
+                nb,
+                start,
+                members,
+                eps,
+                c,
+                nbr,
             )[0]
             out[i, k] = c
     return out

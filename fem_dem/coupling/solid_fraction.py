@@ -126,13 +126,14 @@ class SolidProjector:
             tol = 1e-9 * float(np.ptp(np.vstack([plo, phi]), axis=0).max(initial=1.0))
             self._convex = (side <= tol).all(axis=2)
 
-    def weight_scales(self, state) -> np.ndarray:
+    def weight_scales(self, state, nodes: np.ndarray | None = None) -> np.ndarray:
         """Per particle, the factor on its node weights (3D, ``exact``): for a sphere
         cut by one planar boundary (exact cap) or by two or three planes of a convex
         edge or corner (sliced exactly, integrated to ~1e-8 over the height), the inside
         volume over the quadrature's inside volume, so that its deposited total is
         right; 1 otherwise (whole spheres are exact anyway; at curved or re-entrant
-        boundaries the quadrature stands). Collective."""
+        boundaries the quadrature stands). ``nodes``: the cells of the particles'
+        nodes (``node_cells``), if located already. Collective."""
         scale = np.ones(state.n)
         if self._planes is None or state.n == 0:
             return scale
@@ -152,14 +153,18 @@ class SolidProjector:
             return scale
         L = self.loc
         # the quadrature's inside volume: the weights of the nodes in owned cells
-        nc = node_cells(
-            x3[one],
-            np.ascontiguousarray(state.r[one]),
-            np.ascontiguousarray(state.id[one]),
-            self.ref_pts,
-            self.dim,
-            *L.kernel_args,
-        )
+        if nodes is not None:
+            nc = nodes[one]
+        else:
+            nc = node_cells(
+                x3[one],
+                np.ascontiguousarray(state.r[one]),
+                np.ascontiguousarray(state.id[one]),
+                self.ref_pts,
+                self.dim,
+                *L.kernel_args,
+                L.neighbours,
+            )
         inside = (nc >= 0) & (nc < L.num_owned)
         quad_loc = (inside @ self.ref_w) * state.r[one] ** self.dim
         quad = np.empty_like(quad_loc)
@@ -204,6 +209,7 @@ class SolidProjector:
             wscale,
             vol,
             us,
+            L.neighbours,
         )
         if self.dim == 2 and self.exact:
             # exact disk-triangle volumes; the nodes' per-cell mean velocity is kept
@@ -252,11 +258,11 @@ class SolidProjector:
             return deposit_exact_2d(
                 sub.x, sub.r, L.X, L.cells, L.lo, L.h, L.nb, L.start, L.members, L.num_owned, marks
             )
-        nc = node_cells(sub.x, sub.r, sub.id, self.ref_pts, self.dim, *L.kernel_args)
+        nc = node_cells(sub.x, sub.r, sub.id, self.ref_pts, self.dim, *L.kernel_args, L.neighbours)
         n, m = nc.shape
         cflat = nc.ravel()
         pid = np.repeat(np.arange(n, dtype=np.int64), m)
-        ws = self.weight_scales(sub)
+        ws = self.weight_scales(sub, nc)
         wts = (self.ref_w[None, :] * (ws * sub.r**self.dim)[:, None]).ravel()
         ok = (cflat >= 0) & (cflat < L.num_owned)
         key, inv = np.unique(pid[ok] * L.num_cells + cflat[ok], return_inverse=True)

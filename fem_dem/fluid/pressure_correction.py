@@ -156,7 +156,8 @@ class ProjectionStep:
         self._scalar_bcs()
         self._build_forms()
         comm = s.comm
-        self.A = fpetsc.create_matrix(self.a_u)
+        # the velocity matrix and solver shared by the components (grad-div: each its own)
+        self.A = None if self.graddiv else fpetsc.create_matrix(self.a_u)
         if self.graddiv:  # the components' shared part, unconstrained, and each one's
             self.A_base = fpetsc.create_matrix(self.a_u)
             self.A_k = [fpetsc.create_matrix(self.a_u) for _ in range(gdim)]
@@ -168,8 +169,10 @@ class ProjectionStep:
             for ksp in self.ksp_k:
                 ksp.setInitialGuessNonzero(True)
         self.bu = [fpetsc.create_vector(L) for L in self.L_u]  # one per component
-        self.ksp_u = _ksp(comm, self.A, prefix + "u_", opts, "u_")
-        self.ksp_u.setInitialGuessNonzero(True)
+        self.ksp_u = None
+        if not self.graddiv:
+            self.ksp_u = _ksp(comm, self.A, prefix + "u_", opts, "u_")
+            self.ksp_u.setInitialGuessNonzero(True)
         # the velocity preconditioner is kept over steps (the operator changes slowly):
         # a solve with the kept one is cut at twice the iterations a fresh one needed
         # (plus REUSE_SLACK), and then the preconditioner is rebuilt and the solve redone.
@@ -179,7 +182,7 @@ class ProjectionStep:
         self._u_fresh_its = None
         self.kept = None
         self._kept_pending = False
-        self._u_max_it = self.ksp_u.getTolerances()[3]
+        self._u_max_it = (self.ksp_k[0] if self.graddiv else self.ksp_u).getTolerances()[3]
         self.P = fpetsc.create_matrix(self.a_p)
         self.P0 = fpetsc.create_matrix(self.a_p)
         self.bp = fpetsc.create_vector(self.L_p)
@@ -639,11 +642,12 @@ class ProjectionStep:
         ex = self._exchange_forms() if s.exchange is not None else None
         A = self.A
         done = None
-        self.ksp_u.getPC().setReusePreconditioner(reuse)
-        # a reused preconditioner gets a short leash: past 2x its fresh count it is
-        # rebuilt and the solve restarted
-        leash = 2 * self._u_fresh_its + REUSE_SLACK if reuse else self._u_max_it
-        self.ksp_u.setTolerances(max_it=leash)
+        if self.ksp_u is not None:
+            self.ksp_u.getPC().setReusePreconditioner(reuse)
+            # a reused preconditioner gets a short leash: past 2x its fresh count it is
+            # rebuilt and the solve restarted
+            leash = 2 * self._u_fresh_its + REUSE_SLACK if reuse else self._u_max_it
+            self.ksp_u.setTolerances(max_it=leash)
         fresh = []  # iteration counts of the solves with a freshly built preconditioner
         t_asm += time.perf_counter() - t0
         if self.graddiv:

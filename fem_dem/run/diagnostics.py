@@ -106,8 +106,27 @@ def closed_region(x, r, x_face: float, lo, hi, cells_per_radius: int):
     dilated = distance_transform_edt(~solid) * h <= rho
     closed = distance_transform_edt(dilated) * h > rho
     measure = float((closed & channel).sum()) * h**dim
+    del solid, dilated, closed, channel
+    release_freed_memory()  # the 3D raster's ~1 GB, kept by the C heap otherwise
     particles = np.pi * float((r**2).sum()) if dim == 2 else 4.0 / 3.0 * np.pi * float((r**3).sum())
     return measure, 1.0 - particles / measure
+
+
+def release_freed_memory() -> None:
+    """Hand the memory freed by large temporaries back to the system (glibc's
+    ``malloc_trim``; elsewhere nothing): the distance transforms of a 3D raster free
+    about 1 GB that the C heap otherwise keeps for the rest of the run."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name) if name else None
+        trim = getattr(libc, "malloc_trim", None)
+    except OSError:
+        return
+    if trim is not None:
+        trim(0)
 
 
 def face_coverage(x, r, lo, hi, pixels_per_radius: int = 16) -> float:

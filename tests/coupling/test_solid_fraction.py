@@ -238,3 +238,46 @@ def test_particle_quadrature_weights_sum_to_the_volume(dim):
         assert np.all(np.linalg.norm(pts, axis=1) < 1)
     with pytest.raises(ValueError, match=">= 2 in 3D" if dim == 3 else ">= 1 in 2D"):
         particle_quadrature(dim, 1 if dim == 3 else 0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_node_cells_walk_finds_the_located_cell(dim):
+    """The quadrature nodes' cells found by walking from the previous node's cell over
+    the cells' neighbours are the ones the bin search (``locate_points``) gives, node by
+    node, on a mesh with cells of several sizes (particles larger and smaller than them,
+    some cut by the boundary); and every neighbour pair shares a face."""
+    from fem_dem.coupling.geometry import node_cells
+    from fem_dem.locate import locate_points
+
+    comm = MPI.COMM_SELF
+    if dim == 2:
+        msh = rectangle(comm, (0, 0), (1, 1), (13, 9), diagonal="crossed").mesh
+    else:
+        msh = box(comm, (0, 0, 0), (1, 1, 1), (7, 5, 6)).mesh
+    P = SolidProjector(msh, order=6)
+    L = P.loc
+    nbr = L.neighbours
+    for c in range(0, L.num_cells, 7):  # neighbours across the face opposite vertex k
+        for k, b in enumerate(nbr[c]):
+            if b >= 0:
+                shared = set(L.cells[c]) & set(L.cells[b])
+                assert len(shared) == dim and L.cells[c, k] not in shared
+    assert (nbr >= 0).sum() > 0.8 * nbr.size
+    state = particles(60, dim, 0.5, -0.1, 1.1, seed=3)
+    state.r[:] = np.random.default_rng(4).uniform(0.02, 0.3, state.n)
+    args = (state.x, state.r, state.id, P.ref_pts, dim, *L.kernel_args)
+    walked = node_cells(*args, nbr)
+    none = np.full_like(nbr, -1)  # no neighbours: only the previous node's cell is tried
+    alone = node_cells(*args, none)
+    assert np.array_equal(walked, alone)
+    pts = np.zeros((walked.size, dim))  # and locate_points on the nodes themselves
+    ref = P.ref_pts
+    for i in range(state.n):
+        a = (state.id[i] * 0.6180339887498949) % 1.0 * 2.0 * np.pi  # the rule's turn
+        ca, sa = np.cos(a), np.sin(a)
+        off = np.column_stack(
+            [ca * ref[:, 0] - sa * ref[:, 1], sa * ref[:, 0] + ca * ref[:, 1], ref[:, 2]]
+        )[:, :dim]
+        pts[i * len(ref) : (i + 1) * len(ref)] = state.x[i, :dim] + state.r[i] * off
+    assert np.array_equal(walked.ravel(), locate_points(pts, *L.kernel_args))
+    assert (walked >= 0).mean() > 0.5
