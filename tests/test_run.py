@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -132,6 +133,7 @@ def test_run_writes_every_output(reference, case_file):
         assert (out / item.text.split(":")[0]).exists()
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "finished" and s["exit_code"] == 0 and s["steps"] == 40
+    assert s["t_start"] == 0.0
     assert s["final"]["particles"] == 6 and "dolfinx" in s["versions"]
     assert s["case"]["particles"]["count"] == 6
     # the steps' wall time by part: the fluid's and the DEM's parts there, and the parts
@@ -175,6 +177,10 @@ def test_sigkill_and_resume_equals_the_uninterrupted_run(reference, case_file, t
     assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
     assert "resumed at t = " in (out / "run.log").read_text()
     assert physics(rows(out)) == physics(rows(reference))  # every row, to the last digit
+    # the resumed process's wall time is for its own steps: from the checkpoint on
+    s = json.loads((out / "summary.json").read_text())
+    at = re.search(r"resumed at t = ([0-9.]+) s", (out / "run.log").read_text()).group(1)
+    assert s["t_start"] > 0 and f"{s['t_start']:.3f}" == at
     np.testing.assert_array_equal(final_particles(out), final_particles(reference))
 
 

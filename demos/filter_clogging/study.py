@@ -202,7 +202,13 @@ def row_of(name: str, out: Path) -> dict | None:
         "porosity_2d": eps,
         "porosity_3d": eps3,
         "wall_s": d["wall_time_s"],
-        "wall_per_sim_s": d["wall_time_s"] / d["t"] if d["t"] else None,
+        # this process's wall time over its simulated time (a resumed row's: from its
+        # checkpoint on)
+        "wall_per_sim_s": (
+            d["wall_time_s"] / (d["t"] - d.get("t_start", 0.0))
+            if d["t"] > d.get("t_start", 0.0)
+            else None
+        ),
         "ranks": d["ranks"],
         "status": d["status"],
     }

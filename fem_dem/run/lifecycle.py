@@ -544,6 +544,7 @@ class Run(RunningChecks, SignalStops):
             self.write_output(0)
         step = sim.fluid.n_steps
         first_step = step
+        self._t_begin = sim.t  # this process's first simulated time (a resume's checkpoint)
         t_loop0 = time.perf_counter()
         self._profiled = (t_loop0, first_step, sim.profile.snapshot())  # time_by_part's start
         prof = sim.profile
@@ -646,6 +647,9 @@ class Run(RunningChecks, SignalStops):
             "command": self.argv,
             "fingerprint": cs.fingerprint(self.case),
             "t": t,
+            # where this process's steps began (0, or the checkpoint a resume began
+            # from): wall_time_s is this process's, for the simulated time t - t_start
+            "t_start": getattr(self, "_t_begin", 0.0),
             "steps": steps,
             "dem_steps": sim.dem.timings.steps,
             "contact_retries": sim.dem.timings.contact_retries,

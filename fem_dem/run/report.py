@@ -62,8 +62,10 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
                 f"{fmt(f.get('deposit_porosity_3d'), digits=3)})"
             )
         lines.append(txt)
-    wall, t = summary["wall_time_s"], summary["t"]
-    per = f", {wall / t:.4g} s per simulated second" if t > 0 else ""
+    wall, t, t0 = summary["wall_time_s"], summary["t"], summary.get("t_start", 0.0)
+    per = f", {wall / (t - t0):.4g} s per simulated second" if t > t0 else ""
+    if t0 > 0 and t > t0:  # a resumed run: this process's part
+        per += f" (from t = {t0:.4g} s, where it resumed)"
     lines.append(
         f"  wall time                        {wall:.4g} s on {summary['ranks']} rank(s){per}"
     )
