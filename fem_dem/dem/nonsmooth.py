@@ -136,67 +136,116 @@ def _sweeps(
     v, m, pi, pj, f_pair, wall_n, f_wall, dt, omega, tol_abs, max_it, gap, nrm, ak, wgap, wact
 ):
     """Up to ``max_it`` projected Gauss-Seidel sweeps, stopping once the residual is
-    below ``tol_abs``. Returns (sweeps done, residual)."""
+    below ``tol_abs``. Returns (sweeps done, residual).
+
+    The active constraints are first gathered into contiguous arrays with their
+    coefficients (``omega m* / dt^2`` and ``dt / m`` per side, formed as the update
+    forms them), the walls into a list of the active ones: the sweeps then read no
+    inactive pair or wall and no index array. The updates are the same operations in
+    the same order: the same result to the bit."""
+    na = ak.shape[0]
+    ci = np.empty(na, dtype=np.int64)
+    cj = np.empty(na, dtype=np.int64)
+    cn = np.empty((na, 3))
+    cg = np.empty(na)
+    cc = np.empty(na)  # omega m* / dt^2
+    cr = np.empty(na)  # m*, for the residual
+    ai = np.empty(na)  # dt / m_i
+    aj = np.empty(na)
+    cf = np.empty(na)
+    for t in range(na):
+        k = ak[t]
+        i, j = pi[k], pj[k]
+        ci[t], cj[t] = i, j
+        for c in range(3):
+            cn[t, c] = nrm[k, c]
+        cg[t] = gap[k]
+        ms = m[i] * m[j] / (m[i] + m[j])
+        cr[t] = ms
+        cc[t] = omega * ms / (dt * dt)
+        ai[t] = dt / m[i]
+        aj[t] = dt / m[j]
+        cf[t] = f_pair[k]
     n, nw = wact.shape
+    nwa = 0
+    for i in range(n):
+        for q in range(nw):
+            if wact[i, q]:
+                nwa += 1
+    wi = np.empty(nwa, dtype=np.int64)
+    wq = np.empty(nwa, dtype=np.int64)
+    wg = np.empty(nwa)
+    wc = np.empty(nwa)  # omega m / dt^2
+    wa = np.empty(nwa)  # dt / m
+    wm = np.empty(nwa)
+    wf = np.empty(nwa)
+    t = 0
+    for i in range(n):
+        for q in range(nw):
+            if wact[i, q]:
+                wi[t], wq[t] = i, q
+                wg[t] = wgap[i, q]
+                wc[t] = omega * m[i] / (dt * dt)
+                wa[t] = dt / m[i]
+                wm[t] = m[i]
+                wf[t] = f_wall[i, q]
+                t += 1
     it = 0
     res = 0.0
     for sweep in range(1, max_it + 1):
         it = sweep
-        for k in ak:
-            i, j = pi[k], pj[k]
-            # the normal and masses in locals: the stores to v below may alias them as
-            # far as the compiler knows (arguments), so it would load them again
-            n0, n1, n2 = nrm[k, 0], nrm[k, 1], nrm[k, 2]
-            mi, mj = m[i], m[j]
+        for t in range(na):
+            i, j = ci[t], cj[t]
+            n0, n1, n2 = cn[t, 0], cn[t, 1], cn[t, 2]
             vr = 0.0
             vr += (v[j, 0] - v[i, 0]) * n0
             vr += (v[j, 1] - v[i, 1]) * n1
             vr += (v[j, 2] - v[i, 2]) * n2
-            g = gap[k] + dt * vr
-            ms = mi * mj / (mi + mj)
-            fk = f_pair[k]
-            fnew = max(0.0, fk - omega * ms / (dt * dt) * g)
+            g = cg[t] + dt * vr
+            fk = cf[t]
+            fnew = max(0.0, fk - cc[t] * g)
             df = fnew - fk
             if df != 0.0:
-                v[i, 0] -= dt / mi * df * n0
-                v[j, 0] += dt / mj * df * n0
-                v[i, 1] -= dt / mi * df * n1
-                v[j, 1] += dt / mj * df * n1
-                v[i, 2] -= dt / mi * df * n2
-                v[j, 2] += dt / mj * df * n2
-                f_pair[k] = fnew
-        for i in range(n):
-            for q in range(nw):
-                if not wact[i, q]:
-                    continue
-                vr = 0.0
+                a, b = ai[t], aj[t]
+                v[i, 0] -= a * df * n0
+                v[j, 0] += b * df * n0
+                v[i, 1] -= a * df * n1
+                v[j, 1] += b * df * n1
+                v[i, 2] -= a * df * n2
+                v[j, 2] += b * df * n2
+                cf[t] = fnew
+        for t in range(nwa):
+            i, q = wi[t], wq[t]
+            vr = 0.0
+            for c in range(3):
+                vr += v[i, c] * wall_n[q, c]
+            g = wg[t] + dt * vr
+            fnew = max(0.0, wf[t] - wc[t] * g)
+            df = fnew - wf[t]
+            if df != 0.0:
                 for c in range(3):
-                    vr += v[i, c] * wall_n[q, c]
-                g = wgap[i, q] + dt * vr
-                fnew = max(0.0, f_wall[i, q] - omega * m[i] / (dt * dt) * g)
-                df = fnew - f_wall[i, q]
-                if df != 0.0:
-                    for c in range(3):
-                        v[i, c] += dt / m[i] * df * wall_n[q, c]
-                    f_wall[i, q] = fnew
+                    v[i, c] += wa[t] * df * wall_n[q, c]
+                wf[t] = fnew
         # residual of the complementarity problem 0 <= f  _|_  g >= 0, in metres:
         # |min(g, f dt^2/m*)| -- penetration where f = 0, any gap where f > 0 (a force
         # that pushes a contact open would make a spurious rebound)
         res = 0.0
-        for k in ak:
-            i, j = pi[k], pj[k]
+        for t in range(na):
+            i, j = ci[t], cj[t]
             vr = 0.0
             for c in range(3):
-                vr += (v[j, c] - v[i, c]) * nrm[k, c]
-            ms = m[i] * m[j] / (m[i] + m[j])
-            res = max(res, abs(min(gap[k] + dt * vr, f_pair[k] * dt * dt / ms)))
-        for i in range(n):
-            for q in range(nw):
-                if wact[i, q]:
-                    vr = 0.0
-                    for c in range(3):
-                        vr += v[i, c] * wall_n[q, c]
-                    res = max(res, abs(min(wgap[i, q] + dt * vr, f_wall[i, q] * dt * dt / m[i])))
+                vr += (v[j, c] - v[i, c]) * cn[t, c]
+            res = max(res, abs(min(cg[t] + dt * vr, cf[t] * dt * dt / cr[t])))
+        for t in range(nwa):
+            i, q = wi[t], wq[t]
+            vr = 0.0
+            for c in range(3):
+                vr += v[i, c] * wall_n[q, c]
+            res = max(res, abs(min(wg[t] + dt * vr, wf[t] * dt * dt / wm[t])))
         if res < tol_abs:
             break
+    for t in range(na):
+        f_pair[ak[t]] = cf[t]
+    for t in range(nwa):
+        f_wall[wi[t], wq[t]] = wf[t]
     return it, res
