@@ -3,13 +3,18 @@
 RUN := tools/run
 PYTEST := python3 -m pytest
 
-.PHONY: demo dfg study test test-slow lint format env docs
+.PHONY: demo demo-3d dfg study test test-slow lint format env docs
 
 # the main demo: the 4 mL filter-clogging case (Brinkman method) on 2 cores, to t = 1 s
 # (the deposit is at rest from about 0.6 s; the study runs it to 5 s)
 # (run again, it refuses to replace output/demo: `make demo OVERWRITE=1` does)
 demo:
 	$(RUN) mpirun -n 2 fem-dem run demos/filter_clogging/brinkman_4ml.toml --out output/demo --set time.t_end=1.0 $(if $(OVERWRITE),--overwrite)
+
+# the 3D case: the rig's 955 beads (4 mL) in the 31.4 mm deep channel, VANS, on 2 cores,
+# to t = 1 s (all deposited from about 0.9 s; about 9 minutes here)
+demo-3d:
+	$(RUN) mpirun -n 2 fem-dem run demos/filter_clogging/3d/vans_4ml.toml --out output/demo-3d --set time.t_end=1.0 $(if $(OVERWRITE),--overwrite)
 
 # the DFG 2D-1 benchmark (the fluid solver's validation)
 dfg:
