@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fem_dem.run.report import wall_per_simulated_second
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 VOLUMES = (2, 4, 6, 8)  # mL
@@ -202,13 +204,8 @@ def row_of(name: str, out: Path) -> dict | None:
         "porosity_2d": eps,
         "porosity_3d": eps3,
         "wall_s": d["wall_time_s"],
-        # this process's wall time over its simulated time (a resumed row's: from its
-        # checkpoint on)
-        "wall_per_sim_s": (
-            d["wall_time_s"] / (d["t"] - d.get("t_start", 0.0))
-            if d["t"] > d.get("t_start", 0.0)
-            else None
-        ),
+        # a resumed row's: from its checkpoint on
+        "wall_per_sim_s": wall_per_simulated_second(d),
         "ranks": d["ranks"],
         "status": d["status"],
     }

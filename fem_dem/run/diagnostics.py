@@ -117,14 +117,8 @@ def release_freed_memory() -> None:
     ``malloc_trim``; elsewhere nothing): the distance transforms of a 3D raster free
     about 1 GB that the C heap otherwise keeps for the rest of the run."""
     import ctypes
-    import ctypes.util
 
-    name = ctypes.util.find_library("c")
-    try:
-        libc = ctypes.CDLL(name) if name else None
-        trim = getattr(libc, "malloc_trim", None)
-    except OSError:
-        return
+    trim = getattr(ctypes.CDLL(None), "malloc_trim", None)  # the process's own C library
     if trim is not None:
         trim(0)
 

@@ -7,6 +7,14 @@ from pathlib import Path
 import numpy as np
 
 
+def wall_per_simulated_second(summary: dict) -> float | None:
+    """A ``summary.json``'s wall time per simulated second: this process's wall time over
+    the simulated time it stepped (from ``t_start``, a resume's checkpoint, to ``t``);
+    None if it stepped none."""
+    t, t0 = summary["t"], summary.get("t_start", 0.0)
+    return summary["wall_time_s"] / (t - t0) if t > t0 else None
+
+
 def summary_lines(summary: dict, out: Path) -> list[str]:
     """The end-of-run report: pressure drops, the deposit, wall time, and the outputs."""
     d, f = summary.get("diagnostics", {}), summary.get("final", {})
@@ -62,9 +70,13 @@ def summary_lines(summary: dict, out: Path) -> list[str]:
                 f"{fmt(f.get('deposit_porosity_3d'), digits=3)})"
             )
         lines.append(txt)
-    wall, t, t0 = summary["wall_time_s"], summary["t"], summary.get("t_start", 0.0)
-    per = f", {wall / (t - t0):.4g} s per simulated second" if t > t0 else ""
-    if t0 > 0 and t > t0:  # a resumed run: this process's part
+    wall, t0, rate = (
+        summary["wall_time_s"],
+        summary.get("t_start", 0.0),
+        wall_per_simulated_second(summary),
+    )
+    per = f", {rate:.4g} s per simulated second" if rate is not None else ""
+    if t0 > 0 and rate is not None:  # a resumed run: this process's part
         per += f" (from t = {t0:.4g} s, where it resumed)"
     lines.append(
         f"  wall time                        {wall:.4g} s on {summary['ranks']} rank(s){per}"
