@@ -211,3 +211,60 @@ def test_darcy_bound_on_two_ranks_equals_one(mpi_tmp_path):
             assert two[1][k] == pytest.approx(one[1][k], rel=1e-12)
 
     on_rank0(check)
+
+
+def _moments_of_measure_below(h):
+    """The first two moments of the height over a simplex with sorted vertex heights h,
+    from ``_measure_below``'s distribution F: int (1 - F) dc and int 2 (c - h0) (1 - F) dc
+    from h0 to the top, by 3-point Gauss-Legendre on each piece between vertex heights
+    (F is a polynomial of degree <= 3 on each: exact)."""
+    from fem_dem.run.diagnostics import _measure_below
+
+    g, w = np.polynomial.legendre.leggauss(3)
+    m1 = m2 = 0.0
+    for a, b in zip(h[:-1], h[1:], strict=True):
+        if b <= a:
+            continue
+        c = 0.5 * (a + b) + 0.5 * (b - a) * g
+        one_minus = np.array([1.0 - _measure_below(h[None, :], ci)[0] for ci in c])
+        m1 += 0.5 * (b - a) * np.sum(w * one_minus)
+        m2 += 0.5 * (b - a) * np.sum(w * 2 * (c - h[0]) * one_minus)
+    return m1, m2
+
+
+@pytest.mark.parametrize("nv", [3, 4])
+def test_measure_below_has_the_simplex_moments(nv):
+    """The fraction of a triangle or tetrahedron below a plane (the Darcy bound's strips):
+    its distribution has the simplex's exact moments, E[Y - h0] = mean(h) - h0 and
+    E[(Y - h0)^2] = ((sum g)^2 + sum g^2) / (nv (nv + 1)) with g = h - h0 (the integrals
+    of the barycentric coordinates' products), for random heights and for heights with
+    ties (vertices at one level: no division by their zero difference)."""
+    rng = np.random.default_rng(3)
+    cases = [np.sort(rng.random(nv)) for _ in range(20)]
+    cases += [np.array(v[:nv], float) for v in ([0, 0, 1, 1], [0, 0, 0, 1], [0, 1, 1, 1])]
+    cases += [np.array([0.2, 0.2, 0.7, 0.9][:nv])]
+    for h in cases:
+        m1, m2 = _moments_of_measure_below(h)
+        gg = h - h[0]
+        assert m1 == pytest.approx(gg.mean(), rel=1e-12, abs=1e-15)
+        assert m2 == pytest.approx((gg.sum() ** 2 + (gg**2).sum()) / (nv * (nv + 1)), rel=1e-12)
+
+
+def test_darcy_bound_of_the_clean_3d_filter_is_darcys_law(tmp_path):
+    """The 3D channel (a coarse mesh of the VANS case, no particles): the clean filter's
+    bound, from the slabs cut along y and along z, is Darcy's law mu U t / K_f = 4425 Pa
+    to round-off (the tetrahedra's exact shares of each slab), and with no particles the
+    deposit's bound is 0."""
+    from fem_dem.run import Run, darcy_column_bound
+
+    case, problems = cs.load(
+        CASES / "3d" / "vans_4ml.toml",
+        ["mesh.h_filter=0.006", "mesh.h_coarse=0.012", "mesh.h_band=0.006"]
+        + ["injection.enabled=false", "output.snapshots=false"],
+    )
+    assert not problems, problems
+    run = Run(case, tmp_path, quiet=True)
+    sim = run.build()
+    b = darcy_column_bound(sim.fluid, case, columns=20)
+    assert b["dp_bound_clean"] == pytest.approx(1e-3 * 0.885 * 5e-4 / 1e-10, rel=1e-9)
+    assert b["dp_deposit_bound"] == pytest.approx(0.0, abs=1e-9 * b["dp_bound_clean"])

@@ -1,9 +1,10 @@
 """The filter-clogging study (docs/method.md section 7): 2, 4, 6 and 8 mL of 2 mm glass
 beads onto the filter, in the Brinkman method and in VANS, with the friction runs and a
-mesh-convergence study of the 4 mL Brinkman case.
+mesh-convergence study of the 4 mL Brinkman case, and the 3D rows.
 
     tools/run python3 demos/filter_clogging/study.py                 # the eight cases
     tools/run python3 demos/filter_clogging/study.py --friction --mesh   # and the rest
+    tools/run python3 demos/filter_clogging/study.py --3d            # and the 3D cases
     tools/run python3 demos/filter_clogging/study.py --cases brinkman_4ml vans_4ml
     tools/run python3 demos/filter_clogging/study.py --report        # table and plots only
 
@@ -16,7 +17,10 @@ and writes ``OUT/study.csv``, ``OUT/study.md`` and the plots ``OUT/pressure_drop
 ``OUT/deposit.png`` (deposit spread against the solid volume), ``OUT/pressure_time.png``
 (pressure drop against time, every case) and, with ``--mesh``, ``OUT/mesh.png`` (pressure
 drop and deposit spread against h over the window 1.0-1.5 s, the finest mesh run to
-1.5 s only, with the observed orders). The table's "dp/Darcy bound" is the deposit's
+1.5 s only, with the observed orders). ``--3d`` adds the 3D cases (``THREE_D``: the files
+in ``demos/filter_clogging/3d``, named ``3d_<stem>``); their rows are printed beside the
+2D rows of the same solid volume (a half-depth case's volume counts both halves), and the
+plots carry both dimensions. The table's "dp/Darcy bound" is the deposit's
 share over the bound its resistance field allows (``fem_dem.run.darcy_column_bound``); a run
 whose summary lacks the bound gets it from its last checkpoint, written into its summary.
 
@@ -59,19 +63,32 @@ MESH_T_END = 1.5
 MESH_WINDOW = (1.0, 1.5)
 
 
+# the 3D rows (``--3d``): the VANS case over the whole depth, the Brinkman one over half
+# of it (the whole depth is beyond this machine: docs/filter-clogging.md)
+THREE_D = ("3d_vans_4ml", "3d_brinkman_4ml_half")
+# each method's and dimension's mesh at the filter (mm): the plots' base rows
+BASE_H = {("brinkman", 2): 0.5, ("vans", 2): 3.0, ("brinkman", 3): 0.8, ("vans", 3): 3.0}
+
+
+def case_file(name: str) -> Path:
+    """A study name's case file: ``3d_<stem>`` in ``3d/``, the others beside this script."""
+    return HERE / "3d" / f"{name[3:]}.toml" if name.startswith("3d_") else HERE / f"{name}.toml"
+
+
 def case_list(args) -> list[tuple[str, Path, list[str]]]:
     """(name, case file, --set overrides) of every case asked for."""
     cases = []
     names = args.cases or [f"{m}_{v}ml" for m in METHODS for v in VOLUMES]
     if args.friction and not args.cases:
         names += ["brinkman_4ml_friction", "brinkman_8ml_friction"]
+    if args.three_d and not args.cases:
+        names += list(THREE_D)
+    known = sorted(p.stem for p in HERE.glob("*.toml"))
+    known += sorted(f"3d_{p.stem}" for p in (HERE / "3d").glob("*.toml"))
     for n in names:
-        f = HERE / f"{n}.toml"
+        f = case_file(n)
         if not f.exists():
-            sys.exit(
-                f"study: no case file {f} (the cases are "
-                f"{sorted(p.stem for p in HERE.glob('*.toml'))})"
-            )
+            sys.exit(f"study: no case file {f} (the cases are {known})")
         cases.append((n, f, []))
     if args.mesh:
         for h in MESH_H:
@@ -175,14 +192,23 @@ def row_of(name: str, out: Path) -> dict | None:
     case, diag, fin = d["case"], d.get("diagnostics", {}), d.get("final", {})
     m = diag.get("means", {})
     n = int(case["injection"]["count"])
-    # V_s = N L_depth pi d^2 / 4 with L_depth = Q / (U H) = 31.4 mm
-    L_depth = (4.0 / 3600.0) / (0.885 * 0.04)
     d_p = float(case["injection"]["diameter"])
-    eps = fin.get("deposit_porosity")
-    eps3 = fin.get("deposit_porosity_3d")
+    mesh = case["mesh"]
+    dim = 3 if mesh.get("depth") else 2
+    half = dim == 3 and bool(mesh.get("half_depth"))
+    if dim == 2:
+        # V_s = N L_depth pi d^2 / 4 with L_depth = Q / (U H) = 31.4 mm
+        L_depth = (4.0 / 3600.0) / (0.885 * 0.04)
+        volume = n * L_depth * math.pi * d_p**2 / 4
+        eps, eps3 = fin.get("deposit_porosity"), fin.get("deposit_porosity_3d")
+    else:  # the spheres' volume, both halves of a half-depth case
+        volume = (2 if half else 1) * n * math.pi * d_p**3 / 6
+        eps, eps3 = None, fin.get("deposit_porosity")  # the true porosity
     dep = fin.get("deposited", 0)
     r = {
         "case": name,
+        "dim": dim,
+        "half_depth": half,
         "method": case["coupling"]["method"],
         "contacts": case["contacts"]["model"]
         + (
@@ -191,7 +217,7 @@ def row_of(name: str, out: Path) -> dict | None:
             else ""
         ),
         "h_filter_mm": float(case["mesh"]["h_filter"]) * 1e3,
-        "volume_mL": n * L_depth * math.pi * d_p**2 / 4 * 1e6,
+        "volume_mL": volume * 1e6,
         "particles": n,
         "t_s": d["t"],
         "dp_Pa": m.get("dp_filter"),
@@ -203,6 +229,7 @@ def row_of(name: str, out: Path) -> dict | None:
         "deposited": dep,
         "porosity_2d": eps,
         "porosity_3d": eps3,
+        "face_coverage": fin.get("face_coverage"),
         "wall_s": d["wall_time_s"],
         # a resumed row's: from its checkpoint on
         "wall_per_sim_s": wall_per_simulated_second(d),
@@ -220,13 +247,18 @@ def row_of(name: str, out: Path) -> dict | None:
     # the deposit's pressure drop against Kozeny-Carman (viscous) and Ergun (viscous and
     # inertial) for a uniform layer of the same beads, porosity (3D equivalent) and solid
     # volume spread over the channel height
-    if eps3 and eps is not None and dep and r["dp_deposit_Pa"] is not None:
+    if eps3 and (eps is not None or dim == 3) and dep and r["dp_deposit_Pa"] is not None:
         H = 0.04
         U = float(case["boundary"]["inlet"]["velocity"])
         mu = float(case["fluid"]["viscosity"])
-        area = dep * math.pi * d_p**2 / 4 / (1 - eps)  # the region the deposit occupies
         K_kc = d_p**2 * eps3**3 / (180 * (1 - eps3) ** 2)
-        L = area / H  # the deposit spread as a uniform layer over the channel height
+        # the deposit spread as a uniform layer over the channel's cross-section: the
+        # region it occupies (2D: an area per unit depth) over the section
+        if dim == 2:
+            L = dep * math.pi * d_p**2 / 4 / (1 - eps) / H
+        else:
+            W = float(mesh["depth"]) / (2 if half else 1)
+            L = dep * math.pi * d_p**3 / 6 / (1 - eps3) / (H * W)
         r["dp_kc_layer_Pa"] = mu * U * L / K_kc
         r["dp_deposit_over_kc"] = r["dp_deposit_Pa"] / r["dp_kc_layer_Pa"]
         # Ergun (1952) with its inertial term: at U = 0.885 m/s the beads' Reynolds
@@ -241,6 +273,7 @@ def row_of(name: str, out: Path) -> dict | None:
 
 COLUMNS = [
     ("case", "case", "{}"),
+    ("dim", "dim", "{}D"),
     ("method", "method", "{}"),
     ("contacts", "contacts", "{}"),
     ("volume_mL", "V_s mL", "{:.1f}"),
@@ -254,8 +287,9 @@ COLUMNS = [
     ("deposit_x_mm", "x mm", "{:.1f}"),
     ("deposit_y_mm", "y mm", "{:.1f}"),
     ("deposited", "deposited", "{}"),
-    ("porosity_2d", "porosity", "{:.3f}"),
-    ("porosity_3d", "3D equiv.", "{:.3f}"),
+    ("porosity_2d", "2D porosity", "{:.3f}"),
+    ("porosity_3d", "3D porosity (2D: equiv.)", "{:.3f}"),
+    ("face_coverage", "face covered", "{:.1%}"),
     ("wall_s", "wall s", "{:.0f}"),
     ("wall_per_sim_s", "wall s / sim s", "{:.0f}"),
     ("ranks", "ranks", "{}"),
@@ -297,19 +331,29 @@ def plots(rows: list[dict], out: Path) -> None:
         r
         for r in rows
         if r["contacts"] == "nonsmooth"
-        and abs(r["h_filter_mm"] - {"brinkman": 0.5, "vans": 3.0}[r["method"]]) < 1e-6
+        and abs(r["h_filter_mm"] - BASE_H[r["method"], r["dim"]]) < 1e-6
     ]
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     fig2, bx = plt.subplots(1, 2, figsize=(10, 4))
-    for m, mk in (("brinkman", "o-"), ("vans", "s--")):
-        rs = sorted((r for r in base if r["method"] == m), key=lambda r: r["volume_mL"])
+    styles = {
+        ("brinkman", 2): "o-",
+        ("vans", 2): "s--",
+        ("brinkman", 3): "D-",
+        ("vans", 3): "P--",
+    }
+    for (m, dim), mk in styles.items():
+        rs = sorted(
+            (r for r in base if r["method"] == m and r["dim"] == dim),
+            key=lambda r: r["volume_mL"],
+        )
         if not rs:
             continue
         v = [r["volume_mL"] for r in rs]
-        ax[0].plot(v, [r["dp_Pa"] for r in rs], mk, label=m)
-        ax[1].plot(v, [r["dp_deposit_Pa"] for r in rs], mk, label=m)
-        bx[0].plot(v, [r["deposit_x_mm"] for r in rs], mk, label=m)
-        bx[1].plot(v, [r["deposit_y_mm"] for r in rs], mk, label=m)
+        lab = f"{m}, {dim}D" + (" (half depth)" if any(r["half_depth"] for r in rs) else "")
+        ax[0].plot(v, [r["dp_Pa"] for r in rs], mk, label=lab, ms=8 if dim == 3 else 6)
+        ax[1].plot(v, [r["dp_deposit_Pa"] for r in rs], mk, label=lab, ms=8 if dim == 3 else 6)
+        bx[0].plot(v, [r["deposit_x_mm"] for r in rs], mk, label=lab, ms=8 if dim == 3 else 6)
+        bx[1].plot(v, [r["deposit_y_mm"] for r in rs], mk, label=lab, ms=8 if dim == 3 else 6)
     fr = [r for r in rows if r["contacts"] != "nonsmooth"]
     if fr:
         v = [r["volume_mL"] for r in fr]
@@ -450,6 +494,12 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--mesh", action="store_true", help="also the mesh study of the 4 mL Brinkman case"
     )
+    ap.add_argument(
+        "--3d",
+        dest="three_d",
+        action="store_true",
+        help=f"also the 3D cases ({', '.join(THREE_D)})",
+    )
     ap.add_argument("--ranks", type=int, default=2, help="MPI ranks per case (default 2)")
     ap.add_argument("--out", default=str(ROOT / "output" / "filter_clogging"))
     ap.add_argument(
@@ -503,6 +553,8 @@ def main(argv=None) -> int:
     if not rows:
         print("study: no case has run yet")
         return 1 if failed else 0
+    # the 3D rows beside the 2D rows of the same solid volume
+    rows.sort(key=lambda r: (round(r["volume_mL"]), r["contacts"], r["method"], r["dim"]))
     text = table(rows)
     print("\n" + text)
     lines = mesh_study(rows, out)

@@ -177,16 +177,113 @@ def deposit_metrics(case: cs.Case, dem, porosity: bool = True) -> dict:
     return out
 
 
-def _area_below(ys: np.ndarray, area: np.ndarray, c: float) -> np.ndarray:
-    """The area of each triangle (vertex heights ``ys`` (n, 3), areas ``area``) below
-    the line y = c: exact (piecewise quadratic in c)."""
-    y0, y1, y2 = np.sort(ys, axis=1).T
-    out = np.where(c >= y2, area, 0.0)
+def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
+    """An upper bound on the Darcy part of the pressure drop between the filter's two
+    sections, from the resistance field as it stands: ``sigma = chi^eta mu/K + mu/K_f +
+    beta`` (the Brinkman penalty, the filter's Darcy term, the unresolved particles' drag
+    coefficient; on the superficial flux: in VANS the particles' terms times the cell
+    mean of ``1/alpha^2``, model A, or ``1/alpha``, model B; with the averaged sink the
+    drag times that of ``1/(1 - phi)``), the channel between the sections cut into
+    ``columns`` strips along x, each carrying a uniform flux ``U_j`` along x, with a
+    common pressure drop and the inflow's total flux (docs/method.md 7).
+
+    The Darcy flow through a resistance field dissipates the least of all
+    divergence-free fields with its flux; strips of uniform flux are such fields, and
+    the best of them gives ``dp = U H / sum_j (dy_j / r_j)``, ``r_j`` the strip's mean of
+    ``int sigma dx`` (0 if a strip has no resistance at all). For a uniform filter it is
+    Darcy's law exactly; the deposit's bound is the difference with and without the
+    particles' terms. The liquid going round or between the particles is what the real
+    flow does better than the strips; the free liquid's own viscous and inertial losses
+    the bound ignores (the clean filter's value takes them out, as far as the deposit
+    does not change them).
+
+    In 2D the strips are horizontal (cut along y). In 3D they are slabs through the
+    whole channel, cut once along y (horizontal slabs over the depth) and once along z
+    (vertical slabs over the height); each is a bound, and the lower is returned. Each
+    cell's share of a strip is exact (``_measure_below``).
+
+    Returns ``{"dp_bound", "dp_bound_clean", "dp_deposit_bound"}`` (Pa), the same on
+    every rank; {} on other cells than affine triangles or tetrahedra, without a filter
+    or without one uniform inlet, or if a rank failed to compute its part. Collective."""
+    from dolfinx.mesh import CellType
+
+    f = case.filter
+    msh = fluid.mesh
+    inlets = [b for b in case.boundary.values() if b.type == "inlet"]
+    if not f.enabled or len(inlets) != 1 or inlets[0].profile != "uniform":
+        return {}
+    simplex = {2: CellType.triangle, 3: CellType.tetrahedron}.get(msh.geometry.dim)
+    if msh.topology.cell_type != simplex or msh.geometry.cmap.degree != 1:
+        return {}
+    axes = (1,) if msh.geometry.dim == 2 else (1, 2)
+    try:
+        loc, edges = _strip_resistances(fluid, case, columns, axes)
+        ok = bool(np.all(np.isfinite(loc)))
+    except Exception:  # every rank learns it below: no rank is left in the Allreduce
+        loc, edges, ok = np.zeros((len(axes), 2, columns)), None, False
+    if not fluid.comm.allreduce(ok, op=MPI.LAND):
+        return {}
+    tot = np.empty_like(loc)
+    fluid.comm.Allreduce(loc, tot, op=MPI.SUM)
+    U = float(inlets[0].velocity)
+    info = cs.mesh_info(case)
+    width = [float(info.hi[a] - info.lo[a]) for a in axes]
+    best = None
+    for a, e in enumerate(edges):
+        dy = np.diff(e)
+        H = float(e[-1] - e[0])
+        # in 3D a slab's cross-section is dy times the channel's other transverse width
+        w = float(np.prod(width)) / H
+        out = {}
+        for key, s_int in (("dp_bound", tot[a, 0]), ("dp_bound_clean", tot[a, 1])):
+            r = s_int / (dy * w)  # the strip's mean of int sigma dx (Pa s / m)
+            # a strip without resistance carries the flow at no cost: the bound is 0
+            out[key] = float(U * H / np.sum(dy / r)) if np.all(r > 0) else 0.0
+        if best is None or out["dp_bound"] < best["dp_bound"]:
+            best = out
+    best["dp_deposit_bound"] = best["dp_bound"] - best["dp_bound_clean"]
+    return best
+
+
+def _measure_below(h: np.ndarray, c: float) -> np.ndarray:
+    """The fraction of each simplex (triangle or tetrahedron; its vertices' heights
+    ``h`` (n, 3 or 4), sorted along each row) below the plane (line) height = c, exact:
+    the fraction is affine-invariant, so it is that of the reference simplex with the
+    same vertex heights, cut into simplices whose volumes are products of the edge
+    fractions (no division by a difference of heights that can vanish)."""
+    n, nv = h.shape
+    k = (h <= c).sum(axis=1)  # the vertices below
+    out = np.where(k == nv, 1.0, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        lower = area * (c - y0) ** 2 / ((y2 - y0) * (y1 - y0))
-        upper = area - area * (y2 - c) ** 2 / ((y2 - y0) * (y2 - y1))
-    out = np.where((c > y0) & (c <= y1) & (y1 > y0), lower, out)
-    return np.where((c > y1) & (c < y2), upper, out)
+        # one vertex below: the simplex at it, scaled along its edges
+        t = (c - h[:, :1]) / (h[:, 1:] - h[:, :1])
+        out = np.where(k == 1, np.prod(t, axis=1), out)
+        # one vertex above: all but the simplex at it
+        u = (h[:, -1:] - c) / (h[:, -1:] - h[:, :-1])
+        out = np.where(k == nv - 1, 1.0 - np.prod(u, axis=1), out)
+        if nv == 4:  # two below, two above: a prism, three tetrahedra
+            out = np.where(k == 2, _prism_fraction(h, c), out)
+    return out
+
+
+def _prism_fraction(h: np.ndarray, c: float) -> np.ndarray:
+    """The reference tetrahedron's fraction below height c with vertices 0 and 1 below,
+    2 and 3 above (``_measure_below``): the prism with the triangles (v0, p02, p03) and
+    (v1, p12, p13) (p_ij where the edge ij crosses the plane) as three tetrahedra."""
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+    def cut(i, j):  # (n, 3): where edge ij crosses height c
+        s = np.clip((c - h[:, i]) / (h[:, j] - h[:, i]), 0.0, 1.0)
+        return v[i] + s[:, None] * (v[j] - v[i])
+
+    a, b, cc = np.broadcast_to(v[0], (len(h), 3)), cut(0, 2), cut(0, 3)
+    a1, b1, c1 = np.broadcast_to(v[1], (len(h), 3)), cut(1, 2), cut(1, 3)
+
+    def vol6(p, q, r, s):  # six times the tetrahedron's volume
+        return np.abs(np.einsum("ij,ij->i", q - p, np.cross(r - p, s - p)))
+
+    # the reference tetrahedron's volume is 1/6: the fraction is the sum of 6 V
+    return vol6(a, b, cc, a1) + vol6(b, cc, a1, b1) + vol6(cc, a1, b1, c1)
 
 
 def _cell_means(fluid, expr, n: int) -> np.ndarray:
@@ -203,25 +300,22 @@ def _cell_means(fluid, expr, n: int) -> np.ndarray:
     return num[dofs] / vol[dofs]
 
 
-def _strip_resistances(fluid, case: cs.Case, columns: int):
+def _strip_resistances(fluid, case: cs.Case, columns: int, axes=(1,)):
     """Each strip's ``int sigma dx`` summed over this rank's cells between the two
-    sections (with and without the particles' terms), and the strip edges."""
+    sections (with and without the particles' terms), for strips cut along each of
+    ``axes``: (len(axes), 2, columns), and each cut's strip edges."""
     from dolfinx.mesh import entities_to_geometry
 
     f = case.filter
     msh = fluid.mesh
     info = cs.mesh_info(case)
-    y_lo, y_hi = float(info.lo[1]), float(info.hi[1])
     x0, x1 = f.x - f.probe_distance, f.x + f.thickness + cs.behind(f)
     tdim = msh.topology.dim
     n = msh.topology.index_map(tdim).size_local
     g = entities_to_geometry(msh, tdim, np.arange(n, dtype=np.int32))
-    xy = msh.geometry.x[g][:, :, :2]  # (n, 3, 2): affine triangles (the caller checks)
-    area = 0.5 * np.abs(
-        (xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
-        - (xy[:, 2, 0] - xy[:, 0, 0]) * (xy[:, 1, 1] - xy[:, 0, 1])
-    )
-    xm = xy[:, :, 0].mean(axis=1)
+    pts = msh.geometry.x[g][:, :, :tdim]  # (n, tdim + 1, tdim): affine simplices
+    size = np.abs(np.linalg.det(pts[:, 1:] - pts[:, :1])) / (2.0 if tdim == 2 else 6.0)
+    xm = pts[:, :, 0].mean(axis=1)
     between = (xm > x0) & (xm < x1)
     p = fluid.params
 
@@ -244,66 +338,16 @@ def _strip_resistances(fluid, case: cs.Case, columns: int):
         # the averaged sink's (1 - phi) grad p: the drag on the flux over 1 - phi
         sig_x = sig_x * _cell_means(fluid, 1.0 / (1.0 - fluid.pressure_fraction), n)
     sig = sig_f + sig_p + sig_x
-    edges = np.linspace(y_lo, y_hi, columns + 1)
-    ys, a = xy[between][:, :, 1], area[between]
-    below = np.array([_area_below(ys, a, c) for c in edges])  # (columns + 1, cells)
-    strip = np.diff(below, axis=0)  # each cell's area in each strip
-    return np.stack([strip @ sig[between], strip @ sig_f[between]]), edges
-
-
-def darcy_column_bound(fluid, case: cs.Case, columns: int = 80) -> dict:
-    """An upper bound on the Darcy part of the pressure drop between the filter's two
-    sections, from the resistance field as it stands: ``sigma = chi^eta mu/K + mu/K_f +
-    beta`` (the Brinkman penalty, the filter's Darcy term, the unresolved particles' drag
-    coefficient; on the superficial flux: in VANS the particles' terms times the cell
-    mean of ``1/alpha^2``, model A, or ``1/alpha``, model B; with the averaged sink the
-    drag times that of ``1/(1 - phi)``), the channel between the sections cut into
-    ``columns`` horizontal strips, each carrying a uniform flux ``U_j`` along x, with a
-    common pressure drop and the inflow's total flux (docs/method.md 7).
-
-    The Darcy flow through a resistance field dissipates the least of all
-    divergence-free fields with its flux; strips of uniform flux are such fields, and
-    the best of them gives ``dp = U H / sum_j (dy_j / r_j)``, ``r_j`` the strip's mean of
-    ``int sigma dx`` (0 if a strip has no resistance at all). For a uniform filter it is
-    Darcy's law exactly; the deposit's bound is the difference with and without the
-    particles' terms. The liquid going round or between the particles is what the real
-    flow does better than the strips; the free liquid's own viscous and inertial losses
-    the bound ignores (the clean filter's value takes them out, as far as the deposit
-    does not change them).
-
-    Returns ``{"dp_bound", "dp_bound_clean", "dp_deposit_bound"}`` (Pa), the same on
-    every rank; {} in 3D, on other cells than affine triangles, without a filter or
-    without one uniform inlet, or if a rank failed to compute its part. Collective."""
-    from dolfinx.mesh import CellType
-
-    f = case.filter
-    msh = fluid.mesh
-    inlets = [b for b in case.boundary.values() if b.type == "inlet"]
-    if msh.geometry.dim != 2 or not f.enabled or len(inlets) != 1:
-        return {}
-    if inlets[0].profile != "uniform":
-        return {}
-    if msh.topology.cell_type != CellType.triangle or msh.geometry.cmap.degree != 1:
-        return {}
-    try:
-        loc, edges = _strip_resistances(fluid, case, columns)
-        ok = bool(np.all(np.isfinite(loc)))
-    except Exception:  # every rank learns it below: no rank is left in the Allreduce
-        loc, edges, ok = np.zeros((2, columns)), None, False
-    if not fluid.comm.allreduce(ok, op=MPI.LAND):
-        return {}
-    tot = np.empty_like(loc)
-    fluid.comm.Allreduce(loc, tot, op=MPI.SUM)
-    dy = np.diff(edges)
-    H = float(edges[-1] - edges[0])
-    U = float(inlets[0].velocity)
-    out = {}
-    for key, s_int in (("dp_bound", tot[0]), ("dp_bound_clean", tot[1])):
-        r = s_int / dy  # the strip's mean of int sigma dx (Pa s / m)
-        # a strip without resistance carries the flow at no cost: the bound is 0
-        out[key] = float(U * H / np.sum(dy / r)) if np.all(r > 0) else 0.0
-    out["dp_deposit_bound"] = out["dp_bound"] - out["dp_bound_clean"]
-    return out
+    loc, all_edges = [], []
+    for ax in axes:
+        edges = np.linspace(float(info.lo[ax]), float(info.hi[ax]), columns + 1)
+        hs = np.sort(pts[between][:, :, ax], axis=1)
+        s_b = size[between]
+        below = np.array([_measure_below(hs, c) * s_b for c in edges])  # (columns + 1, cells)
+        strip = np.diff(below, axis=0)  # each cell's area (volume) in each strip
+        loc.append([strip @ sig[between], strip @ sig_f[between]])
+        all_edges.append(edges)
+    return np.array(loc), all_edges
 
 
 # ----------------------------------------------------------------------- the plug-in

@@ -378,7 +378,12 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
                 out["dp_deposit_note"] = (
                     f"no deposit share: the means' window (the last {window:g} s of "
                     f"{t1:.6g} s) reaches back into the injection (until {t_last:.6g} s); "
-                    f"set output.mean_window below {t1 - t_last:.6g} s"
+                    + (
+                        f"set output.mean_window below {t1 - t_last:.6g} s"
+                        if t1 > t_last
+                        else "the run ended before the last particle was injected: run it "
+                        f"past {t_last:.6g} s (time.t_end)"
+                    )
                 )
     return out
 
