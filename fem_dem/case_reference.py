@@ -27,6 +27,7 @@ _KINDS = {
     "vec": "numbers, one per axis",
     "ivec": "integers, one per axis",
     "vel": '"fluid" or numbers, one per axis',
+    "strs": "list of names",
 }
 
 

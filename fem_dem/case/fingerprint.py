@@ -19,6 +19,7 @@ _LATER_KEYS = {
     "mesh.depth": 0.0,
     "mesh.half_depth": False,
     "fluid.projection_graddiv": "auto",
+    "coupling.forces": [],
 }
 
 

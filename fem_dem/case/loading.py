@@ -36,6 +36,7 @@ def _kind_name(kind: str) -> str:
         "vec": "a list of numbers, one per axis",
         "ivec": "a list of integers, one per axis",
         "vel": '"fluid" or a list of numbers, one per axis',
+        "strs": "a list of names (strings)",
     }[kind]
 
 
@@ -81,6 +82,16 @@ def _convert(key: str, value, meta: dict, problems: list) -> object:
     elif kind == "str":
         if not isinstance(value, str):
             bad = f"must be a string (in quotes), got {toml_repr(value)}"
+    elif kind == "strs":
+        if not (isinstance(value, list) and all(isinstance(x, str) for x in value)):
+            bad = f"must be {_kind_name(kind)}, got {toml_repr(value)}"
+        elif "choices" in meta and any(x not in meta["choices"] for x in value):
+            x = next(x for x in value if x not in meta["choices"])
+            near = difflib.get_close_matches(x, list(meta["choices"]), 1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            bad = f"names {x!r}, not one of {list(meta['choices'])}{hint}"
+        elif len(set(value)) != len(value):
+            bad = f"names an entry twice: {toml_repr(value)}"
     elif kind in ("vec", "ivec", "vel"):
         if kind == "vel" and isinstance(value, str):
             if value != "fluid":
@@ -95,15 +106,15 @@ def _convert(key: str, value, meta: dict, problems: list) -> object:
             bad = f"must be a list of numbers{_unit(meta)}, got {toml_repr(value)}"
         elif kind != "ivec":
             value = [float(x) for x in value]
-    if bad is None:
+    if bad is None and kind != "strs":
         nums = [value] if _is_num(value) else value if isinstance(value, list) else []
         if any(not math.isfinite(x) for x in nums):
             bad = f"must be finite, got {toml_repr(value)}: give a number"
-    if bad is None and "choices" in meta and value not in meta["choices"]:
+    if bad is None and kind != "strs" and "choices" in meta and value not in meta["choices"]:
         near = difflib.get_close_matches(str(value), [str(c) for c in meta["choices"]], 1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
         bad = f"must be one of {list(meta['choices'])}, got {toml_repr(value)}{hint}"
-    if bad is None:
+    if bad is None and kind != "strs":
         nums = [value] if _is_num(value) else value if isinstance(value, list) else []
         for x in nums:
             if "gt" in meta and not x > meta["gt"]:

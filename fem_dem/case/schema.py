@@ -372,6 +372,14 @@ class CouplingSection:
         _CP.min_void_fraction, "lower bound of the void fraction of dense closures", gt=0, lt=1
     )
     void_fraction_3d: bool = K(_CP.void_fraction_3d, "2D: give closures the 3D-equivalent void")
+    forces: list = K(
+        [],
+        "unresolved particles' forces beyond the drag and the pressure-gradient force: "
+        "saffman_mei (shear lift), magnus (rotational lift); their reaction on the fluid "
+        "with drag, averaged and vans (docs/method.md 4, lift)",
+        kind="strs",
+        choices=("saffman_mei", "magnus"),
+    )
 
 
 @dataclass

@@ -23,6 +23,12 @@ point forces, the default; ``averaged``: spread over a kernel, for dense regions
 ``vans``: the volume-averaged fluid; ``penalty``: in chi_s like the resolved ones),
 registered there by name, behind the protocol of ``sinks.base.UnresolvedSink``.
 
+The lift forces (``CouplingParameters.forces``: shear lift, rotational lift;
+``fem_dem.coupling.lift``) act on the unresolved particles on top of these. They are
+explicit: evaluated before the fluid step from u^n, given to the particle after it, and
+their reaction is in that fluid step (with the drag's, where the method has one), so
+the momentum given and received is the same to round-off.
+
 ``solver.solid_fraction`` ("solid_fraction") always holds the solid fraction of all particles.
 Buoyancy is not here: give the DEM ``fluid_density`` (buoyant weight ``(m - rho_f V) g``),
 since ``p`` is the hydrodynamic pressure.
@@ -38,6 +44,7 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.coupling.drag import get_law, void_fraction_3d
+from fem_dem.coupling.lift import lift_force
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.sinks import sink_class
 from fem_dem.coupling.sinks.averaged import BallKernel
@@ -51,13 +58,15 @@ __all__ = ["BallKernel", "ForceReport", "HydrodynamicForces", "ParticleSink"]
 @dataclass
 class ForceReport:
     """Per particle: resolved (bool), local d/h, the local void fraction its drag law
-    saw (NaN outside the mesh), and the exchange part of the force (the drag or penalty
-    force, without the pressure-gradient force), (N, 3)."""
+    saw (NaN outside the mesh), the exchange part of the force (the drag or penalty
+    force and the lift, without the pressure-gradient force), (N, 3), and the lift
+    (``CouplingParameters.forces``; zero without), (N, 3)."""
 
     resolved: np.ndarray
     d_over_h: np.ndarray
     void_fraction: np.ndarray
     exchange: np.ndarray
+    lift: np.ndarray | None = None
 
 
 @dataclass
@@ -77,6 +86,8 @@ class ParticleSink:
         beta: (N,) the lagged drag coefficient of the point forces (kg/s; zero for
             resolved particles), or None when the unresolved sink is the penalty.
         kernel: the averaged particles' ball weights (``"averaged"`` sink), or None.
+        lift: (N, 3) the lift forces (``CouplingParameters.forces``) evaluated at the
+            start of the step, whose reaction the fluid step carries; None without.
     """
 
     n: int
@@ -87,6 +98,7 @@ class ParticleSink:
     penalized_volume: np.ndarray
     beta: np.ndarray | None
     kernel: BallKernel | None = None
+    lift: np.ndarray | None = None
 
 
 class HydrodynamicForces:
@@ -224,9 +236,37 @@ class HydrodynamicForces:
             s.solid_fraction.x.scatter_forward()
             P.project(state, s.chi, s.u_s, volumes=vols)
             alpha = self._void_fraction(state)
+        lift = None
+        if self.params.forces:
+            with prof.part("coupling.lift"):
+                lift = self._lift(state, resolved)
         with prof.part("coupling.sink"):
-            ex, kernel = method.prepare(state, np.flatnonzero(~resolved), alpha, new, overlaps)
-        return ParticleSink(state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel)
+            unres = np.flatnonzero(~resolved)
+            ex, kernel = method.prepare(state, unres, alpha, new, overlaps, lift)
+        return ParticleSink(
+            state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel, lift
+        )
+
+    def _lift(self, state, resolved) -> np.ndarray:
+        """The lift forces ``params.forces`` (``fem_dem.coupling.lift``) on the unresolved
+        particles inside the mesh, (N, 3), from the fluid's velocity and vorticity at
+        their centres as the solver has them now (u^n: before the step), and their
+        velocity and spin. The velocity is the solver's (VANS: interstitial; the Brinkman
+        one superficial, which in a dense region understates the slip by the void
+        fraction). Collective."""
+        g, s = self.gdim, self.solver
+        u, _ = self.probe.evaluate(state.x)
+        vort = self.probe.vorticity(state.x)
+        sel = ~resolved & ~np.isnan(u[:, 0])
+        F = np.zeros((state.n, 3))
+        if sel.any():
+            slip = np.zeros((int(sel.sum()), 3))
+            slip[:, :g] = u[sel] - state.v[sel, :g]
+            rho_f, mu = float(s.rho.value), float(s.mu.value)
+            F[sel] = lift_force(
+                self.params.forces, slip, vort[sel], state.w[sel], state.r[sel], rho_f, mu, g
+            )
+        return F
 
     def compute(self, state, sink: ParticleSink) -> tuple[np.ndarray, np.ndarray, ForceReport]:
         """After the fluid step: force and torque on every particle (N, 3), the same on
@@ -252,8 +292,10 @@ class HydrodynamicForces:
             with self.profile.part("coupling.penalty_forces"):
                 Fi, Ti = self._penalty_forces(state, idx, sink.penalized_volume)
             Fx[idx], T[idx] = Fi, Ti
+        if sink.lift is not None:  # its reaction is in the fluid step that just ran
+            Fx += sink.lift
         F += Fx
-        return F, T, ForceReport(sink.resolved, sink.d_over_h, sink.void_fraction, Fx)
+        return F, T, ForceReport(sink.resolved, sink.d_over_h, sink.void_fraction, Fx, sink.lift)
 
     def _penalty_forces(self, state, idx, pen_vol):
         """Integrated penalty force and torque on the resolved particles ``idx``."""

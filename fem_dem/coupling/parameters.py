@@ -80,6 +80,14 @@ class CouplingParameters:
             equivalent 3D void fraction of the disks' area fraction (Hoomans et al.
             1996: a random disk packing's area fraction, about 0.82, stands for a
             sphere packing's 0.64); False: the area fraction as it is.
+        forces: the unresolved particles' forces beyond the drag and the
+            pressure-gradient force, by name (``fem_dem.coupling.lift.LIFT_FORCES``:
+            ``"saffman_mei"``, the shear lift; ``"magnus"``, the rotational lift), each
+            evaluated at the start of the step from the fluid's u^n and vorticity at the
+            particle's centre and the particle's velocity and spin, given to the
+            particle, and its reaction to the fluid in the same step where the method
+            has one (``"drag"``: point forces; ``"averaged"`` and ``"vans"``: spread
+            over the particle's kernel), so that the third law holds to round-off.
     """
 
     drag_law: str = "schiller-naumann"
@@ -93,8 +101,11 @@ class CouplingParameters:
     projection_order: int = 4
     min_void_fraction: float = 0.3
     void_fraction_3d: bool = True
+    forces: tuple = ()
 
     def __post_init__(self):
+        if isinstance(self.forces, list):  # (a case file's list)
+            object.__setattr__(self, "forces", tuple(self.forces))
         self.validate()
 
     def validate(self) -> None:
@@ -166,6 +177,21 @@ class CouplingParameters:
                 f"CouplingParameters.void_fraction_3d must be True or False, "
                 f"got {self.void_fraction_3d!r}"
             )
+        from fem_dem.coupling.lift import LIFT_FORCES
+
+        if not isinstance(self.forces, tuple) or not all(isinstance(f, str) for f in self.forces):
+            raise ValueError(
+                "CouplingParameters.forces must be a list of force names "
+                f"{sorted(LIFT_FORCES)}, got {self.forces!r}"
+            )
+        bad = [f for f in self.forces if f not in LIFT_FORCES]
+        if bad:
+            raise ValueError(
+                f"CouplingParameters.forces: unknown force {bad[0]!r}; the forces are "
+                f"{sorted(LIFT_FORCES)} (the drag and the pressure-gradient force are always on)"
+            )
+        if len(set(self.forces)) != len(self.forces):
+            raise ValueError(f"CouplingParameters.forces names a force twice: {list(self.forces)}")
         for name in ("kernel_order", "ball_order", "projection_order"):
             v = getattr(self, name)
             if not (isinstance(v, int | np.integer) and 1 <= v <= 16):

@@ -70,10 +70,13 @@ class PointSink:
         d = x[:, :g] - self.loc.x0[cells]
         return np.einsum("nij,nj->ni", self.loc.invJ[cells], d)
 
-    def set(self, x, cells, beta, v) -> None:
+    def set(self, x, cells, beta, v, force=None) -> None:
         """Point forces ``beta_i (u(x_i) - v_i)`` at points ``x`` (N, 3) in the local
         owned cells ``cells`` (each point on exactly one rank): fill beta_h, m_p and
-        the cell mean beta; update ghosts. Collective (the ghost update)."""
+        the cell mean beta; update ghosts. ``force`` (N, >= gdim): explicit forces on
+        the particles at those points as well (their lift), whose reaction ``-force_i
+        delta(x - x_i)`` goes into m_p (the sink ``beta_h u - m_p`` then integrates to
+        ``sum_i beta_i (u(x_i) - v_i) + force_i``). Collective (the ghost update)."""
         s, g = self.solver, self.gdim
         ex = s.exchange
         for f in (ex.resistance, ex.momentum, ex.resistance_mean):
@@ -82,9 +85,12 @@ class PointSink:
             X = self.reference_coordinates(x, cells)
             # |det J| of affine cells: the physical-to-reference volume factor
             det = 1.0 / np.abs(np.linalg.det(self.loc.invJ[cells]))
+            mom = beta[:, None] * v[:, :g]
+            if force is not None:
+                mom = mom - force[:, :g]
             for (el, minv, dofs), f, vals in (
                 (self._spaces[0], ex.resistance, beta[:, None]),
-                (self._spaces[1], ex.momentum, beta[:, None] * v[:, :g]),
+                (self._spaces[1], ex.momentum, mom),
             ):
                 psi = el.tabulate(0, X)[0, :, :, 0]  # (N, ndofs)
                 coef = (psi @ minv.T) / det[:, None]  # M_c^-1 psi(X_i), per point

@@ -52,6 +52,7 @@ class ParticleProbe:
         self.grad_p = fem.Function(V0v, name="grad_p")
         p = ufl.split(solver.solution)[1]
         self._grad_expr = kernels.expression(ufl.grad(p), V0v.element.interpolation_points())
+        self._vorticity = None  # curl u on DG1 (``vorticity``), built on first use
         self.cells = np.zeros(0, dtype=np.int64)
         self.n_fallback = 0  # particles searched for (not in their cached cell) in the last call
 
@@ -99,3 +100,40 @@ class ParticleProbe:
             self.grad_p.interpolate(self._grad_expr)
         out = gather_from_owners(vals, owned, comm)
         return out[:, :g], out[:, g:]
+
+    def vorticity(self, x: np.ndarray) -> np.ndarray:
+        """The fluid's vorticity ``curl u`` at the points ``x`` (N, 3) or (N, gdim), as
+        (N, 3): in 2D along z (``du_y/dx - du_x/dy``). The curl of the P2 velocity is P1
+        on each affine cell: interpolated exactly into DG1 and read in the cell that
+        holds each point (on a shared face, the probe's cell). NaN rows outside the
+        mesh. Collective."""
+        comm = self.solver.comm
+        g = self.gdim
+        if self._vorticity is None:
+            u = ufl.split(self.solver.solution)[0]
+            msh = self.solver.mesh
+            if g == 2:
+                curl, shape = u[1].dx(0) - u[0].dx(1), ()
+            else:
+                curl, shape = ufl.curl(u), (3,)
+            W = fem.functionspace(msh, ("DG", 1, shape))
+            expr = kernels.expression(curl, W.element.interpolation_points())
+            self._vorticity = (fem.Function(W, name="vorticity"), expr)
+        f, expr = self._vorticity
+        n = len(x)
+        pts = np.zeros((n, 3))
+        pts[:, : np.shape(x)[1]] = x
+        cells = self.locate(pts)
+        owned = (cells >= 0) & (cells < self.loc.num_owned)
+        f.interpolate(expr)
+        k = 1 if g == 2 else 3
+        vals = np.zeros((n, k))
+        if owned.any():
+            vals[owned] = f.eval(pts[owned], cells[owned].astype(np.int32)).reshape(-1, k)
+        out = gather_from_owners(vals, owned, comm)
+        if g == 3:
+            return out
+        res = np.zeros((n, 3))
+        res[:, 2] = out[:, 0]
+        res[np.isnan(out[:, 0])] = np.nan
+        return res

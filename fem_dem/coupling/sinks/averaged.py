@@ -174,8 +174,8 @@ class Averaged(UnresolvedSink):
     def wants_overlaps(params) -> bool:
         return params.void_fraction_kernel == "overlap"
 
-    def prepare(self, state, idx, alpha, new=None, overlaps=None):
-        return self._prepare_averaged(state, idx, alpha, new, overlaps)
+    def prepare(self, state, idx, alpha, new=None, overlaps=None, extra=None):
+        return self._prepare_averaged(state, idx, alpha, new, overlaps, extra)
 
     def forces(self, state, sink, u, gradp, F, Fx) -> None:
         s, g = self.solver, self.gdim
@@ -331,7 +331,7 @@ class Averaged(UnresolvedSink):
         return BallKernel(np.asarray(idx), pid, cells, w, inside)
 
     def _prepare_averaged(
-        self, state, idx, alpha, new=None, overlaps=None
+        self, state, idx, alpha, new=None, overlaps=None, extra=None
     ) -> tuple[np.ndarray, BallKernel]:
         """The averaged sink of the unresolved particles ``idx``: each one's void
         fraction (into ``alpha``), its lagged drag coefficient at the interstitial slip
@@ -340,7 +340,10 @@ class Averaged(UnresolvedSink):
         ``sum_i beta_i w_ic v_i / |c|``, pressure fraction ``sum_i V_i w_ic / |c|``
         (with the centre or overlap kernel projected onto P1 as the closures' void
         fraction is; VANS: the void fraction instead). A particle's beta and volume count with its
-        kernel's ``share``. Returns (beta (N,), kernel). Collective."""
+        kernel's ``share``. The ``extra`` forces (N, 3) on the particles (their lift):
+        their reaction spread with the same weights into the momentum (whole: a
+        particle's weights sum to 1 over the cells inside). Returns (beta (N,), kernel).
+        Collective."""
         s, g = self.solver, self.gdim
         n_own = self.projector.loc.num_owned
         vol_c = self.projector.cell_volume[:n_own]
@@ -388,6 +391,8 @@ class Averaged(UnresolvedSink):
         b = beta[idx]
         R = K.spread(b / np.where(K.inside, inter, 1.0), n_own)[:, 0] / vol_c
         M = K.spread(b[:, None] * state.v[idx, :g], n_own) / vol_c[:, None]
+        if extra is not None:
+            M -= K.spread(np.where(K.inside[:, None], extra[idx, :g], 0.0), n_own) / vol_c[:, None]
         if self._vans:  # no pressure fraction: the fluid's alpha carries it
             phi = np.zeros_like(phi)
         ex = s.exchange

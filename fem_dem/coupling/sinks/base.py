@@ -6,10 +6,11 @@ fraction; unresolved: this method's), projects the solid fraction, and calls:
 
 1. ``adjust_regimes(state, resolved, ratio)``: a method may change the classification
    (VANS: every particle is unresolved);
-2. ``prepare(state, idx, alpha, new, overlaps)`` before the fluid step, for the
-   unresolved particles ``idx``: fill the fluid's exchange fields; returns the lagged
-   exchange coefficients (N,) or None, and the spreading kernel or None, which the
-   ``ParticleSink`` keeps for step 3;
+2. ``prepare(state, idx, alpha, new, overlaps, extra)`` before the fluid step, for the
+   unresolved particles ``idx``: fill the fluid's exchange fields, with the reaction of
+   the ``extra`` forces (N, 3) (the lift, ``CouplingParameters.forces``; None without)
+   if the method has reactions; returns the lagged exchange coefficients (N,) or None,
+   and the spreading kernel or None, which the ``ParticleSink`` keeps for step 3;
 3. ``forces(state, sink, u, gradp, F, Fx)`` after the fluid step: add the unresolved
    particles' forces to F (all) and Fx (the exchange part, whose reaction the fluid
    carried);
@@ -54,9 +55,10 @@ class UnresolvedSink(abc.ABC):
         return  # by default: the d/h classification stands
 
     @abc.abstractmethod
-    def prepare(self, state, idx, alpha, new=None, overlaps=None):
+    def prepare(self, state, idx, alpha, new=None, overlaps=None, extra=None):
         """Before the fluid step: the exchange of the unresolved particles ``idx`` into
-        the fluid; returns (lagged coefficients (N,) or None, kernel or None)."""
+        the fluid, with the reaction of the ``extra`` forces (N, 3) or None; returns
+        (lagged coefficients (N,) or None, kernel or None)."""
 
     @abc.abstractmethod
     def forces(self, state, sink, u, gradp, F, Fx) -> None:

@@ -15,8 +15,8 @@ class Penalty(UnresolvedSink):
     name = "penalty"
     penalizes_unresolved = True
 
-    def prepare(self, state, idx, alpha, new=None, overlaps=None):
-        return None, None
+    def prepare(self, state, idx, alpha, new=None, overlaps=None, extra=None):
+        return None, None  # (no reaction of the extra forces either)
 
     def forces(self, state, sink, u, gradp, F, Fx) -> None:
         unres = ~sink.resolved & ~np.isnan(u[:, 0])  # inside the mesh

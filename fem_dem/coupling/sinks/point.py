@@ -71,9 +71,10 @@ class PointForces(UnresolvedSink):
             ubar[:, a] = np.bincount(pid, weights=wn * np.nan_to_num(u[:, a]), minlength=len(idx))
         return ubar, ok, (pts, wn, pid, self.kernel_probe.cells)
 
-    def prepare(self, state, idx, alpha, new=None, overlaps=None):
+    def prepare(self, state, idx, alpha, new=None, overlaps=None, extra=None):
         """beta_i from the slip at the start of the step (u^n at the particle, or averaged
-        over its kernel), and the point forces into the fluid. Collective."""
+        over its kernel), and the point forces into the fluid (with the reaction of the
+        ``extra`` forces (N, 3), at the same points). Collective."""
         s, g, comm = self.solver, self.gdim, self.solver.comm
         ubar, inside, nodes = self.drag_velocity(state, idx)
         beta_i = np.zeros(state.n)
@@ -89,7 +90,8 @@ class PointForces(UnresolvedSink):
         found = (cells >= 0) & (cells < self.projector.loc.num_owned)
         mine = found & (first_owner(found, comm) == comm.rank)
         owner = idx[pid[mine]]
-        self.point_sink.set(pts[mine], cells[mine], beta_i[owner] * wn[mine], state.v[owner])
+        force = None if extra is None else extra[owner] * wn[mine, None]
+        self.point_sink.set(pts[mine], cells[mine], beta_i[owner] * wn[mine], state.v[owner], force)
         return beta_i, None
 
     def forces(self, state, sink, u, gradp, F, Fx) -> None:
