@@ -20,6 +20,8 @@ _LATER_KEYS = {
     "mesh.half_depth": False,
     "fluid.projection_graddiv": "auto",
     "coupling.forces": [],
+    "coupling.added_mass_coefficient": 0.5,
+    "coupling.history_window": 0.1,
 }
 
 

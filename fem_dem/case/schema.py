@@ -18,7 +18,13 @@ from fem_dem.cases.filter_geometry import (
 )
 from fem_dem.constants import G
 from fem_dem.coupling import sinks
-from fem_dem.coupling.parameters import KERNELS, SINKS, CouplingParameters, InjectionParameters
+from fem_dem.coupling.parameters import (
+    FORCES,
+    KERNELS,
+    SINKS,
+    CouplingParameters,
+    InjectionParameters,
+)
 from fem_dem.dem.engine import DEM, LAWS_2D
 from fem_dem.dem.state import Material
 from fem_dem.fluid.parameters import LINEAR_SOLVERS, SCHEMES, FluidParameters
@@ -375,10 +381,17 @@ class CouplingSection:
     forces: list = K(
         [],
         "unresolved particles' forces beyond the drag and the pressure-gradient force: "
-        "saffman_mei (shear lift), magnus (rotational lift); their reaction on the fluid "
-        "with drag, averaged and vans (docs/method.md 4, lift)",
+        "saffman_mei (shear lift), magnus (rotational lift), virtual_mass (added mass), "
+        "basset (history force); their reaction on the fluid with drag, averaged and vans "
+        "(docs/method.md 4, lift, added mass and history force)",
         kind="strs",
-        choices=("saffman_mei", "magnus"),
+        choices=FORCES,
+    )
+    added_mass_coefficient: float = K(
+        _CP.added_mass_coefficient, "virtual_mass: C_VM (1/2 for a sphere)", ge=0
+    )
+    history_window: float = K(
+        _CP.history_window, "basset: the window of the history integral", "s", gt=0
     )
 
 

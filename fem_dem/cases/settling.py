@@ -3,8 +3,10 @@ the unresolved regime against the drag-law ODE (docs/method.md section 8).
 
 The reference is the particle's own equation of motion in a quiescent liquid,
 ``m dv/dt = (m - rho_f V) g - beta(|v|) v`` (``beta = 1/2 rho_f A C_D(Re) |v|``, the
-same drag law, no added mass: the code has none), integrated with RK4 on a fine
-step, and its terminal velocity, the root of ``(m - rho_f V) g = beta(v) v``.
+same drag law, no added mass: the coupling's default), integrated with RK4 on a fine
+step, and its terminal velocity, the root of ``(m - rho_f V) g = beta(v) v``. (With
+``coupling.forces`` naming the added mass and the history force, the reference is
+tests/coupling/test_unsteady.py's analytic solution.)
 
 The coupled run differs from it only through the fluid's response to the particle:
 the drag's reaction sets the liquid around the particle in motion (the self-induced

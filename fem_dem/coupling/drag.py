@@ -158,6 +158,18 @@ class SingleParticleLaw(DragLaw):
 
 
 @dataclass(frozen=True)
+class Stokes(SingleParticleLaw):
+    """Stokes (1851): ``C_D = 24/Re``, ``beta = 3 pi mu d`` for a sphere at any slip: the
+    creeping-flow limit (Re << 1), and the drag of the analytic solutions with added
+    mass and history force (docs/method.md section 4)."""
+
+    name: ClassVar[str] = "stokes"
+
+    def cd_re(self, Re):
+        return np.full_like(np.asarray(Re, dtype=float), 24.0)
+
+
+@dataclass(frozen=True)
 class SchillerNaumann(SingleParticleLaw):
     """Schiller-Naumann: ``C_D = 24/Re (1 + 0.15 Re^0.687)`` for Re < 1000, 0.44 above
     (Newton's regime). Zero-slip limit: Stokes, ``beta = 3 pi mu d`` for a sphere.
@@ -400,6 +412,7 @@ class Rong(DiFelice):
 LAWS: dict[str, DragLaw] = {
     law.name: law
     for law in (
+        Stokes(),
         SchillerNaumann(),
         Dallavalle(),
         DiFelice(),

@@ -44,10 +44,11 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from fem_dem.coupling.drag import get_law, void_fraction_3d
-from fem_dem.coupling.lift import lift_force
+from fem_dem.coupling.lift import LIFT_FORCES, lift_force
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.coupling.sinks import sink_class
 from fem_dem.coupling.sinks.averaged import BallKernel
+from fem_dem.coupling.unsteady import UNSTEADY_FORCES, UnsteadyForces
 from fem_dem.fluid.cell_forms import CellForms, cell_measure
 from fem_dem.profile import StepProfile
 from forms.navier_stokes import brinkman_resistance
@@ -60,13 +61,18 @@ class ForceReport:
     """Per particle: resolved (bool), local d/h, the local void fraction its drag law
     saw (NaN outside the mesh), the exchange part of the force (the drag or penalty
     force and the lift, without the pressure-gradient force), (N, 3), and the lift
-    (``CouplingParameters.forces``; zero without), (N, 3)."""
+    (``CouplingParameters.forces``; None without), (N, 3); the added-mass and history
+    forces' explicit part (N, 3) and the inertia their implicit part adds to each
+    particle (N,), for the DEM (``DEM.set_external(..., added_mass=...)``), None
+    without."""
 
     resolved: np.ndarray
     d_over_h: np.ndarray
     void_fraction: np.ndarray
     exchange: np.ndarray
     lift: np.ndarray | None = None
+    unsteady: np.ndarray | None = None
+    added_mass: np.ndarray | None = None
 
 
 @dataclass
@@ -88,6 +94,8 @@ class ParticleSink:
         kernel: the averaged particles' ball weights (``"averaged"`` sink), or None.
         lift: (N, 3) the lift forces (``CouplingParameters.forces``) evaluated at the
             start of the step, whose reaction the fluid step carries; None without.
+        u_start: (N, gdim) the fluid's velocity at the particles at the step's start
+            (the unsteady forces' ``du/dt``), or None.
     """
 
     n: int
@@ -99,6 +107,7 @@ class ParticleSink:
     beta: np.ndarray | None
     kernel: BallKernel | None = None
     lift: np.ndarray | None = None
+    u_start: np.ndarray | None = None
 
 
 class HydrodynamicForces:
@@ -111,6 +120,7 @@ class HydrodynamicForces:
         projector: SolidProjector on the solver's mesh.
         probe: ParticleProbe on the solver.
         params: CouplingParameters (None: the defaults).
+        dt: the coupling step (s): the added-mass and history forces need it.
     """
 
     def __init__(
@@ -120,6 +130,7 @@ class HydrodynamicForces:
         probe,
         params: CouplingParameters | None = None,
         profile: StepProfile | None = None,
+        dt: float | None = None,
     ):
         if params is not None and not isinstance(params, CouplingParameters):
             raise TypeError(f"params must be CouplingParameters, got {type(params).__name__}")
@@ -150,6 +161,23 @@ class HydrodynamicForces:
             [ufl.inner(f, v0) * dxc] + [ufl.inner(x[a] * f, v0) * dxc for a in range(g)]
         )
         self.method = sink_class(self.sink)(self)
+        self.lift_names = tuple(f for f in params.forces if f in LIFT_FORCES)
+        self.unsteady = None
+        if any(f in UNSTEADY_FORCES for f in params.forces):
+            if dt is None or not dt > 0:
+                raise ValueError(
+                    f"the forces {[f for f in params.forces if f in UNSTEADY_FORCES]} need "
+                    "the coupling step: give HydrodynamicForces dt (Simulation does)"
+                )
+            self.unsteady = UnsteadyForces(
+                params.forces,
+                float(solver.rho.value),
+                float(solver.mu.value),
+                dt,
+                g,
+                params.added_mass_coefficient,
+                params.history_window,
+            )
 
     # ----------------------------------------------------------------- helpers
     def cell_vectors(self, form) -> np.ndarray:
@@ -236,18 +264,31 @@ class HydrodynamicForces:
             s.solid_fraction.x.scatter_forward()
             P.project(state, s.chi, s.u_s, volumes=vols)
             alpha = self._void_fraction(state)
-        lift = None
+        lift = u_start = reaction = None
         if self.params.forces:
             with prof.part("coupling.lift"):
-                lift = self._lift(state, resolved)
+                u_start = self.probe.evaluate(state.x)[0]  # u^n at the particles
+                if self.lift_names:
+                    lift = self._lift(state, resolved, u_start)
+                if self.unsteady is not None:  # what the particles got last step
+                    reaction = self.unsteady.after_step(state)
+        extra = lift if reaction is None else reaction if lift is None else lift + reaction
         with prof.part("coupling.sink"):
             unres = np.flatnonzero(~resolved)
-            ex, kernel = method.prepare(state, unres, alpha, new, overlaps, lift)
+            ex, kernel = method.prepare(state, unres, alpha, new, overlaps, extra)
         return ParticleSink(
-            state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel, lift
+            state.n, state.id.copy(), resolved, ratio, alpha, vols[0], ex, kernel, lift, u_start
         )
 
-    def _lift(self, state, resolved) -> np.ndarray:
+    def state_dict(self) -> dict:
+        """What the forces carry from step to step (the unsteady forces' history)."""
+        return {} if self.unsteady is None else self.unsteady.state_dict()
+
+    def load_state_dict(self, d: dict) -> None:
+        if self.unsteady is not None:
+            self.unsteady.load_state_dict(d)
+
+    def _lift(self, state, resolved, u) -> np.ndarray:
         """The lift forces ``params.forces`` (``fem_dem.coupling.lift``) on the unresolved
         particles inside the mesh, (N, 3), from the fluid's velocity and vorticity at
         their centres as the solver has them now (u^n: before the step), and their
@@ -255,7 +296,6 @@ class HydrodynamicForces:
         one superficial, which in a dense region understates the slip by the void
         fraction). Collective."""
         g, s = self.gdim, self.solver
-        u, _ = self.probe.evaluate(state.x)
         vort = self.probe.vorticity(state.x)
         sel = ~resolved & ~np.isnan(u[:, 0])
         F = np.zeros((state.n, 3))
@@ -264,7 +304,7 @@ class HydrodynamicForces:
             slip[:, :g] = u[sel] - state.v[sel, :g]
             rho_f, mu = float(s.rho.value), float(s.mu.value)
             F[sel] = lift_force(
-                self.params.forces, slip, vort[sel], state.w[sel], state.r[sel], rho_f, mu, g
+                self.lift_names, slip, vort[sel], state.w[sel], state.r[sel], rho_f, mu, g
             )
         return F
 
@@ -295,7 +335,15 @@ class HydrodynamicForces:
         if sink.lift is not None:  # its reaction is in the fluid step that just ran
             Fx += sink.lift
         F += Fx
-        return F, T, ForceReport(sink.resolved, sink.d_over_h, sink.void_fraction, Fx, sink.lift)
+        Fu = m_x = None
+        if self.unsteady is not None:  # (the reaction: in the next fluid step)
+            with self.profile.part("coupling.unsteady"):
+                grad = self.probe.velocity_gradient(state.x)
+                sel = ~sink.resolved & ~np.isnan(u[:, 0]) & ~np.isnan(sink.u_start[:, 0])
+                Fu, m_x = self.unsteady.forces(state, sel, sink.u_start, u, grad)
+            F += Fu
+        rep = ForceReport(sink.resolved, sink.d_over_h, sink.void_fraction, Fx, sink.lift, Fu, m_x)
+        return F, T, rep
 
     def _penalty_forces(self, state, idx, pen_vol):
         """Integrated penalty force and torque on the resolved particles ``idx``."""

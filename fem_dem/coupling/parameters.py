@@ -14,9 +14,12 @@ import numpy as np
 
 from fem_dem.coupling.sinks import REGISTRY
 
-__all__ = ["KERNELS", "SINKS", "CouplingParameters", "InjectionParameters"]
+__all__ = ["FORCES", "KERNELS", "SINKS", "CouplingParameters", "InjectionParameters"]
 
 SINKS = tuple(REGISTRY)  # the unresolved-particle methods (fem_dem.coupling.sinks)
+# the forces beyond the drag and the pressure-gradient force (CouplingParameters.forces):
+# the lift (fem_dem.coupling.lift) and the unsteady forces (fem_dem.coupling.unsteady)
+FORCES = ("saffman_mei", "magnus", "virtual_mass", "basset")
 KERNELS = ("ball", "centre", "overlap")
 
 
@@ -81,13 +84,19 @@ class CouplingParameters:
             1996: a random disk packing's area fraction, about 0.82, stands for a
             sphere packing's 0.64); False: the area fraction as it is.
         forces: the unresolved particles' forces beyond the drag and the
-            pressure-gradient force, by name (``fem_dem.coupling.lift.LIFT_FORCES``:
-            ``"saffman_mei"``, the shear lift; ``"magnus"``, the rotational lift), each
-            evaluated at the start of the step from the fluid's u^n and vorticity at the
-            particle's centre and the particle's velocity and spin, given to the
-            particle, and its reaction to the fluid in the same step where the method
-            has one (``"drag"``: point forces; ``"averaged"`` and ``"vans"``: spread
-            over the particle's kernel), so that the third law holds to round-off.
+            pressure-gradient force, by name (``FORCES``): the lift
+            (``fem_dem.coupling.lift``: ``"saffman_mei"``, the shear lift; ``"magnus"``,
+            the rotational lift), each evaluated at the start of the step from the
+            fluid's u^n and vorticity at the particle's centre and the particle's
+            velocity and spin, its reaction in the same fluid step where the method has
+            one (``"drag"``: point forces; ``"averaged"`` and ``"vans"``: spread over the
+            particle's kernel); and the unsteady forces (``fem_dem.coupling.unsteady``:
+            ``"virtual_mass"``, ``"basset"``), their implicit part the particle's
+            inertia, their reaction in the next fluid step. The third law holds to
+            round-off (the unsteady forces' one step apart).
+        added_mass_coefficient: ``C_VM`` of ``"virtual_mass"`` (1/2: a sphere).
+        history_window: the window of ``"basset"``'s history integral (s): the slip
+            increments of the last ``round(history_window / dt)`` steps.
     """
 
     drag_law: str = "schiller-naumann"
@@ -102,6 +111,8 @@ class CouplingParameters:
     min_void_fraction: float = 0.3
     void_fraction_3d: bool = True
     forces: tuple = ()
+    added_mass_coefficient: float = 0.5
+    history_window: float = 0.1
 
     def __post_init__(self):
         if isinstance(self.forces, list):  # (a case file's list)
@@ -177,18 +188,25 @@ class CouplingParameters:
                 f"CouplingParameters.void_fraction_3d must be True or False, "
                 f"got {self.void_fraction_3d!r}"
             )
-        from fem_dem.coupling.lift import LIFT_FORCES
-
         if not isinstance(self.forces, tuple) or not all(isinstance(f, str) for f in self.forces):
             raise ValueError(
                 "CouplingParameters.forces must be a list of force names "
-                f"{sorted(LIFT_FORCES)}, got {self.forces!r}"
+                f"{list(FORCES)}, got {self.forces!r}"
             )
-        bad = [f for f in self.forces if f not in LIFT_FORCES]
+        bad = [f for f in self.forces if f not in FORCES]
         if bad:
             raise ValueError(
                 f"CouplingParameters.forces: unknown force {bad[0]!r}; the forces are "
-                f"{sorted(LIFT_FORCES)} (the drag and the pressure-gradient force are always on)"
+                f"{list(FORCES)} (the drag and the pressure-gradient force are always on)"
+            )
+        if not (np.isfinite(self.added_mass_coefficient) and self.added_mass_coefficient >= 0):
+            raise ValueError(
+                "CouplingParameters.added_mass_coefficient must be >= 0 (1/2 for a sphere), "
+                f"got {self.added_mass_coefficient!r}"
+            )
+        if not (np.isfinite(self.history_window) and self.history_window > 0):
+            raise ValueError(
+                "CouplingParameters.history_window must be > 0 (s), " f"got {self.history_window!r}"
             )
         if len(set(self.forces)) != len(self.forces):
             raise ValueError(f"CouplingParameters.forces names a force twice: {list(self.forces)}")

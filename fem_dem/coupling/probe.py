@@ -52,7 +52,7 @@ class ParticleProbe:
         self.grad_p = fem.Function(V0v, name="grad_p")
         p = ufl.split(solver.solution)[1]
         self._grad_expr = kernels.expression(ufl.grad(p), V0v.element.interpolation_points())
-        self._vorticity = None  # curl u on DG1 (``vorticity``), built on first use
+        self._p1_fields = {}  # derivatives of u on DG1 (``_p1_at``), built on first use
         self.cells = np.zeros(0, dtype=np.int64)
         self.n_fallback = 0  # particles searched for (not in their cached cell) in the last call
 
@@ -101,39 +101,48 @@ class ParticleProbe:
         out = gather_from_owners(vals, owned, comm)
         return out[:, :g], out[:, g:]
 
-    def vorticity(self, x: np.ndarray) -> np.ndarray:
-        """The fluid's vorticity ``curl u`` at the points ``x`` (N, 3) or (N, gdim), as
-        (N, 3): in 2D along z (``du_y/dx - du_x/dy``). The curl of the P2 velocity is P1
-        on each affine cell: interpolated exactly into DG1 and read in the cell that
-        holds each point (on a shared face, the probe's cell). NaN rows outside the
-        mesh. Collective."""
-        comm = self.solver.comm
+    def _p1_at(self, key: str, x: np.ndarray) -> np.ndarray:
+        """The derivative field ``key`` ("vorticity": curl u, "grad": grad u) of the P2
+        velocity, P1 on each affine cell: interpolated exactly into DG1 (built on first
+        use) and read in the cell that holds each point (on a shared face, the probe's
+        cell), flat per point; NaN rows outside the mesh. Collective."""
         g = self.gdim
-        if self._vorticity is None:
+        if key not in self._p1_fields:
             u = ufl.split(self.solver.solution)[0]
-            msh = self.solver.mesh
-            if g == 2:
-                curl, shape = u[1].dx(0) - u[0].dx(1), ()
+            if key == "vorticity":
+                expr, shape = (u[1].dx(0) - u[0].dx(1), ()) if g == 2 else (ufl.curl(u), (3,))
             else:
-                curl, shape = ufl.curl(u), (3,)
-            W = fem.functionspace(msh, ("DG", 1, shape))
-            expr = kernels.expression(curl, W.element.interpolation_points())
-            self._vorticity = (fem.Function(W, name="vorticity"), expr)
-        f, expr = self._vorticity
+                expr, shape = ufl.grad(u), (g, g)
+            W = fem.functionspace(self.solver.mesh, ("DG", 1, shape))
+            e = kernels.expression(expr, W.element.interpolation_points())
+            self._p1_fields[key] = (fem.Function(W, name=key), e)
+        f, expr = self._p1_fields[key]
         n = len(x)
         pts = np.zeros((n, 3))
         pts[:, : np.shape(x)[1]] = x
         cells = self.locate(pts)
         owned = (cells >= 0) & (cells < self.loc.num_owned)
         f.interpolate(expr)
-        k = 1 if g == 2 else 3
+        k = f.function_space.dofmap.index_map_bs
         vals = np.zeros((n, k))
         if owned.any():
             vals[owned] = f.eval(pts[owned], cells[owned].astype(np.int32)).reshape(-1, k)
-        out = gather_from_owners(vals, owned, comm)
-        if g == 3:
+        return gather_from_owners(vals, owned, self.solver.comm)
+
+    def vorticity(self, x: np.ndarray) -> np.ndarray:
+        """The fluid's vorticity ``curl u`` at the points ``x`` (N, 3) or (N, gdim), as
+        (N, 3): in 2D along z (``du_y/dx - du_x/dy``); exact for the P2 velocity
+        (``_p1_at``). NaN rows outside the mesh. Collective."""
+        out = self._p1_at("vorticity", x)
+        if self.gdim == 3:
             return out
-        res = np.zeros((n, 3))
+        res = np.zeros((len(x), 3))
         res[:, 2] = out[:, 0]
         res[np.isnan(out[:, 0])] = np.nan
         return res
+
+    def velocity_gradient(self, x: np.ndarray) -> np.ndarray:
+        """``grad u`` at the points ``x``, (N, gdim, gdim) with ``[i, j] = du_i/dx_j``;
+        exact for the P2 velocity (``_p1_at``). NaN outside the mesh. Collective."""
+        g = self.gdim
+        return self._p1_at("grad", x).reshape(-1, g, g)

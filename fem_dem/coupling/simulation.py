@@ -93,7 +93,7 @@ class Simulation:
         self.probe = ParticleProbe(fluid)
         self.profile = StepProfile()  # the steps' wall time by part (fem_dem.profile)
         self.forces = HydrodynamicForces(
-            fluid, self.projector, self.probe, self.coupling, profile=self.profile
+            fluid, self.projector, self.probe, self.coupling, profile=self.profile, dt=dt
         )
         dem.set_fluid_density(float(fluid.rho.value))
         self.removed = 0
@@ -140,7 +140,7 @@ class Simulation:
         prof.add("fluid.other", time.perf_counter() - t0 - info.t_assemble - info.t_solve)
         if s.n > 0:
             F, T, self.last_report = self.forces.compute(s, sink)
-            self.dem.set_external(F, T)
+            self.dem.set_external(F, T, added_mass=self.last_report.added_mass)
         dem_before = self._dem_parts()
         t0 = time.perf_counter()
         self.dem.step(self.n_sub)
@@ -244,6 +244,7 @@ class Simulation:
             np.savez(
                 sub / "particles.npz",
                 **self.dem.state_dict(),
+                **self.forces.state_dict(),
                 sim_removed=self.removed,
                 sim_injectors=len(self.injectors),
                 **inj,
@@ -313,6 +314,7 @@ class Simulation:
         with np.load(fluid_file) as d:
             self.fluid.load_state_dict(dict(d))
         self.dem.load_state_dict(particles)
+        self.forces.load_state_dict(particles)
         self.removed = int(particles["sim_removed"])
         for k, injector in enumerate(self.injectors[:n_inj]):
             prefix = f"inj{k}_"

@@ -521,14 +521,30 @@ class DEM:
         self.timings.contacts += time.perf_counter() - t0
         return it, res
 
-    def set_external(self, force: np.ndarray, torque: np.ndarray) -> None:
+    def set_external(self, force: np.ndarray, torque: np.ndarray, added_mass=None) -> None:
         """Set the held external force and torque (N, 3), e.g. the hydrodynamic ones.
+
+        ``added_mass`` (N,) (kg; None: none): inertia the particles carry on top of their
+        mass in translation until the next call (or until particles are added or
+        removed): the implicit part of the added-mass and history forces
+        (``fem_dem.coupling.unsteady``), which then act through ``m + added_mass`` in the
+        integration and the contacts; their weight stays ``(m - rho_f V) g``.
 
         With soft contacts the forces of the current positions are already known (the
         velocity-Verlet start of the next step): they are updated by the change of the
         external part, so the next step starts from the new force without recomputing
         (and so without advancing) the contact histories."""
         s = self.state
+        if added_mass is None:
+            self.m = s.mass
+        else:
+            added_mass = np.asarray(added_mass, dtype=float)
+            if added_mass.shape != (s.n,) or not np.all(added_mass >= 0):
+                raise ValueError(
+                    f"set_external: added_mass must be (N,) = ({s.n},) values >= 0, got "
+                    f"shape {added_mass.shape}"
+                )
+            self.m = s.mass + added_mass
         force = np.asarray(force, dtype=float)
         torque = np.asarray(torque, dtype=float)
         for name, a in (("force", force), ("torque", torque)):

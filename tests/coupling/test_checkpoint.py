@@ -21,7 +21,7 @@ from fem_dem.mesh import Tags, rectangle
 DT = 2e-3
 
 
-def make(comm, contact, hi=(0.04, 0.01), cells=(40, 10), scheme="coupled"):
+def make(comm, contact, hi=(0.04, 0.01), cells=(40, 10), scheme="coupled", coupling=None):
     tm = rectangle(comm, (0, 0), hi, cells)
     bcs = {Tags.INLET: Inlet(U=0.05, profile="parabolic"), Tags.WALL: Wall(), Tags.OUTLET: Outlet()}
     fl = FluidSolver(tm, bcs, FluidParameters(rho=998.0, mu=1e-3, K=1e-8, scheme=scheme))
@@ -38,7 +38,7 @@ def make(comm, contact, hi=(0.04, 0.01), cells=(40, 10), scheme="coupled"):
     )
     dem = DEM(st, [mat], gravity=(0, -9.81, 0), dt=DT / n_sub, contact=contact)
     dem.add_box((0, 0), (0.04, 0.01))
-    return Simulation(fl, dem, dt=DT, n_sub=n_sub, outlet_x=0.039)
+    return Simulation(fl, dem, dt=DT, n_sub=n_sub, outlet_x=0.039, coupling=coupling)
 
 
 def snapshot(sim):
@@ -46,14 +46,14 @@ def snapshot(sim):
     return s.x.copy(), s.v.copy(), s.w.copy(), sim.fluid.solution.x.array.copy(), sim.removed
 
 
-def resume_matches(comm, contact, tmp, rtol=1e-12):
-    ref = make(comm, contact)
+def resume_matches(comm, contact, tmp, rtol=1e-12, coupling=None):
+    ref = make(comm, contact, coupling=coupling)
     for _ in range(12):
         ref.step()
     a = snapshot(ref)
-    first = make(comm, contact)
+    first = make(comm, contact, coupling=coupling)
     first.run(6 * DT, checkpoint_every=3, checkpoint_dir=tmp)
-    again = make(comm, contact)  # a new process would set the case up the same way
+    again = make(comm, contact, coupling=coupling)  # a new process sets the case up alike
     assert again.restore(tmp) == pytest.approx(6 * DT)
     for _ in range(6):
         again.step()
@@ -66,6 +66,22 @@ def resume_matches(comm, contact, tmp, rtol=1e-12):
 @pytest.mark.parametrize("contact", ["nonsmooth", "soft"])
 def test_resume_continues_exactly(tmp_path, contact):
     resume_matches(MPI.COMM_SELF, contact, tmp_path)
+
+
+def test_resume_continues_the_history_force_exactly(tmp_path):
+    """With the lift, the added mass and the history force on the unresolved disks: the
+    history (and the reaction the liquid is owed) goes through the checkpoint, and the
+    resumed run continues as the one that did not stop; a run without them differs."""
+    from fem_dem.coupling.parameters import CouplingParameters
+
+    forces = ("saffman_mei", "magnus", "virtual_mass", "basset")
+    c = CouplingParameters(forces=forces, history_window=5 * DT)
+    resume_matches(MPI.COMM_SELF, "nonsmooth", tmp_path, coupling=c)
+    with_f, without = make(MPI.COMM_SELF, "nonsmooth", coupling=c), make(MPI.COMM_SELF, "nonsmooth")
+    for _ in range(6):
+        with_f.step()
+        without.step()
+    assert not np.allclose(snapshot(with_f)[1], snapshot(without)[1], rtol=1e-6, atol=0)
 
 
 def test_bad_restores_are_refused(tmp_path):

@@ -144,11 +144,13 @@ def test_single_particle_cd(Re):
 
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("Re", [1e-3, 0.1, 10.0, 500.0, 999.999, 1000.001, 2000.0, 1e5])
-@pytest.mark.parametrize("name", ["schiller-naumann", "dallavalle"])
+@pytest.mark.parametrize("name", ["schiller-naumann", "dallavalle", "stokes"])
 def test_single_particle_beta(name, Re, dim):
     sp = speed_of(Re)
     Re = reynolds(sp)  # the Re the module sees
-    cd = cd_schiller_naumann(Re) if name == "schiller-naumann" else cd_dallavalle(Re)
+    cd = {"schiller-naumann": cd_schiller_naumann, "dallavalle": cd_dallavalle}.get(
+        name, lambda re: 24.0 / re
+    )(Re)
     ref = 0.5 * RHO * area(dim) * cd * sp
     assert float(get_law(name).beta(sp, R, RHO, MU, dim)) == pytest.approx(ref, rel=1e-13)
     assert float(drag_coefficient(sp, R, RHO, MU, dim, law=name)) == pytest.approx(ref, rel=1e-13)
@@ -204,6 +206,7 @@ def test_zero_slip_limits(dim):
     alpha = 0.6
     phi = 1 - alpha  # 0.4: Koch-Hill's Carman-Kozeny branch
     ref = {
+        "stokes": stokes,
         "schiller-naumann": stokes,
         "dallavalle": stokes * 23.04 / 24,
         "di-felice": stokes * 23.04 / 24 * alpha**-2.7,
@@ -489,6 +492,7 @@ def test_registry():
         "koch-hill",
         "rong",
         "schiller-naumann",
+        "stokes",
     ]
     for name, law in LAWS.items():
         assert law.name == name and get_law(name) is law
@@ -504,18 +508,18 @@ def test_registry():
 
 def test_unknown_law_is_named():
     msg = (
-        r"unknown drag law 'stokes': choose one of "
+        r"unknown drag law 'newton': choose one of "
         r"\['beetstra', 'dallavalle', 'di-felice', 'gidaspow', 'koch-hill', 'rong', "
-        r"'schiller-naumann'\]"
+        r"'schiller-naumann', 'stokes'\]"
     )
     with pytest.raises(ValueError, match=msg):
-        drag_force(np.zeros((1, 3)), np.ones(1), 1.0, 1.0, 3, law="stokes")
+        drag_force(np.zeros((1, 3)), np.ones(1), 1.0, 1.0, 3, law="newton")
     with pytest.raises(ValueError, match=msg):
-        drag_coefficient(0.0, 1.0, 1.0, 1.0, 3, law="stokes")
+        drag_coefficient(0.0, 1.0, 1.0, 1.0, 3, law="newton")
     with pytest.raises(ValueError, match=msg):
-        get_law("stokes")
+        get_law("newton")
     with pytest.raises(ValueError, match=msg):
-        check_law("stokes")
+        check_law("newton")
 
 
 def test_dense_law_where_no_void_fraction():

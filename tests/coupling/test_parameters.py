@@ -15,7 +15,7 @@ from fem_dem.coupling.parameters import CouplingParameters
 @pytest.mark.parametrize(
     "field, value, says",
     [
-        ("drag_law", "stokes", "unknown drag law"),
+        ("drag_law", "newton", "unknown drag law"),
         ("resolved_ratio", 0.0, "resolved_ratio"),
         ("resolved_ratio", float("nan"), "resolved_ratio"),
         ("unresolved_sink", "both", "unresolved_sink"),
