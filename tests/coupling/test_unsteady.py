@@ -68,13 +68,44 @@ def test_the_analytic_solution_starts_at_rest_and_ends_at_stokes():
     assert bbo_from_rest(1e-9, D, RHO_P, RHO_F, MU) / 1e-9 == pytest.approx(g_eff, rel=1e-3)
 
 
-def _settle(forces, n_tau=8.0, steps_per_tau=100.0, window=0.1):
+def _settle(forces, n_tau=8.0, steps_per_tau=100.0, window=0.1, rho_p=RHO_P):
     c = CouplingParameters(
         unresolved_sink="one_way", drag_law="stokes", forces=forces, history_window=window
     )
     return run_settling(
-        dim=3, d=D, rho_p=RHO_P, n_cells=2, n_tau=n_tau, steps_per_tau=steps_per_tau, coupling=c
+        dim=3, d=D, rho_p=rho_p, n_cells=2, n_tau=n_tau, steps_per_tau=steps_per_tau, coupling=c
     )
+
+
+def _release(rho_p, forces, n_steps, dt):
+    """A sphere released from rest in the middle of a closed box of quiescent water,
+    one-way coupling, Stokes drag: its times and vertical speeds (positive down)."""
+    from fem_dem.coupling import Simulation
+    from fem_dem.dem import DEM, Material, ParticleState
+    from fem_dem.fluid import FluidParameters, FluidSolver, Wall
+    from fem_dem.mesh import Tags, box
+
+    L = 0.04
+    tm = box(MPI.COMM_WORLD, (0, 0, 0), (L, L, L), (2, 2, 2))
+    walls = {Tags.WALL: Wall(), Tags.INLET: Wall(), Tags.OUTLET: Wall()}
+    fl = FluidSolver(tm, walls, FluidParameters(rho=RHO_F, mu=MU))
+    st = ParticleState(
+        x=np.array([[0.0213, 0.0231, 0.0197]]),
+        v=np.zeros((1, 3)),
+        w=np.zeros((1, 3)),
+        r=np.array([D / 2]),
+        rho=rho_p,
+        type=0,
+        dim=3,
+    )
+    dem = DEM(st, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
+    c = CouplingParameters(unresolved_sink="one_way", drag_law="stokes", forces=forces)
+    sim = Simulation(fl, dem, dt, coupling=c)
+    t, v = np.zeros(n_steps), np.zeros(n_steps)
+    for k in range(n_steps):
+        sim.step()
+        t[k], v[k] = sim.t, -st.v[0, 1]
+    return t, v
 
 
 @pytest.mark.validation
@@ -82,8 +113,10 @@ def test_sphere_released_from_rest_follows_the_bbo_solution():
     """One-way coupling (the liquid stays at rest, as the analytic solution has it),
     Stokes drag, 50 steps per response time m / (3 pi mu d): the speed within 1 % of the
     analytic solution at 0.5, 1, 2 and 4 response times, with the added mass alone and
-    with the history force too (a window longer than the run). Without them the run
-    follows the plain exponential instead, more than 5 % off either."""
+    with the history force too (a window longer than the run); and a light sphere rising
+    (100 kg/m^3: its added mass 5 times its mass, which an explicit added mass could
+    not carry) with both, at 0.5 to 4 of its response time (m + m_a) / (3 pi mu d).
+    Without them the glass sphere follows the plain exponential, more than 5 % off."""
     plain = _settle((), n_tau=4, steps_per_tau=50)
     for forces in (("virtual_mass",), ("virtual_mass", "basset")):
         r = _settle(forces, n_tau=4, steps_per_tau=50)
@@ -95,6 +128,14 @@ def test_sphere_released_from_rest_follows_the_bbo_solution():
             assert r.v[i] == pytest.approx(ref, rel=1e-2)
             if k == 1:
                 assert abs(plain.v[i] / ref - 1) > 0.05
+    rho_l = 100.0
+    tau = (rho_l + 0.5 * RHO_F) * D**2 / (18 * MU)  # (m + m_a) / (3 pi mu d)
+    t, v = _release(rho_l, ("virtual_mass", "basset"), 200, tau / 50)
+    for k in (0.5, 1, 2, 4):
+        i = int(np.argmin(np.abs(t - k * tau)))
+        ref = bbo_from_rest(t[i], D, rho_l, RHO_F, MU)
+        print(f"light sphere t = {t[i] / tau:.2f} tau: v {v[i]:.6f}, exact {ref:.6f}")
+        assert ref < 0 and v[i] == pytest.approx(ref, rel=1e-2)
 
 
 @pytest.mark.slow
