@@ -272,6 +272,22 @@ MALFORMED = {
         {**BASE, "coupling": {"method": "vans"}},
         ["give its radius smoothing_length > 0", "void_fraction_kernel='centre' or 'overlap'"],
     ),
+    "an unknown force": (
+        {**BASE, "coupling": {"forces": ["lift"]}},
+        ["coupling.forces: names 'lift', not one of", "saffman_mei"],
+    ),
+    "forces not a list": (
+        {**BASE, "coupling": {"forces": "magnus"}},
+        ["coupling.forces: must be a list of names"],
+    ),
+    "the added mass with point forces at d/h 2": (
+        {
+            **BASE,
+            "mesh": {**BASE["mesh"], "cells": [160, 40]},
+            "coupling": {"forces": ["virtual_mass", "basset"]},
+        },
+        ["coupling.forces: virtual_mass reads the liquid's acceleration", "d/h = 2"],
+    ),
     "injection diameter spread of 100 %": (
         edited(injection__diameter_spread=1.0),
         ["injection.diameter_spread: must be < 1"],

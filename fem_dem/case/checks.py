@@ -303,11 +303,45 @@ def _check_contacts(ctx: CheckContext) -> None:
             ctx.problems.append(Problem(f"contacts.material.{i}", str(e)))
 
 
+# the largest d/h of an unresolved particle with point forces (no smoothing length)
+# above which the added mass is refused: the particle's own point force then disturbs
+# the liquid's acceleration at its centre as much as the liquid drives it. Measured on
+# demos/cases/filter_small.toml (its unresolved particles reach d/h <= 2 at the
+# filter), with the added mass: beads reaching d/h 0.8 ran, 1.5 and 2 blew up within
+# 0.09 s (and ran with a smoothing length of 2 d); the history force alone ran at 1.5
+# and 2.
+UNSTEADY_POINT_DH = 1.0
+
+
 def _check_coupling(ctx: CheckContext) -> None:
     """CouplingParameters' own validation, key by key (``_coupling_problems``); a
-    smoothing length within the domain."""
+    smoothing length within the domain; the added mass with point forces only where the
+    unresolved particles stay small against the cells."""
     case, info, problems = ctx.case, ctx.info, ctx.problems
     problems += _coupling_problems(case.coupling)
+    c = case.coupling
+    if (
+        "virtual_mass" in c.forces
+        and c.unresolved_sink == "drag"
+        and c.method == "brinkman"
+        and c.smoothing_length == 0
+        and ctx.diameters
+        and not refused(case, "coupling.forces")
+    ):
+        # the largest d/h an unresolved particle reaches: up to the resolved threshold
+        dh = min(max(ctx.diameters) / info.h_min, c.resolved_ratio)
+        if dh > UNSTEADY_POINT_DH:
+            problems.append(
+                Problem(
+                    "coupling.forces",
+                    "virtual_mass reads the liquid's acceleration at the particle's "
+                    "centre, and with point forces the particle's own force disturbs it: "
+                    f"unresolved particles here reach d/h = {dh:.3g} (above "
+                    f"{UNSTEADY_POINT_DH:g}, where they blew up on a test case). Give "
+                    f"coupling.smoothing_length (about 2 d = {2 * max(ctx.diameters):g} m), "
+                    "or keep d/h small, or leave these forces out",
+                )
+            )
     L = case.coupling.smoothing_length
     ext = info.hi - info.lo
     if (
