@@ -325,11 +325,13 @@ def _check_coupling(ctx: CheckContext) -> None:
         and c.unresolved_sink == "drag"
         and c.method == "brinkman"
         and c.smoothing_length == 0
-        and ctx.diameters
-        and not refused(case, "coupling.forces")
+        and _largest_diameter(ctx) > 0
+        and ctx.geo
+        and not refused(case, "coupling.forces", "coupling.resolved_ratio")
     ):
         # the largest d/h an unresolved particle reaches: up to the resolved threshold
-        dh = min(max(ctx.diameters) / info.h_min, c.resolved_ratio)
+        d_max = _largest_diameter(ctx)
+        dh = min(d_max / info.h_min, c.resolved_ratio)
         if dh > UNSTEADY_POINT_DH:
             problems.append(
                 Problem(
@@ -338,7 +340,7 @@ def _check_coupling(ctx: CheckContext) -> None:
                     "centre, and with point forces the particle's own force disturbs it: "
                     f"unresolved particles here reach d/h = {dh:.3g} (above "
                     f"{UNSTEADY_POINT_DH:g}, where they blew up on a test case). Give "
-                    f"coupling.smoothing_length (about 2 d = {2 * max(ctx.diameters):g} m), "
+                    f"coupling.smoothing_length (about 2 d = {2 * d_max:g} m), "
                     "or keep d/h small, or leave these forces out",
                 )
             )
@@ -362,6 +364,26 @@ def _check_coupling(ctx: CheckContext) -> None:
                 "(twice the particles' diameter)",
             )
         )
+
+
+def _largest_diameter(ctx: CheckContext) -> float:
+    """The largest particle diameter of the case: the injection's with its spread, the
+    lattice's, a particle file's largest (0 without particles)."""
+    case = ctx.case
+    ds = [0.0]
+    inj = case.injection
+    if inj.enabled:
+        ds.append(inj.diameter * (1.0 + inj.diameter_spread))
+    p = case.particles
+    if p.kind == "lattice":
+        ds.append(p.diameter)
+    elif p.kind == "file":
+        from fem_dem.case.particle_file import read_particle_file
+
+        pts, err = read_particle_file(case)
+        if not err and len(pts):
+            ds.append(float(pts[:, -1].max()))
+    return max(ds)
 
 
 def _check_fluid(ctx: CheckContext) -> None:

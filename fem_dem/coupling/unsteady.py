@@ -37,8 +37,10 @@ the masses and ``K_B`` are the spheres' times their count per unit depth ``3 / (
 
 The reaction on the fluid is the force the particle received over the step, ``F_expl -
 m_x (v_{n+1} - v_n) / dt`` (``m_x = m_VM + m_B``): it needs the particle's new velocity,
-so the fluid gets it in the next step, with the lift's reaction (``pending``): the
-momentum the particles and the liquid exchange balances to round-off, one step apart.
+so the fluid gets it in the next step, with the lift's reaction: the momentum the
+particles and the liquid exchange balances to round-off, one step apart, but for the
+last step of a particle that leaves the unresolved regime in it (removed at the outlet,
+resolved from then on, or out of the mesh), whose reaction is dropped.
 
 The history is the run's state: ``state_dict`` / ``load_state_dict`` carry it (keyed by
 particle id) through checkpoints, so a resumed run continues it exactly."""
@@ -87,7 +89,8 @@ class UnsteadyForces:
         self.basset = "basset" in names
         self.rho, self.mu, self.dt, self.dim = float(rho), float(mu), float(dt), int(dim)
         self.c_vm = float(added_mass_coefficient)
-        self.n_w = max(1, int(round(history_window / dt)))
+        # (without the history force no history is kept: one step, no older ones)
+        self.n_w = max(1, int(round(history_window / dt))) if self.basset else 1
         self.c = basset_weights(self.n_w, dt)
         self._clear()
 

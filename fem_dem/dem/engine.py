@@ -525,8 +525,8 @@ class DEM:
         """Set the held external force and torque (N, 3), e.g. the hydrodynamic ones.
 
         ``added_mass`` (N,) (kg; None: none): inertia the particles carry on top of their
-        mass in translation until the next call (or until particles are added or
-        removed): the implicit part of the added-mass and history forces
+        mass in translation until the next call (removed particles take theirs along;
+        ``add`` and a restore drop it): the implicit part of the added-mass and history forces
         (``fem_dem.coupling.unsteady``), which then act through ``m + added_mass`` in the
         integration and the contacts; their weight stays ``(m - rho_f V) g``.
 
@@ -623,7 +623,7 @@ class DEM:
         if rho_f < 0:
             raise ValueError(f"fluid density must be >= 0, got {rho_f}")
         self.fluid_density = float(rho_f)
-        self.m_buoyant = self.m - self.fluid_density * self.state.volume
+        self.m_buoyant = self.state.mass - self.fluid_density * self.state.volume
         self._forces_ready = False
 
     def remove(self, mask: np.ndarray) -> None:
