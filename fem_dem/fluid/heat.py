@@ -6,7 +6,8 @@ the first step and BDF2 after it (constant steps), the convective velocity given
 UFL vector (the fluid's velocity at the new time level: the fluid steps first), SUPG
 on by default, the conditions by facet tag: ``FixedTemperature`` (Dirichlet),
 ``HeatFlux`` (W/m^2 into the liquid) and ``Adiabatic`` (zero flux, also what every
-untagged facet has). ``source`` (a DG0 field, W/m^3) takes heat sources.
+untagged facet has). ``source`` (a DG field of the temperature's degree, W/m^3) takes
+heat sources, point sources too (``set_point_sources``: the particles' heat).
 
 Energy: with a divergence-free velocity tangential to the walls, no source and
 adiabatic or flux boundaries, ``int rho c_p T dx`` changes by the boundary heat flow
@@ -117,7 +118,11 @@ class TemperatureSolver:
         for f in (self.T, self.T_n, self.T_nm1):
             _set(f, T0)
         DG0 = fem.functionspace(msh, ("DG", 0))
-        self.source = fem.Function(DG0, name="heat_source")  # W/m^3
+        # W/m^3, in DG of the temperature's degree: point sources exactly (set_point_sources)
+        self.source = fem.Function(
+            fem.functionspace(msh, ("DG", params.degree)), name="heat_source"
+        )
+        self._point_basis = None
         tdim = msh.topology.dim
         n = msh.topology.index_map(tdim).size_local + msh.topology.index_map(tdim).num_ghosts
         self.h = fem.Function(DG0)
@@ -221,6 +226,51 @@ class TemperatureSolver:
         -> T`` (the latter at time ``t``)."""
         for g, value in self._fixed:
             _set(g, value, t)
+
+    def set_point_sources(self, x, cells, Q) -> None:
+        """Point heat sources ``Q_i`` (W; per unit depth in 2D) at the points ``x``
+        (N, 3) in this rank's owned local cells ``cells`` (each point on one rank; -1:
+        none): ``source`` becomes the field of the temperature's degree, per cell, whose
+        moments are the points' values, ``int_c source s dx = sum_i Q_i s(x_i)`` for
+        every ``s`` of the cell's polynomials (the adjoint of the point value; so
+        ``int source dx = sum_i Q_i`` to round-off). Replaces the source. Collective
+        (the ghost update)."""
+        import basix
+
+        from fem_dem.locate import CellLocator
+
+        f = self.source
+        f.x.array[:] = 0.0
+        cells = np.asarray(cells, np.int64)
+        sel = cells >= 0
+        if self._point_basis is None:
+            msh = self.mesh
+            cell = basix.CellType.triangle if msh.topology.dim == 2 else basix.CellType.tetrahedron
+            el = basix.create_element(
+                basix.ElementFamily.P,
+                cell,
+                self.params.degree,
+                basix.LagrangeVariant.gll_warped,
+                discontinuous=True,
+            )
+            pts = f.function_space.element.interpolation_points()
+            if not np.allclose(pts, el.points):
+                raise RuntimeError("unexpected DG dof layout: cannot place point sources")
+            qp, qw = basix.make_quadrature(cell, 2 * self.params.degree)
+            tab = el.tabulate(0, qp)[0, :, :, 0]
+            minv = np.linalg.inv(tab.T @ (qw[:, None] * tab))
+            self._point_basis = (el, minv, CellLocator.of(msh))
+        el, minv, loc = self._point_basis
+        if sel.any():
+            c = cells[sel]
+            g = self.mesh.geometry.dim
+            X = np.einsum("nij,nj->ni", loc.invJ[c], np.asarray(x)[sel, :g] - loc.x0[c])
+            det = 1.0 / np.abs(np.linalg.det(loc.invJ[c]))
+            psi = el.tabulate(0, X)[0, :, :, 0]
+            coef = (psi @ minv.T) / det[:, None] * np.asarray(Q, float)[sel, None]
+            dofs = f.function_space.dofmap.list[c].ravel()
+            f.x.array[:] += np.bincount(dofs, weights=coef.ravel(), minlength=len(f.x.array))
+        f.x.scatter_forward()
 
     def energy(self) -> float:
         """``int rho c_p T dx`` (J; per unit depth in 2D). Collective."""
