@@ -81,11 +81,18 @@ def _check_dim(dim: int) -> None:
         raise ValueError(f"dim must be 2 or 3, got {dim!r}")
 
 
+def spheres_per_unit_depth(r):
+    """``3 / (4 r)``: the spheres of radius r a 2D disk of unit depth stands for (its
+    area over a sphere's volume, module docstring). A sphere's force, mass or heat times
+    this is the disk's per unit depth."""
+    return 0.75 / np.asarray(r, dtype=float)
+
+
 def reference_area(r, dim: int):
     """Drag reference area (m^2; per unit depth in 2D, see the module docstring)."""
     _check_dim(dim)
     r = np.asarray(r, dtype=float)
-    return np.pi * r**2 if dim == 3 else 0.75 * np.pi * r
+    return np.pi * r**2 if dim == 3 else 0.75 * np.pi * r  # pi r^2 spheres_per_unit_depth
 
 
 def _reynolds(slip_speed, r, rho_f: float, mu: float):

@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fem_dem.coupling.drag import spheres_per_unit_depth
+
 __all__ = ["NUSSELT", "ParticleHeat", "gunn", "ranz_marshall"]
 
 
@@ -98,19 +100,20 @@ class ParticleHeat:
         self.T_by_id = np.asarray(T, float)[order].copy()
 
     # ------------------------------------------------------------------ exchange
-    def coefficient(self, state, slip_speed, alpha=None) -> np.ndarray:
-        """``h A`` (W/K) of each particle (per unit depth in 2D): the closure at ``Re``
-        (times ``alpha`` if given) and the liquid's ``Pr``."""
+    def transfer_coefficient(self, state, slip_speed, alpha=None) -> np.ndarray:
+        """``h = Nu k_f / d`` (W/(m^2 K)) of each particle: the closure at ``Re`` (times
+        ``alpha`` if given) and the liquid's ``Pr``."""
         d = 2.0 * state.r
         re = self.rho_f * np.asarray(slip_speed, float) * d / self.mu
         if alpha is not None:
             re = re * alpha
         pr = self.cp_f * self.mu / self.k_f
-        nu = NUSSELT[self.closure](re, pr, 1.0 if alpha is None else alpha)
-        hA = nu * self.k_f / d * np.pi * d**2
-        if state.dim == 2:
-            hA = hA * 0.75 / state.r
-        return hA
+        return NUSSELT[self.closure](re, pr, 1.0 if alpha is None else alpha) * self.k_f / d
+
+    def coefficient(self, state, slip_speed, alpha=None) -> np.ndarray:
+        """``h A`` (W/K) of each particle (per unit depth in 2D)."""
+        hA = self.transfer_coefficient(state, slip_speed, alpha) * np.pi * (2.0 * state.r) ** 2
+        return hA * spheres_per_unit_depth(state.r) if state.dim == 2 else hA
 
     def heat_capacity(self, state) -> np.ndarray:
         """``m c_p`` (J/K) of each particle (per unit depth in 2D: the disk's mass)."""
@@ -133,12 +136,7 @@ class ParticleHeat:
 
     def biot(self, state, slip_speed, alpha=None) -> np.ndarray:
         """``Bi = h r / (3 k_p)`` (the lumped model holds for Bi below about 0.1)."""
-        d = 2.0 * state.r
-        hA = self.coefficient(state, slip_speed, alpha)
-        if state.dim == 2:
-            hA = hA * state.r / 0.75
-        h = hA / (np.pi * d**2)
-        return h * state.r / (3.0 * self.k)
+        return self.transfer_coefficient(state, slip_speed, alpha) * state.r / (3.0 * self.k)
 
     def state_dict(self) -> dict:
         return {"heat_ids": self.ids, "heat_T": self.T_by_id}

@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fem_dem.coupling.drag import spheres_per_unit_depth
+
 __all__ = ["LIFT_FORCES", "lift_force", "magnus", "mei_correction", "saffman_mei"]
 
 
@@ -104,6 +106,6 @@ def lift_force(names, slip, vorticity, spin, r, rho: float, mu: float, dim: int)
     for name in names:
         F += LIFT_FORCES[name](slip, vort, spin, 2.0 * r, rho, mu)
     if dim == 2:
-        F *= (0.75 / r)[:, None]
+        F *= spheres_per_unit_depth(r)[:, None]
         F[:, 2] = 0.0
     return F

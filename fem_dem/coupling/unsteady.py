@@ -49,6 +49,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fem_dem.coupling.drag import spheres_per_unit_depth
+
 __all__ = ["UNSTEADY_FORCES", "UnsteadyForces", "basset_weights"]
 
 UNSTEADY_FORCES = ("virtual_mass", "basset")
@@ -114,12 +116,10 @@ class UnsteadyForces:
     def _coefficients(self, r: np.ndarray):
         """The added mass ``C_VM rho V`` and ``K_B`` per particle (2D: per unit depth)."""
         rho, mu = self.rho, self.mu
-        if self.dim == 3:
-            m_a = self.c_vm * rho * 4.0 / 3.0 * np.pi * r**3
-            k_b = 6.0 * r**2 * np.sqrt(np.pi * rho * mu)
-        else:  # the spheres' values times 3 / (4 r)
-            m_a = self.c_vm * rho * np.pi * r**2
-            k_b = 4.5 * r * np.sqrt(np.pi * rho * mu)
+        m_a = self.c_vm * rho * 4.0 / 3.0 * np.pi * r**3
+        k_b = 6.0 * r**2 * np.sqrt(np.pi * rho * mu)
+        if self.dim == 2:  # the spheres' values times their count per unit depth
+            m_a, k_b = m_a * spheres_per_unit_depth(r), k_b * spheres_per_unit_depth(r)
         return m_a * self.virtual_mass, k_b * self.basset
 
     def _rows(self, ids: np.ndarray):
