@@ -9,15 +9,24 @@ integration; numba compilation excluded and reported apart), then runs the same 
 parameters, skin, dt and starting positions with Debian's LIGGGHTS (one process), and
 prints both, their ratio, and for each the packing fraction (centres in the central
 box, away from walls and the free surface) and mean coordination number at the end.
+With ``--engines numba,lammps`` (or ``lammps`` alone) the same bed is also run by
+fem-dem's LAMMPS engine (``fem_dem.dem.lammps_engine``, the numba engine's contact law
+mapped onto LAMMPS's ``pair granular``), on the ranks the script runs on.
 
     tools/run python3 demos/bench_dem.py [--beds DIR] [--steps-1e4 N] [--steps-1e5 N]
+        [--engines numba,lammps,liggghts]
+    tools/run mpirun -n 2 python3 demos/bench_dem.py --engines numba,lammps
 
 The last line of each size reads
-``dem-bench N=<n> fem-dem=<x> liggghts=<y> ratio=<x/y>`` (particle-steps per second).
+``dem-bench N=<n> fem-dem=<x> liggghts=<y> ratio=<x/y>`` (particle-steps per second),
+and with the LAMMPS engine ``dem-scale N=<n> engine=<name> ranks=<r> s_per_step=<x>
+rss_mb_per_rank=<y>`` per engine (the numba engine replicated on every rank, LAMMPS
+decomposed).
 
 Targets (``check``): for each bed, fem-dem's packing fraction and coordination number
-within 2 % of LIGGGHTS's; the speed ratio is a figure, not a target. The last line is
-"all targets met" (exit 0) or "FAILED: ..." on stderr (exit 1).
+within 2 % of LIGGGHTS's, and the LAMMPS engine's equal to the numba engine's to three
+digits (``ENGINE_TOLERANCE``); the speed ratio is a figure, not a target. The last line
+is "all targets met" (exit 0) or "FAILED: ..." on stderr (exit 1).
 """
 
 from __future__ import annotations
@@ -40,21 +49,36 @@ from fem_dem.verdict import report_targets
 MAT = Material(E=5e6, nu=0.3, restitution=0.5, friction=0.4)
 DT, SKIN, G = 1e-5, 0.4e-3, 9.81
 TOLERANCE = 0.02  # packing fraction and coordination within 2 % of LIGGGHTS's
+ENGINE_TOLERANCE = 5e-4  # the LAMMPS engine's against the numba engine's: three digits
 
 
-def check(results: list[tuple[int, dict, dict]]) -> list[str]:
+def check(results: list[tuple[int, dict, dict]], engines=()) -> list[str]:
     """The targets missed by ``[(N, fem-dem result, LIGGGHTS result), ...]`` (dicts with
-    "phi" and "Z"); an empty list if all are met."""
+    "phi" and "Z"; None where not run) and ``[(N, numba result, LAMMPS engine result)]``;
+    an empty list if all are met."""
     misses = []
-    for n, f, lg in results:
-        for key, name in (("phi", "packing fraction"), ("Z", "coordination")):
-            dev = f[key] / lg[key] - 1
-            if not abs(dev) <= TOLERANCE:  # (a NaN misses too)
-                misses.append(
-                    f"N={n}: {name} {f[key]:.4f} vs LIGGGHTS {lg[key]:.4f} "
-                    f"({dev * 100:+.2f} %, beyond {TOLERANCE * 100:g} %)"
-                )
+    for rows, ref, tol in (
+        (results, "LIGGGHTS", TOLERANCE),
+        (engines, "the numba engine", ENGINE_TOLERANCE),
+    ):
+        for n, f, lg in rows:
+            if f is None or lg is None:
+                continue
+            for key, name in (("phi", "packing fraction"), ("Z", "coordination")):
+                dev = f[key] / lg[key] - 1 if ref == "LIGGGHTS" else lg[key] / f[key] - 1
+                if not abs(dev) <= tol:  # (a NaN misses too)
+                    a, b = (f[key], lg[key]) if ref == "LIGGGHTS" else (lg[key], f[key])
+                    misses.append(
+                        f"N={n}: {name} {a:.4f} vs {ref} {b:.4f} "
+                        f"({dev * 100:+.3f} %, beyond {tol * 100:g} %)"
+                    )
     return misses
+
+
+def rss_mb() -> float:
+    """This process's resident memory now (MB)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
 def read_bed(path: Path):
@@ -97,11 +121,17 @@ def coordination(x, r):
     return 2.0 * np.count_nonzero(d < r[pi] + r[pj]) / len(r)
 
 
-def run_fem_dem(path: Path, steps: int):
+def run_fem_dem(path: Path, steps: int, engine: str = "numba"):
     ids, dia, rho, x, box = read_bed(path)
     state = ParticleState(x=x, v=np.zeros_like(x), w=np.zeros_like(x), r=0.5 * dia, rho=rho, type=0)
+    mem0 = rss_mb()
     t0 = time.perf_counter()
-    dem = DEM(state, [MAT], gravity=(0, 0, -G), dt=DT, skin=SKIN, contact_point=False)
+    if engine == "lammps":  # its lever arms are r - delta/2 (contact_point=True)
+        from fem_dem.dem.lammps_engine import LammpsDEM
+
+        dem = LammpsDEM(state, [MAT], gravity=(0, 0, -G), dt=DT, skin=SKIN, box=box.T)
+    else:
+        dem = DEM(state, [MAT], gravity=(0, 0, -G), dt=DT, skin=SKIN, contact_point=False)
     dem.add_box(box[:, 0], box[:, 1], open_top=True)
     dem.step(1)  # compiles (or loads from the numba cache) every kernel
     t_compile = time.perf_counter() - t0
@@ -114,6 +144,8 @@ def run_fem_dem(path: Path, steps: int):
     return {
         "rate": len(ids) * steps / wall,
         "wall": wall,
+        "s_per_step": wall / steps,
+        "rss": rss_mb() - mem0,
         "compile": t_compile,
         "split": (tm.neighbors, tm.contacts, tm.integration),
         "rebuilds": tm.rebuilds,
@@ -214,15 +246,42 @@ def run_liggghts(path: Path, steps: int):
     }
 
 
+def _print_fem_dem(label: str, f: dict) -> None:
+    nb, co, it = f["split"]
+    tot = nb + co + it
+    print(
+        f"  {label}: {f['rate']:.4g} particle-steps/s ({f['wall']:.2f} s; set-up/compile "
+        f"{f['compile']:.2f} s apart); split: neighbours {nb / tot:.1%}, contacts "
+        f"{co / tot:.1%}, integration {it / tot:.1%}; {f['rebuilds']} rebuilds; "
+        f"max overlap/d {f['max_overlap']:.4f}"
+    )
+
+
 def main() -> None:
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
     here = Path(__file__).resolve().parent
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--beds", type=Path, default=here / "beds")
     parser.add_argument("--steps-1e4", type=int, default=2000)
     parser.add_argument("--steps-1e5", type=int, default=300)
     parser.add_argument("--sizes", default="1e4,1e5")
+    parser.add_argument(
+        "--engines",
+        default="numba,liggghts",
+        help="comma-separated: numba (fem-dem's), lammps (fem-dem's LAMMPS engine), "
+        "liggghts (the peer, serial only)",
+    )
     args = parser.parse_args()
-    results = []
+    engines = args.engines.split(",")
+    unknown = set(engines) - {"numba", "lammps", "liggghts"}
+    if unknown:
+        raise SystemExit(f"--engines: unknown {sorted(unknown)}; use numba, lammps, liggghts")
+    if comm.size > 1 and "liggghts" in engines:
+        raise SystemExit("--engines liggghts runs serially: leave it out under mpirun")
+    say = print if comm.rank == 0 else (lambda *a, **k: None)
+    results, pairs = [], []
     for size in args.sizes.split(","):
         path = args.beds / f"bed{size}.data.gz"
         if not path.exists():
@@ -230,36 +289,44 @@ def main() -> None:
                 f"bed file {path} not found: pass --beds DIR (a folder with bed{size}.data.gz)"
             )
         steps = args.steps_1e4 if size == "1e4" else args.steps_1e5
-        f = run_fem_dem(path, steps)
-        lg = run_liggghts(path, steps)
         n = int(float(size))
-        nb, co, it = f["split"]
-        tot = nb + co + it
-        print(f"\nbed N = {n}, {steps} steps, dt = {DT} s, skin = {SKIN} m")
-        print(
-            f"  fem-dem : {f['rate']:.4g} particle-steps/s ({f['wall']:.2f} s; compile/cache "
-            f"{f['compile']:.2f} s apart); split: neighbours {nb / tot:.1%}, contacts "
-            f"{co / tot:.1%}, integration {it / tot:.1%}; {f['rebuilds']} rebuilds"
-        )
-        print(f"  liggghts: {lg['rate']:.4g} particle-steps/s ({lg['wall']:.2f} s)")
-        print(
-            f"  packing fraction: fem-dem {f['phi']:.4f}, liggghts {lg['phi']:.4f} "
-            f"({f['phi'] / lg['phi'] - 1:+.2%}); coordination: fem-dem {f['Z']:.3f}, "
-            f"liggghts {lg['Z']:.3f} ({f['Z'] / lg['Z'] - 1:+.2%})"
-        )
-        print(
-            f"  max displacement from the start: fem-dem {f['drift']:.2e} m, "
-            f"liggghts {lg['drift']:.2e} m; fem-dem max overlap/d {f['max_overlap']:.4f}"
-        )
-        print(
-            f"dem-bench N={n} fem-dem={f['rate']:.4g} liggghts={lg['rate']:.4g} "
-            f"ratio={f['rate'] / lg['rate']:.3f}",
-            flush=True,
-        )
+        f = run_fem_dem(path, steps) if "numba" in engines else None
+        fl = run_fem_dem(path, steps, "lammps") if "lammps" in engines else None
+        lg = run_liggghts(path, steps) if "liggghts" in engines else None
+        say(f"\nbed N = {n}, {steps} steps, dt = {DT} s, skin = {SKIN} m, {comm.size} rank(s)")
+        for label, r in (("fem-dem numba ", f), ("fem-dem LAMMPS", fl)):
+            if r is not None:
+                say_rank = _print_fem_dem if comm.rank == 0 else (lambda *a: None)
+                say_rank(label, r)
+        if lg is not None:
+            say(f"  liggghts      : {lg['rate']:.4g} particle-steps/s ({lg['wall']:.2f} s)")
+        for label, r in (("numba", f), ("LAMMPS engine", fl), ("liggghts", lg)):
+            if r is not None:
+                say(
+                    f"  {label}: packing fraction {r['phi']:.5f}, coordination {r['Z']:.4f}, "
+                    f"max displacement from the start {r['drift']:.2e} m"
+                )
+        for name, r in (("numba", f), ("lammps", fl)):
+            if r is not None:
+                rss = comm.allreduce(r["rss"], op=MPI.MAX)
+                say(
+                    f"dem-scale N={n} engine={name} ranks={comm.size} "
+                    f"s_per_step={r['s_per_step']:.4g} rss_mb_per_rank={rss:.0f}"
+                )
+        if f is not None and lg is not None:
+            say(
+                f"dem-bench N={n} fem-dem={f['rate']:.4g} liggghts={lg['rate']:.4g} "
+                f"ratio={f['rate'] / lg['rate']:.3f}",
+                flush=True,
+            )
         results.append((n, f, lg))
-    report_targets(
-        check(results), summary=f"packing fraction and coordination within {TOLERANCE * 100:g} %"
-    )
+        pairs.append((n, f, fl))
+    if comm.rank == 0:
+        report_targets(
+            check(results, pairs),
+            summary=f"packing fraction and coordination within {TOLERANCE * 100:g} % of "
+            f"LIGGGHTS's, the LAMMPS engine's within {ENGINE_TOLERANCE:g} of the numba engine's",
+        )
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.util
 import math
 
 import numpy as np
@@ -301,6 +302,38 @@ def _check_contacts(ctx: CheckContext) -> None:
             Material(**dataclasses.asdict(mat)).validate()
         except ValueError as e:
             ctx.problems.append(Problem(f"contacts.material.{i}", str(e)))
+    if c.engine == "lammps" and not refused(case, "contacts.engine"):
+        ctx.problems += _lammps_problems(case)
+
+
+def _lammps_problems(case) -> list[Problem]:
+    """What the LAMMPS engine does not carry (``fem_dem.dem.lammps_engine``), and LAMMPS
+    not installed."""
+    c, out = case.contacts, []
+
+    def no(why: str, fix: str) -> None:
+        out.append(Problem("contacts.engine", f"lammps: {why}; {fix}"))
+
+    if importlib.util.find_spec("lammps") is None:
+        no(
+            "LAMMPS's Python module is not installed",
+            "install the Debian 13 package python3-lammps (tools/run provides it), or use "
+            "engine = 'numba'",
+        )
+    if case.dim == 2:
+        no("2D disks need the numba engine's bead-row contact law", "use engine = 'numba'")
+    if c.model == "nonsmooth":
+        no("non-smooth contacts are the numba engine's only", "use engine = 'numba'")
+    unsteady = sorted({"virtual_mass", "basset"} & set(case.coupling.forces))
+    if unsteady:
+        no(
+            f"coupling.forces {unsteady} act through an added mass the LAMMPS engine does "
+            "not carry",
+            "use engine = 'numba' or leave them out",
+        )
+    if not c.rotation and any(m.rolling_friction > 0 for m in c.material):
+        no("rolling resistance needs rotation", "set rotation = true or rolling_friction = 0")
+    return out
 
 
 # the largest d/h of an unresolved particle with point forces (no smoothing length)

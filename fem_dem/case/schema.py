@@ -284,6 +284,7 @@ class MaterialSection:
 
 
 CONTACT_MODELS = ("hertz", "linear", "nonsmooth")
+DEM_ENGINES = ("numba", "lammps")
 
 
 @dataclass
@@ -320,6 +321,14 @@ class ContactsSection:
         "2D Hertz: bead_row (each disk a row of beads along the depth: the force per unit "
         "depth) or per_disk (the sphere's force on a metre of disk: far too soft)",
         choices=LAWS_2D,
+    )
+    engine: str = K(
+        "numba",
+        "the DEM engine: numba (fem-dem's own, every rank holds every particle; 2D and 3D, "
+        "soft and non-smooth contacts) or lammps (LAMMPS's GRANULAR package, the "
+        "particles decomposed over the ranks; 3D soft contacts; Debian package "
+        "python3-lammps)",
+        choices=DEM_ENGINES,
     )
     material: list = field(default_factory=lambda: [MaterialSection()])
 

@@ -229,6 +229,7 @@ class Simulation:
                 continue
             value = np.asarray(value)
             fluid[key] = value if value.ndim == 0 else _gather_rows(comm, value)
+        particles = self.dem.state_dict()  # collective with a distributed DEM engine
         comm.barrier()
         if comm.rank == 0:
             order = np.argsort(fluid["fluid_cells"], kind="stable")
@@ -243,7 +244,7 @@ class Simulation:
             }
             np.savez(
                 sub / "particles.npz",
-                **self.dem.state_dict(),
+                **particles,
                 **self.forces.state_dict(),
                 sim_removed=self.removed,
                 sim_injectors=len(self.injectors),

@@ -149,7 +149,9 @@ def _face_tags(case: cs.Case) -> list:
     return out
 
 
-def build_dem(case: cs.Case, state, n_sub: int):
+def build_dem(case: cs.Case, state, n_sub: int, comm=None):
+    """The case's DEM (``contacts.engine``: the numba ``DEM``, or ``LammpsDEM`` on the
+    ranks of ``comm``, default COMM_WORLD) with its walls."""
     from fem_dem.dem import DEM
 
     c = case.contacts
@@ -168,7 +170,14 @@ def build_dem(case: cs.Case, state, n_sub: int):
     )
     if c.model == "linear":
         kw["k_linear"] = c.k_linear
-    dem = DEM(state, cs.materials(case), **kw)
+    if c.engine == "lammps":  # decomposed over the ranks, in the mesh's box
+        from fem_dem.dem.lammps_engine import LammpsDEM
+
+        info = cs.mesh_info(case)
+        box = (np.resize(info.lo, 3), np.resize(info.hi, 3))
+        dem = LammpsDEM(state, cs.materials(case), box=box, comm=comm, **kw)
+    else:
+        dem = DEM(state, cs.materials(case), **kw)
     if case.mesh.kind != "gmsh":  # walls where the liquid has walls (symmetry too)
         dim = case.dim
         for k, side, tag, coord in _face_tags(case):

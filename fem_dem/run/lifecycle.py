@@ -243,7 +243,7 @@ class Run(RunningChecks, SignalStops):
 
         try:  # what the case checker cannot see: overlaps, walls, holes of the mesh
             state = initial_particles(case)
-            dem = build_dem(case, state, self.n_sub)
+            dem = build_dem(case, state, self.n_sub, self.comm)
             check_particles_in_fluid(fluid.mesh, state)
         except ValueError as e:
             raise CaseError(f"particles: {e}") from None

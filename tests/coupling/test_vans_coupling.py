@@ -14,9 +14,23 @@ from fem_dem.fluid import FluidParameters, VANSSolver, Wall
 from fem_dem.mesh import Tags, box, rectangle
 
 
-def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0, comm=None):
+def settle_vans(
+    dim,
+    d=2e-4,
+    rho_p=2500.0,
+    L=0.08,
+    n=4,
+    n_tau=8.0,
+    per_tau=4.0,
+    comm=None,
+    engine="numba",
+    contact="nonsmooth",
+):
     """One particle released at rest in a closed water box of n cells per side, coupled
-    by VANS for n_tau response times: (times, speeds, ODE speeds, fluid alpha range)."""
+    by VANS for n_tau response times: (times, speeds, ODE speeds, fluid alpha range).
+    ``engine = "lammps"`` (or ``contact = "soft"``): the particle on LAMMPS
+    (``LammpsDEM``; or the numba engine's velocity Verlet) with soft contacts of a
+    material soft enough for the step (the particle touches nothing)."""
     from fem_dem.coupling.drag import drag_coefficient
 
     rho_f, mu = 998.0, 1e-3
@@ -38,7 +52,15 @@ def settle_vans(dim, d=2e-4, rho_p=2500.0, L=0.08, n=4, n_tau=8.0, per_tau=4.0, 
     st = ParticleState(
         x=x, v=np.zeros((1, 3)), w=np.zeros((1, 3)), r=np.array([d / 2]), rho=rho_p, type=0, dim=dim
     )
-    dem = DEM(st, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
+    soft = [Material(E=20.0)]  # Rayleigh time 5 steps
+    if engine == "lammps":
+        from fem_dem.dem.lammps_engine import LammpsDEM
+
+        dem = LammpsDEM(st, soft, gravity=(0, -G, 0), dt=dt, comm=comm)
+    elif contact == "soft":
+        dem = DEM(st, soft, gravity=(0, -G, 0), dt=dt)
+    else:
+        dem = DEM(st, [Material()], gravity=(0, -G, 0), dt=dt, contact="nonsmooth")
     cp = CouplingParameters(drag_law=law, unresolved_sink="vans", smoothing_length=2 * d)
     sim = Simulation(fluid, dem, dt, coupling=cp)
     steps = int(np.ceil(n_tau * per_tau))

@@ -1,5 +1,5 @@
 """The LAMMPS DEM engine (``fem_dem.dem.lammps_engine``) against analytic contact results
-and against the numba engine on the same physics (docs/method.md 5c)."""
+and against the numba engine on the same physics (docs/method.md 5d)."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def test_head_on_restitution_and_duration_equal_the_numba_engine(e):
     numba engine's), the duration Hertz's. With the whole contact inside one ``step``
     call the two engines agree to round-off (1e-12); each call boundary inside it costs
     LAMMPS's set-up force, whose damping sees the full-step velocity (docs/method.md
-    5c): 1.7e-5 of the velocity with calls of 20 steps, 10 times less with 200."""
+    5d): 1.7e-5 of the velocity with calls of 20 steps, 10 times less with 200."""
     out = {}
     for chunk in (20, 2000):
         for cls in ENGINES:
