@@ -25,9 +25,11 @@ class FieldWriter:
         solver: a FluidSolver.
         path: the ``.xdmf`` file (its ``.h5`` sits beside it); folders are created.
         append: open an existing file to continue a series (restart), else start anew.
+        extra: more scalar Functions on the mesh (the temperature ``T``), written by
+            their names.
     """
 
-    def __init__(self, solver, path: str | Path, append: bool = False):
+    def __init__(self, solver, path: str | Path, append: bool = False, extra=()):
         self.solver = solver
         self.path = Path(path)
         if solver.comm.rank == 0:
@@ -43,6 +45,8 @@ class FieldWriter:
         self.p_out = fem.Function(Qo, name="p")
         vans = solver.alpha is not None
         self.alpha_out = fem.Function(Qo, name="void_fraction") if vans else None
+        # more scalar fields (the temperature), written at the mesh's degree by name
+        self.extra = [(f, fem.Function(Qo, name=f.name)) for f in extra]
         self.file = XDMFFile(solver.comm, str(self.path), "a" if append else "w")
         if not append:
             self.file.write_mesh(msh)
@@ -60,6 +64,9 @@ class FieldWriter:
         if self.alpha_out is not None:  # VANS: the fluid's void fraction
             self.alpha_out.interpolate(s.alpha)
             self.file.write_function(self.alpha_out, t)
+        for f, out in self.extra:
+            out.interpolate(f)
+            self.file.write_function(out, t)
 
     def close(self) -> None:
         self.file.close()

@@ -28,6 +28,7 @@ from fem_dem.case.estimates import (
     velocity_scale,
 )
 from fem_dem.case.geometry import MeshInfo, behind, mesh_info
+from fem_dem.case.heat_checks import check_heat
 from fem_dem.case.particle_checks import check_injection, check_particles
 from fem_dem.case.particle_checks import lattice_capacity as lattice_capacity  # re-exported
 from fem_dem.case.schema import BOX, DEM_DEFAULTS, Case, CouplingSection, Problem
@@ -117,6 +118,7 @@ def check(case: Case) -> list[Problem]:
     check_injection(ctx)
     _check_contacts(ctx)
     _check_coupling(ctx)
+    check_heat(ctx, _largest_diameter(ctx))
     _check_fluid(ctx)
     _check_end_time(ctx)
     _check_rayleigh(ctx)

@@ -22,6 +22,7 @@ _LATER_KEYS = {
     "coupling.forces": [],
     "coupling.added_mass_coefficient": 0.5,
     "coupling.history_window": 0.1,
+    "contacts.engine": "numba",
 }
 
 
@@ -48,6 +49,8 @@ def fingerprint_items(case: Case) -> dict:
     for k, v in _LATER_KEYS.items():
         if flat.get(k) == v:
             del flat[k]
+    if not case.heat.enabled:  # a later section: none of its keys without it
+        flat = {k: v for k, v in flat.items() if not k.startswith("heat.")}
     if case.mesh.kind == "gmsh":  # the file's content, not only its name
         path = case.resolve(case.mesh.file)
         if path.is_file():

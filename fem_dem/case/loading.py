@@ -306,10 +306,12 @@ def from_dict(raw: dict, path=None, overrides=()) -> tuple[Case, list[Problem]]:
         else:
             setattr(case, name, _fill(SECTIONS[name], value, name, problems, given))
     _resolve_method(case, given, problems)
-    # a filter or an injection only where the case has its section
-    for name in ("filter", "injection"):
+    # a filter, an injection or heat only where the case has its section
+    for name in ("filter", "injection", "heat"):
         if name not in raw:
             getattr(case, name).enabled = False
+    if isinstance(raw.get("heat"), dict) and "enabled" not in raw["heat"]:
+        case.heat.enabled = True  # a [heat] section turns heat on
     for p in problems:  # refused values: their defaults stand in, check() skips them
         case.refused.add(p.key.removeprefix("--set ").partition("=")[0].strip())
         if p.refers:

@@ -150,9 +150,20 @@ class BoundaryCondition:
     backflow: float = K(
         1.0, "outlet: backflow stabilization beta (1: on, 0: off; fem_dem.fluid.Outlet)", ge=0
     )
+    temperature: float = K(
+        0.0,
+        "with [heat]: this boundary's fixed temperature (0: none; an inlet without it "
+        "takes heat.temperature, other boundaries are adiabatic unless heat_flux)",
+        "K",
+        ge=0,
+    )
+    heat_flux: float = K(
+        0.0, "with [heat]: heat flux into the liquid (walls; 0: adiabatic)", "W/m^2"
+    )
 
 
 INLET_ONLY = ("velocity", "profile", "ramp_time", "exact_flow_rate")
+HEAT_KEYS = ("temperature", "heat_flux")
 
 
 def default_boundary() -> dict:
@@ -433,6 +444,43 @@ class FilterSection:
     )
 
 
+NUSSELT_CLOSURES = ("ranz_marshall", "gunn")
+
+
+@dataclass
+class HeatSection:
+    """Temperatures (``fem_dem.fluid.heat``, ``fem_dem.coupling.heat_exchange``): the
+    liquid's energy equation and the particles' lumped temperatures; the boundaries'
+    ``temperature`` and ``heat_flux`` keys set its conditions."""
+
+    enabled: bool = K(
+        False,
+        "carry temperatures: on in a case with a [heat] section unless it says false, off "
+        "without one",
+    )
+    temperature: float = K(
+        293.15,
+        "the liquid's initial temperature, and the inflow's (an inlet may give its own)",
+        "K",
+        gt=0,
+    )
+    conductivity: float = K(0.6, "the liquid's thermal conductivity", "W/(m K)", gt=0)
+    specific_heat: float = K(4182.0, "the liquid's specific heat", "J/(kg K)", gt=0)
+    degree: int = K(1, "the temperature's Lagrange degree", ge=1, le=2)
+    particle_temperature: float = K(
+        293.15, "every particle's temperature at the start and when injected", "K", gt=0
+    )
+    particle_specific_heat: float = K(840.0, "the particles' specific heat", "J/(kg K)", gt=0)
+    particle_conductivity: float = K(
+        1.0, "the particles' conductivity (their Biot number)", "W/(m K)", gt=0
+    )
+    closure: str = K(
+        "ranz_marshall",
+        "Nusselt closure: ranz_marshall (a lone sphere) or gunn (beds)",
+        choices=NUSSELT_CLOSURES,
+    )
+
+
 @dataclass
 class TimeSection:
     """Time stepping."""
@@ -479,6 +527,7 @@ SECTIONS = {
     "contacts": ContactsSection,
     "coupling": CouplingSection,
     "filter": FilterSection,
+    "heat": HeatSection,
     "time": TimeSection,
     "output": OutputSection,
 }
@@ -496,6 +545,7 @@ class Case:
     contacts: ContactsSection = field(default_factory=ContactsSection)
     coupling: CouplingSection = field(default_factory=CouplingSection)
     filter: FilterSection = field(default_factory=FilterSection)
+    heat: HeatSection = field(default_factory=HeatSection)
     time: TimeSection = field(default_factory=TimeSection)
     output: OutputSection = field(default_factory=OutputSection)
     path: Path | None = None
@@ -570,11 +620,16 @@ def key_applies(sec, name: str) -> bool:
 
 
 def bc_dict(bc: BoundaryCondition) -> dict:
-    """The keys of the condition's type: an inlet's own, an outlet's backflow."""
+    """The keys of the condition's type: an inlet's own, an outlet's backflow; the heat
+    keys where they are set."""
     d = dataclasses.asdict(bc)
+    heat = {k: d[k] for k in HEAT_KEYS if d[k]}
     if bc.type == "outlet":
-        return {"type": bc.type, "backflow": bc.backflow}
+        return {"type": bc.type, "backflow": bc.backflow, **heat}
     if bc.type != "inlet":
-        return {"type": bc.type}
+        return {"type": bc.type, **heat}
     d.pop("backflow")
+    for k in HEAT_KEYS:
+        if not d[k]:
+            d.pop(k)
     return d

@@ -60,6 +60,9 @@ class Simulation:
         outlet_x: particles whose centre passes x > outlet_x are removed (None: never).
         injectors: Injectors that add particles at the start of each step (see
             ``add_injector``); the DEM may start with no particle.
+        heat: the liquid's and particles' temperatures (``CoupledHeat`` on this
+            fluid and ``probe``, built with ``heat_factory(self)``: a callable taking the
+            Simulation), or None.
     """
 
     def __init__(
@@ -71,6 +74,7 @@ class Simulation:
         coupling: CouplingParameters | None = None,
         outlet_x: float | None = None,
         injectors: list[Injector] | None = None,
+        heat_factory=None,
     ):
         if not (dt > 0 and n_sub >= 1):
             raise ValueError(f"need dt > 0 and n_sub >= 1, got dt={dt}, n_sub={n_sub}")
@@ -104,6 +108,7 @@ class Simulation:
         self.injectors: list[Injector] = []
         for inj in injectors or []:
             self.add_injector(inj)
+        self.heat = heat_factory(self) if heat_factory is not None else None
 
     @property
     def t(self) -> float:
@@ -141,6 +146,10 @@ class Simulation:
         if s.n > 0:
             F, T, self.last_report = self.forces.compute(s, sink)
             self.dem.set_external(F, T, added_mass=self.last_report.added_mass)
+        if self.heat is not None:
+            with prof.part("heat"):
+                vf = self.last_report.void_fraction if s.n > 0 else np.zeros(0)
+                self.heat.step(s, vf, self.dt, kernel=sink.kernel)
         dem_before = self._dem_parts()
         t0 = time.perf_counter()
         self.dem.step(self.n_sub)
@@ -224,7 +233,8 @@ class Simulation:
         if comm.rank == 0:
             sub.mkdir(parents=True, exist_ok=True)
         fluid = {}
-        for key, value in self.fluid.state_dict().items():
+        heat = self.heat.state_dict() if self.heat is not None else {}
+        for key, value in {**self.fluid.state_dict(), **heat}.items():
             if key.startswith("fluid_w"):  # this partition's dof arrays
                 continue
             value = np.asarray(value)
@@ -246,6 +256,7 @@ class Simulation:
                 sub / "particles.npz",
                 **particles,
                 **self.forces.state_dict(),
+                **(self.heat.particles.state_dict() if self.heat is not None else {}),
                 sim_removed=self.removed,
                 sim_injectors=len(self.injectors),
                 **inj,
@@ -313,7 +324,10 @@ class Simulation:
             )
         fluid_file = sub / (f"fluid_rank{comm.rank}.npz" if per_rank else "fluid.npz")
         with np.load(fluid_file) as d:
-            self.fluid.load_state_dict(dict(d))
+            fluid_d = dict(d)
+        self.fluid.load_state_dict(fluid_d)
+        if self.heat is not None:
+            self.heat.load_state_dict(fluid_d, particles)
         self.dem.load_state_dict(particles)
         self.forces.load_state_dict(particles)
         self.removed = int(particles["sim_removed"])

@@ -14,8 +14,8 @@ adiabatic or flux boundaries, ``int rho c_p T dx`` changes by the boundary heat 
 only, to round-off (the Galerkin terms with ``s = 1``; SUPG vanishes there); the
 tests check it (tests/fluid/test_heat.py).
 
-A standalone capability so far: the coupled run (``fem-dem run``) does not carry it
-yet, nor the particles' heat exchange (docs/method.md)."""
+The coupled run carries it with the particles' exchange
+(``fem_dem.coupling.coupled_heat``, a case's ``[heat]``; docs/method.md section 6)."""
 
 from __future__ import annotations
 
@@ -227,14 +227,26 @@ class TemperatureSolver:
         for g, value in self._fixed:
             _set(g, value, t)
 
-    def set_point_sources(self, x, cells, Q) -> None:
+    def cell_means(self) -> np.ndarray:
+        """The temperature's mean over each owned cell (its L2 projection onto DG0;
+        exact for any degree). Collective (none: local cells only)."""
+        if getattr(self, "_mean_form", None) is None:
+            v0 = ufl.TestFunction(fem.functionspace(self.mesh, ("DG", 0)))
+            self._mean_form = kernels.form(self.T * v0 * ufl.dx)
+            self._volumes = fem.assemble_vector(kernels.form(v0 * ufl.dx)).array.copy()
+        n_own = self.mesh.topology.index_map(self.mesh.topology.dim).size_local
+        m = fem.assemble_vector(self._mean_form).array
+        return m[:n_own] / self._volumes[:n_own]
+
+    def set_point_sources(self, x, cells, Q, cell_heat=None) -> None:
         """Point heat sources ``Q_i`` (W; per unit depth in 2D) at the points ``x``
         (N, 3) in this rank's owned local cells ``cells`` (each point on one rank; -1:
         none): ``source`` becomes the field of the temperature's degree, per cell, whose
         moments are the points' values, ``int_c source s dx = sum_i Q_i s(x_i)`` for
         every ``s`` of the cell's polynomials (the adjoint of the point value; so
-        ``int source dx = sum_i Q_i`` to round-off). Replaces the source. Collective
-        (the ghost update)."""
+        ``int source dx = sum_i Q_i`` to round-off). ``cell_heat`` (owned cells,) W:
+        more heat spread uniformly over each cell (the adjoint of ``cell_means``).
+        Replaces the source. Collective (the ghost update)."""
         import basix
 
         from fem_dem.locate import CellLocator
@@ -270,6 +282,11 @@ class TemperatureSolver:
             coef = (psi @ minv.T) / det[:, None] * np.asarray(Q, float)[sel, None]
             dofs = f.function_space.dofmap.list[c].ravel()
             f.x.array[:] += np.bincount(dofs, weights=coef.ravel(), minlength=len(f.x.array))
+        if cell_heat is not None:
+            self.cell_means()  # the cell volumes
+            n_own = len(cell_heat)
+            dofs = f.function_space.dofmap.list[:n_own]
+            f.x.array[dofs] += (np.asarray(cell_heat, float) / self._volumes[:n_own])[:, None]
         f.x.scatter_forward()
 
     def energy(self) -> float:

@@ -83,6 +83,46 @@ def boundary_conditions(case: cs.Case, names: dict) -> dict:
     return out
 
 
+def build_heat(case: cs.Case, names: dict):
+    """The factory of the run's ``CoupledHeat`` (``Simulation(heat_factory=...)``), or
+    None without ``[heat]``: the conditions by tag (a boundary's ``temperature``, an
+    inlet's default ``heat.temperature``, a ``heat_flux``, else adiabatic)."""
+    h = case.heat
+    if not h.enabled:
+        return None
+    from fem_dem.coupling.coupled_heat import CoupledHeat
+    from fem_dem.coupling.heat_exchange import ParticleHeat
+    from fem_dem.fluid.heat import Adiabatic, FixedTemperature, HeatFlux, HeatParameters
+
+    conditions = {}
+    for tag, bc in case.boundary.items():
+        if bc.temperature > 0:
+            conditions[names[tag]] = FixedTemperature(bc.temperature)
+        elif bc.type == "inlet":
+            conditions[names[tag]] = FixedTemperature(h.temperature)
+        elif bc.heat_flux != 0:
+            conditions[names[tag]] = HeatFlux(bc.heat_flux)
+        else:
+            conditions[names[tag]] = Adiabatic()
+    f = case.fluid
+    params = HeatParameters(rho_cp=f.density * h.specific_heat, k=h.conductivity, degree=h.degree)
+
+    def factory(sim):
+        particles = ParticleHeat(
+            h.particle_specific_heat,
+            h.particle_conductivity,
+            f.density,
+            f.viscosity,
+            h.specific_heat,
+            h.conductivity,
+            closure=h.closure,
+            T0=h.particle_temperature,
+        )
+        return CoupledHeat(sim.fluid, sim.probe, conditions, params, particles, h.temperature)
+
+    return factory
+
+
 def initial_particles(case: cs.Case):
     """The ParticleState at t = 0 (lattice, file or none)."""
     from fem_dem.dem import ParticleState

@@ -395,6 +395,14 @@ class FilterDiagnostics:
         }
 
 
-def diagnostics_of(case: cs.Case) -> list:
-    """The diagnostics plug-ins a case's run carries."""
-    return [FilterDiagnostics(case)] if case.filter.enabled else []
+def diagnostics_of(case: cs.Case, names: dict | None = None) -> list:
+    """The diagnostics plug-ins a case's run carries (``names``: the boundary names'
+    facet tags, for the heat's outflow)."""
+    out = [FilterDiagnostics(case)] if case.filter.enabled else []
+    if case.heat.enabled:
+        from fem_dem.run.heat_report import HeatDiagnostics
+
+        outlet = [t for t, bc in case.boundary.items() if bc.type == "outlet"]
+        tag = (names or {}).get(outlet[0]) if outlet else None
+        out.append(HeatDiagnostics(case, tag))
+    return out

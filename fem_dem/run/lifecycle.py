@@ -25,6 +25,7 @@ from fem_dem.fluid.probes import SectionProbe
 from fem_dem.run.build import (
     boundary_conditions,
     build_dem,
+    build_heat,
     build_injectors,
     build_mesh,
     initial_particles,
@@ -257,6 +258,9 @@ class Run(RunningChecks, SignalStops):
         injectors = build_injectors(case)
         if injectors:
             kw["injectors"] = injectors
+        heat = build_heat(case, names)
+        if heat is not None:
+            kw["heat_factory"] = heat
         self.sim = Simulation(
             fluid,
             dem,
@@ -269,7 +273,7 @@ class Run(RunningChecks, SignalStops):
         self.injectors = injectors
         self.info = info
         lo, hi = info.lo, info.hi
-        self.plugins = diagnostics_of(case)
+        self.plugins = diagnostics_of(case, names)
         self.probes = {}  # pressure drops: the plug-ins' first, then inlet - outlet
         for plugin in self.plugins:
             self.probes.update(plugin.sections(fluid, lo, hi))
@@ -335,7 +339,8 @@ class Run(RunningChecks, SignalStops):
         t = sim.t
         if o.fields:
             rel = f"fields/fields_{step:08d}.xdmf"
-            with FieldWriter(sim.fluid, out / rel) as fw:
+            extra = [sim.heat.liquid.T] if sim.heat is not None else []
+            with FieldWriter(sim.fluid, out / rel, extra=extra) as fw:
                 fw.write(t)
             if self.rank0:
                 self.field_files = [f for f in self.field_files if f != rel] + [rel]
@@ -344,7 +349,10 @@ class Run(RunningChecks, SignalStops):
         if self.rank0 and o.particles:
             rel = f"particles/particles_{step:08d}.vtp"
             (out / "particles").mkdir(exist_ok=True)
-            write_vtp(out / rel, sim.dem.state)
+            temps = None
+            if sim.heat is not None:
+                temps = {"temperature": sim.heat.particles.temperatures(sim.dem.state)}
+            write_vtp(out / rel, sim.dem.state, temps)
             self.pvd = [e for e in self.pvd if e[1] != rel] + [(t, rel)]
             write_pvd(out / "particles.pvd", self.pvd)
         if o.snapshots and (final or step % (o.every * o.snapshot_every) == 0):

@@ -16,8 +16,9 @@ from fem_dem import kernels
 
 
 # ----------------------------------------------------------------------- writers
-def write_vtp(path: Path, state) -> None:
-    """The particles as VTK PolyData (ASCII), written to a temporary file and renamed."""
+def write_vtp(path: Path, state, extra: dict | None = None) -> None:
+    """The particles as VTK PolyData (ASCII), written to a temporary file and renamed;
+    ``extra``: more per-particle scalars by name (the temperature)."""
     n = state.n
 
     def arr(name, a, kind="Float64", comps=1):
@@ -40,6 +41,7 @@ def write_vtp(path: Path, state) -> None:
         + arr("angular_velocity", state.w, comps=3)
         + arr("id", state.id, "Int64")
         + arr("type", state.type, "Int32")
+        + "".join(arr(k, v) for k, v in (extra or {}).items())
         + "</PointData>\n<Points>\n"
         + arr("Points", state.x, comps=3)
         + "</Points>\n<Verts>\n"
@@ -150,6 +152,9 @@ def snapshot(sim, path: Path, comm, face_x: float | None = None) -> None:
         f.interpolate(kernels.expression(expr, DG0.element.interpolation_points()))
         vals.append(f.x.array[:n].copy())
     vals.append(fl.solid_fraction.x.array[:n].copy())
+    heat = getattr(sim, "heat", None)
+    if heat is not None:  # the liquid's temperature, cell means
+        vals.append(heat.liquid.cell_means())
     topo, types, geo = plot.vtk_mesh(msh, tdim, np.arange(n, dtype=np.int32))
     parts = comm.gather((topo, types, geo, vals), root=0)
     if comm.rank != 0:
@@ -157,9 +162,10 @@ def snapshot(sim, path: Path, comm, face_x: float | None = None) -> None:
     import pyvista
 
     grids = []
+    names = ("speed", "pressure", "solid_fraction") + (("temperature",) if heat else ())
     for topo, types, geo, v in parts:
         g = pyvista.UnstructuredGrid(topo, types, geo)
-        for name, a in zip(("speed", "pressure", "solid_fraction"), v, strict=True):
+        for name, a in zip(names, v, strict=True):
             g.cell_data[name] = a
         grids.append(g)
     grid = grids[0].merge(grids[1:]) if len(grids) > 1 else grids[0]
@@ -172,11 +178,21 @@ def snapshot(sim, path: Path, comm, face_x: float | None = None) -> None:
     w = 1000
     # panels a little flatter than the domain: it fills 80 % of the width, the bar the right
     hpanel = int(min(max(w * aspect * 0.8, 120), 600))
-    pl = pyvista.Plotter(off_screen=True, shape=(3, 1), window_size=(w, 3 * hpanel))
-    panels = (
+    panels = [
         ("speed", "viridis", None, "liquid speed (m/s)"),
         ("pressure", "coolwarm", None, "pressure (Pa)"),
         ("solid_fraction", "Blues", (0, 1), "solid fraction"),
+    ]
+    Tp = None
+    if heat is not None:  # the liquid's and the particles' temperatures, each its scale
+        Tp = heat.particles.temperatures(s)
+        T = grid.cell_data["temperature"]
+        clim = (T.min(), T.max()) if T.max() > T.min() else (T.min() - 0.5, T.min() + 0.5)
+        tp_lim = (Tp.min(), Tp.max()) if s.n else (0.0, 1.0)
+        tp_lim = tp_lim if tp_lim[1] > tp_lim[0] else (tp_lim[0] - 0.5, tp_lim[0] + 0.5)
+        panels.append(("temperature", "coolwarm", clim, "liquid T (K)"))
+    pl = pyvista.Plotter(
+        off_screen=True, shape=(len(panels), 1), window_size=(w, len(panels) * hpanel)
     )
     for k, (name, cmap, clim, title) in enumerate(panels):
         pl.subplot(k, 0)
@@ -187,7 +203,12 @@ def snapshot(sim, path: Path, comm, face_x: float | None = None) -> None:
             clim=clim,
             show_edges=False,
             scalar_bar_args=dict(
-                title=title, vertical=True, position_x=0.91, width=0.06, height=0.8
+                title=title,
+                vertical=True,
+                position_x=0.91,
+                width=0.06,
+                height=0.8,
+                **({"fmt": "%.2f"} if name == "temperature" else {}),
             ),
         )
         if s.dim == 2 and s.n:
@@ -199,7 +220,19 @@ def snapshot(sim, path: Path, comm, face_x: float | None = None) -> None:
                     for i in range(s.n)
                 ]
             )
-            pl.add_mesh(discs, color="orange" if k == 2 else "white")
+            if name == "temperature":  # each disk in its own temperature, its own bar
+                discs.cell_data["particle T (K)"] = np.repeat(Tp, discs.n_cells // s.n)
+                pl.add_mesh(
+                    discs,
+                    scalars="particle T (K)",
+                    cmap="viridis",
+                    clim=tp_lim,
+                    scalar_bar_args=dict(
+                        vertical=True, position_x=0.01, width=0.06, height=0.8, fmt="%.2f"
+                    ),
+                )
+            else:
+                pl.add_mesh(discs, color="orange" if k == 2 else "white")
         pl.view_xy()
         pl.camera.tight(padding=0.02, adjust_render_window=False)
         if k == 0:
@@ -300,8 +333,14 @@ def plot_timeseries(csv_path: Path, png: Path) -> None:
         ["kinetic_energy"],
         ["max_particle_speed", "max_fluid_speed"],
     ]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 9), sharex=True)
     units = ["Pa", "count", "J (per m in 2D)", "m/s"]
+    temps = [
+        c for c in ("T_liquid_min", "T_liquid_max", "T_outflow", "T_particles_mean") if c in names
+    ]
+    if temps:  # with [heat]
+        panels.append(temps)
+        units.append("K")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 9 + 2 * bool(temps)), sharex=True)
     for ax, cols, unit in zip(axes, panels, units, strict=True):
         for c in cols:
             ax.plot(data["t"], data[c], label=c)
