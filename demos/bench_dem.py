@@ -24,9 +24,11 @@ rss_mb_per_rank=<y>`` per engine (the numba engine replicated on every rank, LAM
 decomposed).
 
 Targets (``check``): for each bed, fem-dem's packing fraction and coordination number
-within 2 % of LIGGGHTS's, and the LAMMPS engine's equal to the numba engine's to three
-digits (``ENGINE_TOLERANCE``); the speed ratio is a figure, not a target. The last line
-is "all targets met" (exit 0) or "FAILED: ..." on stderr (exit 1).
+within 2 % of LIGGGHTS's, and the LAMMPS engine's within 5e-4 (relative) of the numba
+engine's (``ENGINE_TOLERANCE``; the numba engine runs with LIGGGHTS's torque lever arms,
+``contact_point=False``, the LAMMPS engine with ``r - delta/2``: O(delta/d) apart in the
+torques); the speed ratio is a figure, not a target. The last line is "all targets met"
+(exit 0) or "FAILED: ..." on stderr (exit 1).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from fem_dem.verdict import report_targets
 MAT = Material(E=5e6, nu=0.3, restitution=0.5, friction=0.4)
 DT, SKIN, G = 1e-5, 0.4e-3, 9.81
 TOLERANCE = 0.02  # packing fraction and coordination within 2 % of LIGGGHTS's
-ENGINE_TOLERANCE = 5e-4  # the LAMMPS engine's against the numba engine's: three digits
+ENGINE_TOLERANCE = 5e-4  # the LAMMPS engine's against the numba engine's (relative)
 
 
 def check(results: list[tuple[int, dict, dict]], engines=()) -> list[str]:

@@ -114,10 +114,14 @@ def test_fields_particles_and_summary_carry_the_temperatures(reference):
 
 
 def test_a_resumed_run_equals_the_uninterrupted_one(reference, case_file, tmp_path):
+    """Every row to the last digit, and the summary's largest Biot number is the whole
+    run's (from the time series, not the resumed part's)."""
     out = tmp_path / "halves"
     assert main(["run", str(case_file), "--out", str(out), "--set", "time.t_end=0.04"]) == 0
     assert main(["run", str(case_file), "--out", str(out), "--resume"]) == 0
     assert physics(rows(out)) == physics(rows(reference))
+    a, b = (json.loads((d / "summary.json").read_text())["diagnostics"] for d in (out, reference))
+    assert a["max_biot"] == b["max_biot"] == max(column(rows(reference), "max_biot"))
 
 
 @pytest.mark.parametrize(
@@ -129,6 +133,12 @@ def test_a_resumed_run_equals_the_uninterrupted_one(reference, case_file, tmp_pa
             "not both",
         ),
         (["coupling.resolved_ratio=0.1"], "heat.enabled", "resolved particles"),
+        (["coupling.unresolved_sink=penalty"], "heat.enabled", "every particle is penalized"),
+        (
+            ['boundary.inlet = { type = "inlet", velocity = 0.01, heat_flux = 5.0 }'],
+            "boundary.inlet.heat_flux",
+            "not a heat flux",
+        ),
     ],
 )
 def test_bad_heat_input_is_refused(case_file, sets, key, match):

@@ -10,8 +10,9 @@ __all__ = ["check_heat"]
 
 
 def check_heat(ctx: CheckContext, largest_diameter: float) -> None:
-    """Heat keys on boundaries only with ``[heat]``, one condition per boundary, and no
-    particle the Brinkman method resolves (they do not carry heat yet: docs/method.md
+    """Heat keys on boundaries only with ``[heat]``, one condition per boundary (an
+    inlet's is its temperature), and no particle the Brinkman method penalizes (resolved
+    ones, or every one with the penalty sink: they do not carry heat yet; docs/method.md
     section 6)."""
     case, problems = ctx.case, ctx.problems
     for tag, bc in case.boundary.items():
@@ -24,7 +25,15 @@ def check_heat(ctx: CheckContext, largest_diameter: float) -> None:
                     "and particles' temperatures) or leave the key out",
                 )
             )
-        if bc.temperature > 0 and bc.heat_flux != 0:
+        if bc.type == "inlet" and bc.heat_flux != 0:
+            problems.append(
+                Problem(
+                    f"boundary.{tag}.heat_flux",
+                    "an inlet takes the inflow's temperature (its temperature key, or "
+                    "heat.temperature), not a heat flux: leave heat_flux out",
+                )
+            )
+        elif bc.temperature > 0 and bc.heat_flux != 0:
             problems.append(
                 Problem(
                     f"boundary.{tag}.heat_flux",
@@ -34,7 +43,16 @@ def check_heat(ctx: CheckContext, largest_diameter: float) -> None:
     if not case.heat.enabled:
         return
     c = case.coupling
-    if (
+    if c.method == "brinkman" and c.unresolved_sink == "penalty":
+        problems.append(
+            Problem(
+                "heat.enabled",
+                "with coupling.unresolved_sink = 'penalty' every particle is penalized, "
+                "and penalized particles do not exchange heat yet: use the drag, averaged "
+                "or vans sink",
+            )
+        )
+    elif (
         c.method == "brinkman"
         and largest_diameter > 0
         and ctx.geo

@@ -158,7 +158,7 @@ class BoundaryCondition:
         ge=0,
     )
     heat_flux: float = K(
-        0.0, "with [heat]: heat flux into the liquid (walls; 0: adiabatic)", "W/m^2"
+        0.0, "with [heat]: heat flux into the liquid (not at an inlet; 0: adiabatic)", "W/m^2"
     )
 
 

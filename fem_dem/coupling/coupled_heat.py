@@ -21,11 +21,14 @@ particle the exchange then collapses (a packed bed's outflow rise was 6 % short 
 1D model on cells of 1.3 d and 81 % short on cells of 0.64 d with point sampling), so
 the spread particles sample and heat alike over their kernel.
 
-So what the particles gain the liquid loses in the same step. With P1 temperatures and
-the coupled scheme's velocity (``(q, div u) = 0`` for every P1 ``q``) in a closed,
-adiabatic box the energy of liquid and particles together is kept to round-off
-(``energy_balance``). Resolved particles (the Brinkman method's penalized ones) do not
-exchange heat: ``fem-dem check`` refuses heat where they occur."""
+So what the particles gain the liquid's equation loses in the same step: with P1
+temperatures and the coupled scheme's velocity (``(q, div u) = 0`` for every P1 ``q``),
+in a closed adiabatic box, the liquid's BDF energy change (``E^1 - E^0``, then ``1.5
+E^{n+1} - 2 E^n + 0.5 E^{n-1}``) is minus the particles' gain, to round-off, step by
+step (``tests/test_run_heat.py``). In VANS with moving particles the advective form
+with ``alpha^{n+1}`` keeps ``int alpha rho c_p T`` only as far as the discrete
+continuity does, not to round-off. Penalized particles (the Brinkman method's resolved
+ones) do not exchange heat: ``fem-dem check`` refuses heat where they occur."""
 
 from __future__ import annotations
 
@@ -131,8 +134,9 @@ class CoupledHeat:
     # ------------------------------------------------------------------ restarts
     def state_dict(self) -> dict:
         """The liquid's temperatures cell by cell (rows as the fluid's ``fluid_cells``:
-        this rank's owned cells in order), its step count, the particles' temperatures
-        and the exchanged heat."""
+        this rank's owned cells in order), its step count and step, and the exchanged
+        heat (the particles' temperatures: ``ParticleHeat.state_dict``, saved with the
+        particles)."""
         msh = self.fluid.mesh
         n_own = msh.topology.index_map(msh.topology.dim).size_local
         dofs = self.liquid.V.dofmap.list[:n_own]

@@ -124,7 +124,7 @@ def _body_forces(F, T, m, g, f_ext, t_ext):
 
 
 class DEM:
-    """Discrete element method on a ParticleState.
+    """Discrete element method on a ParticleState (the numba engine).
 
     Args:
         state: ParticleState (modified in place).
@@ -160,6 +160,8 @@ class DEM:
     ValueError or TypeError naming it, before any step. With soft contacts a step above
     ``RAYLEIGH_LIMIT`` Rayleigh times is refused, one above ``rayleigh_fraction`` warned.
     """
+
+    engine = "numba"
 
     def __init__(
         self,
@@ -586,6 +588,12 @@ class DEM:
     def load_state_dict(self, d: dict) -> None:
         """Continue from ``state_dict()`` of a run set up the same way (same walls and
         materials; the particle count may have changed)."""
+        if str(d.get("dem_engine", "numba")) != self.engine:
+            raise ValueError(
+                f"the checkpoint was written by the {d.get('dem_engine', 'numba')} DEM engine, "
+                f"this is the {self.engine} one: their contact histories differ; resume with "
+                "the engine that wrote it (contacts.engine)"
+            )
         if int(d["dem_n_walls"]) != len(self.wall_p):
             raise ValueError(
                 f"the checkpoint has {int(d['dem_n_walls'])} walls, this DEM "

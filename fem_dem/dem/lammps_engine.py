@@ -32,8 +32,9 @@ plane, truncated on sliding), and the torque lever arms (``r - delta/2`` for pai
   full-step instead of the half-step velocities, once per call;
 - rolling: LAMMPS' spring-dashpot-slider instead of the constant directional torque;
   the two give the same torque ``mu_r R* |F_n|`` once the rolling spring slides (after
-  a rotation of about ``mu_r |F_n| / k_r``), ``k_r`` = ``ROLLING_STIFFNESS`` k_n at an
-  overlap of 1e-3 R*.
+  a rotation of about ``mu_r |F_n| / k_r``), ``k_r`` = ``ROLLING_STIFFNESS`` times the
+  Hertz secant stiffness at an overlap of 1e-3 R*, with R* that of two spheres of the
+  particles' mean radius when first known (of one at a wall), kept through restarts.
 
 Not carried: non-smooth contacts, 2D disks (the numba engine's bead-row law), the added
 mass of ``set_external`` and ``rotation=False`` with rolling resistance; each is refused
@@ -49,7 +50,7 @@ import time
 
 import numpy as np
 
-from fem_dem.dem.engine import DEM, _skin_of
+from fem_dem.dem.engine import DEM
 from fem_dem.dem.neighbors import build_pairs
 
 __all__ = ["LAMMPS_PACKAGE", "LammpsDEM", "LammpsUnavailable", "lammps_available"]
@@ -139,6 +140,9 @@ class LammpsDEM(DEM):
         self._box = box
         self._lammps = lammps
         self._tmp = None
+        # the rolling spring's radius: the particles' mean radius when first known, kept
+        # (through restarts too) so that the law does not move with the particles present
+        self._rolling_R = float(state.r.mean()) if state.n else None
         self._start(None)
 
     # ------------------------------------------------------------- LAMMPS set-up
@@ -172,11 +176,16 @@ class LammpsDEM(DEM):
                     "fix props all property/atom d2_fext 3 d2_text 3 ghost no",
                 ]
             )
-        skin = max(self.skin, 1e-3 * 2.0 * float(self.state.r.min(initial=1.0)))
+        if not L.has_package("GRANULAR"):
+            L.close()
+            raise LammpsUnavailable(
+                "this LAMMPS has no GRANULAR package (pair_style granular): install Debian "
+                f"13's {LAMMPS_PACKAGE}, or use the numba engine"
+            )
         L.commands_list(
             [
                 "comm_modify vel yes",
-                f"neighbor {skin:.17g} bin",
+                self._neighbor(),
                 "neigh_modify delay 0 every 1 check yes",
                 "pair_style granular",
                 *self._pair_coeffs(),
@@ -196,6 +205,11 @@ class LammpsDEM(DEM):
         if restart is None and self.state.n:
             self._create(self.state, self.state.id)
         self._setup = True  # the next run sets up (forces from the state)
+
+    def _neighbor(self) -> str:
+        """LAMMPS's ``neighbor`` command: this DEM's skin (the default: 0.2 of the
+        smallest diameter; until the first particle, 1 um)."""
+        return f"neighbor {self.skin if self.skin > 0 else 1e-6:.17g} bin"
 
     def _box_extent(self):
         s = self.state
@@ -229,9 +243,10 @@ class LammpsDEM(DEM):
                 f"{t.mu_f[a, b]:.17g}"
             )
         out = f"{normal} {tang}"
-        if t.mu_r[a, b] > 0:
-            R = float(self.state.r.mean()) if self.state.n else 1e-3
-            kr = ROLLING_STIFFNESS * 4.0 / 3.0 * E * np.sqrt(R * 1e-3 * R)
+        if t.mu_r[a, b] > 0 and self._rolling_R is not None:
+            # R* of two spheres of the mean radius (of one at a wall)
+            Rs = self._rolling_R * (1.0 if b == len(self.materials) else 0.5)
+            kr = ROLLING_STIFFNESS * 4.0 / 3.0 * E * np.sqrt(Rs * 1e-3 * Rs)
             out += f" rolling sds {kr:.17g} 0 {t.mu_r[a, b]:.17g}"
         return out
 
@@ -424,11 +439,31 @@ class LammpsDEM(DEM):
         self._write_external()
 
     def add(self, new):
+        skin, first = self.skin, self._rolling_R is None
         ids = super().add(new)
         if len(ids):
+            if first and np.any(self.table.mu_r > 0):
+                # the rolling law waited for a radius: the walls' fixes take it from now on
+                self._rolling_R = float(self.state.r.mean())
+                self.lmp.commands_list(self._pair_coeffs())
+                self._redefine_walls()
+            elif first:
+                self._rolling_R = float(self.state.r.mean())
+            if self.skin != skin:  # the default skin follows the smallest diameter
+                self.lmp.command(self._neighbor())
             self._create(new, ids)
             self._contact_diagnostics()
         return ids
+
+    def _redefine_walls(self) -> None:
+        """The walls' fixes again with the current laws (their histories are empty: no
+        particle touched a wall before the first was added)."""
+        for q in range(self._walls_defined):
+            for a in range(len(self.materials)):
+                self.lmp.command(f"unfix wall{q}_{a}")
+            self.lmp.command(f"region wall{q} delete")
+        self._walls_defined = 0
+        self._define_walls()
 
     def remove(self, mask) -> None:
         mask = np.asarray(mask, dtype=bool)
@@ -458,6 +493,7 @@ class LammpsDEM(DEM):
                 blob = np.frombuffer(f.read(), dtype=np.uint8)
         out["dem_lammps_restart"] = self.comm.bcast(blob, root=0)
         out["dem_engine"] = "lammps"
+        out["dem_lammps_rolling_R"] = np.nan if self._rolling_R is None else self._rolling_R
         return out
 
     def load_state_dict(self, d: dict) -> None:
@@ -475,10 +511,10 @@ class LammpsDEM(DEM):
                 f.write(np.asarray(d["dem_lammps_restart"], dtype=np.uint8).tobytes())
         self.comm.barrier()
         self.lmp.close()
-        if self._default_skin and self.state.n:
-            self.skin = _skin_of(self.state.r)
+        R = float(d.get("dem_lammps_rolling_R", np.nan))
+        self._rolling_R = None if np.isnan(R) else R
         self._index()
-        self._start(path)
+        self._start(path)  # with the skin of the checkpoint (DEM.load_state_dict)
         self._write_external()
         self._contact_diagnostics()
 

@@ -15,7 +15,7 @@ from mpi4py import MPI
 from fem_dem import case as cs
 from fem_dem import kernels
 
-__all__ = ["HEAT_COLUMNS", "HeatDiagnostics"]
+__all__ = ["HEAT_COLUMNS", "HeatDiagnostics", "biot_summary"]
 
 HEAT_COLUMNS = (
     "T_liquid_min",
@@ -43,7 +43,6 @@ class HeatDiagnostics:
         self.case = case
         self.outlet_tag = outlet_tag
         self._forms = None
-        self.max_biot = 0.0
 
     def sections(self, fluid, lo, hi) -> dict:
         return {}
@@ -75,7 +74,6 @@ class HeatDiagnostics:
         lo = comm.allreduce(float(T[:n_own].min(initial=np.inf)), op=MPI.MIN)
         hi = comm.allreduce(float(T[:n_own].max(initial=-np.inf)), op=MPI.MAX)
         Tp = h.particles.temperatures(s)
-        self.max_biot = max(self.max_biot, h.max_biot)
         return {
             "T_liquid_min": lo,
             "T_liquid_max": hi,
@@ -91,11 +89,18 @@ class HeatDiagnostics:
         }
 
     def summary(self, sim) -> dict:
-        out = {"heat_exchanged_J": sim.heat.exchanged, "max_biot": self.max_biot}
-        if self.max_biot > BIOT_LIMIT:
-            out["biot_warning"] = (
-                f"the particles' Biot number reached {self.max_biot:.3g}, above "
-                f"{BIOT_LIMIT:g}: their temperature is not uniform and the lumped model "
-                "(one temperature per particle) overestimates the exchange"
-            )
-        return out
+        """The heat the particles took since the start (the largest Biot number and its
+        warning come from the whole time series: ``series_summary``)."""
+        return {"heat_exchanged_J": sim.heat.exchanged}
+
+
+def biot_summary(max_biot: float) -> dict:
+    """The summary's ``max_biot`` and, above ``BIOT_LIMIT``, a ``biot_warning``."""
+    out = {"max_biot": max_biot}
+    if max_biot > BIOT_LIMIT:
+        out["biot_warning"] = (
+            f"the particles' Biot number reached {max_biot:.3g}, above {BIOT_LIMIT:g}: "
+            "their temperature is not uniform and the lumped model (one temperature per "
+            "particle) overstates the exchange"
+        )
+    return out

@@ -376,10 +376,13 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
         columns = reader.fieldnames or []
         t0 = t1 = None
         clean = None  # (t, dp_filter) of the last row of the liquid alone
+        max_biot = None  # with [heat]: over the whole series (a resumed run's too)
         for r in reader:
             t = num(r["t"])
             t0 = t if t0 is None else t0
             t1 = t
+            if "max_biot" in r and np.isfinite(num(r["max_biot"])):
+                max_biot = max(num(r["max_biot"]), max_biot or 0.0)
             if "dp_filter" in r and t <= t_clean + 1e-9 * dt and num(r["particles"]) == 0:
                 clean = (t, num(r["dp_filter"]))
     if t0 is None:
@@ -397,6 +400,10 @@ def series_summary(csv_path: Path, case: cs.Case) -> dict:
         v = v[np.isfinite(v)]
         means[c] = float(v.mean()) if len(v) else None
     out = {"mean_window_s": float(min(window, t1 - t0 + dt)), "means": means}
+    if max_biot is not None:
+        from fem_dem.run.heat_report import biot_summary
+
+        out.update(biot_summary(max_biot))
     if f.enabled and "dp_filter" in columns:
         inlets = [b for b in case.boundary.values() if b.type == "inlet"]
         if inlets and inlets[0].profile == "uniform":

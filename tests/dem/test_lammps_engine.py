@@ -271,6 +271,35 @@ def test_add_and_remove_keep_both_engines_alike():
     assert np.abs(out[DEM][1] - out[LammpsDEM][1]).max() < 1e-6 * R
 
 
+def test_particles_added_to_an_empty_engine_take_the_skin_and_rolling_law():
+    """A run that starts with no particle (injection): the first add sets the skin (0.2 d)
+    and the rolling law's radius, LAMMPS takes both, and the particle lands on the floor
+    and rolls out with the numba engine's deceleration (5/7 mu_r g within 2 %)."""
+    z = np.zeros((0, 3))
+    mat = [Material(E=1e9, nu=NU, restitution=0.5, friction=0.5, rolling_friction=0.02)]
+    empty = ParticleState(x=z, v=z, w=z, r=np.zeros(0), rho=np.zeros(0), type=np.zeros(0, int))
+    dem = LammpsDEM(
+        empty,
+        mat,
+        gravity=(0, 0, -G),
+        dt=1e-6,
+        comm=SELF,
+        box=((-0.05, -0.01, 0), (0.05, 0.01, 0.01)),
+    )
+    dem.add_wall((0, 0, 0), (0, 0, 1))
+    dem.step(10)
+    one = ParticleState(
+        x=[[0, 0, R * 1.0001]], v=[[0.2, 0, 0]], w=np.zeros((1, 3)), r=[R], rho=RHO, type=0
+    )
+    dem.add(one)
+    assert dem.skin == pytest.approx(0.4 * R) and dem._rolling_R == R
+    dem.step(25000)
+    v1, t1 = dem.state.v[0, 0], dem.t
+    dem.step(20000)
+    decel = (v1 - dem.state.v[0, 0]) / (dem.t - t1)
+    assert decel == pytest.approx(5 / 7 * 0.02 * G, rel=2e-2)
+
+
 @pytest.mark.parametrize(
     "kw,match",
     [
