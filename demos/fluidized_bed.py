@@ -29,7 +29,7 @@ run.
     tools/run mpirun -n 2 python3 demos/fluidized_bed.py [--n 2000] [--u 0.4,0.7,3,4]
         [--t-end 0.6] [--dt 0.004] [--law gidaspow] [--kernel ball|centre|overlap]
         [--filter 0] [--alpha-rate off|on] [--frozen] [--ranks-per-run 1]
-        [--out output/fluidized_bed]
+        [--engine numba|lammps] [--out output/fluidized_bed]
 
 ``--u`` is in units of the Wen-Yu minimum fluidization velocity (7.98 mm/s). The ranks
 run different inflows at once (``--ranks-per-run`` ranks share one run; this mesh of
@@ -248,11 +248,13 @@ def run(
     x0: np.ndarray | None = None,
     alpha_rate: bool = False,
     scheme: str = "coupled",
+    engine: str = "numba",
 ) -> dict:
     """The coupled run at the inflow ``u_over_umf`` (Wen-Yu's U_mf) from the bed ``x0``
     (``n`` beads; the loose lattice if None) to ``t_end``: the means over its last 40 %
     (pressure drop across the column and gradient inside the bed, bed height, porosity
-    inside), with the outputs in ``out`` (None: none)."""
+    inside), with the outputs in ``out`` (None: none). ``engine``: the DEM's, "numba"
+    or "lammps" (``LammpsDEM`` on the run's ranks)."""
     from fem_dem.coupling import Simulation
     from fem_dem.dem import DEM
 
@@ -260,7 +262,13 @@ def run(
     fluid, section = column(comm, U, alpha_rate, scheme=scheme)
     st = beads(initial_bed(n) if x0 is None else x0)
     n_sub = _substeps(dt)
-    dem = DEM(st, [_material()], gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
+    kw = dict(gravity=(-G, 0, 0), dt=dt / n_sub, contact="soft")
+    if engine == "lammps":
+        from fem_dem.dem.lammps_engine import LammpsDEM
+
+        dem = LammpsDEM(st, [_material()], comm=comm, box=((0, 0, 0), (H, W, W)), **kw)
+    else:
+        dem = DEM(st, [_material()], **kw)
     dem.add_box((0, 0, 0), (H, W, W))
     sim = Simulation(fluid, dem, dt, n_sub, coupling=coupling(kernel, filter_length, law))
 
@@ -579,6 +587,12 @@ def main() -> None:
     ap.add_argument(
         "--scheme", default="coupled", choices=["coupled", "projection"], help="the fluid's"
     )
+    ap.add_argument(
+        "--engine",
+        default="numba",
+        choices=["numba", "lammps"],
+        help="the DEM engine (lammps: fem_dem.dem.lammps_engine, on each run's ranks)",
+    )
     ap.add_argument("--out", default="output/fluidized_bed", help="folder of the outputs")
     args = ap.parse_args()
     world = MPI.COMM_WORLD
@@ -600,7 +614,7 @@ def main() -> None:
     if args.frozen:
         return frozen_table(args, us, x0, world)
     kw = dict(dt=args.dt, kernel=args.kernel, filter_length=args.filter, law=args.law)
-    kw.update(alpha_rate=args.alpha_rate == "on", scheme=args.scheme)
+    kw.update(alpha_rate=args.alpha_rate == "on", scheme=args.scheme, engine=args.engine)
     kw.update(out=out, x0=x0)
     rows = share_out(lambda u, comm: run(u, args.n, args.t_end, comm, **kw), us, world, k)
     wall = time.perf_counter() - t0
@@ -623,7 +637,7 @@ def main() -> None:
             f"{args.n} glass beads of {D * 1e3:g} mm in water, column {W * 1e3:g} x "
             f"{W * 1e3:g} x {H * 1e3:g} mm; Wen-Yu U_mf = {wen_yu_umf() * 1e3:.2f} mm/s; "
             f"VANS, {args.law}, kernel {args.kernel}, filter {args.filter:g} d, d(alpha)/dt "
-            f"{args.alpha_rate}, dt {args.dt * 1e3:g} ms, {args.scheme} scheme; "
+            f"{args.alpha_rate}, dt {args.dt * 1e3:g} ms, {args.scheme} scheme, {args.engine} DEM; "
             f"{world.size} rank(s), {k} per run"
         )
         print(
