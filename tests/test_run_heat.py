@@ -184,3 +184,17 @@ def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
             np.testing.assert_allclose(column(two, k), column(one, k), rtol=1e-10)
 
     on_rank0(check, comm)
+
+
+def test_check_prints_the_biot_number_and_warns_above_the_lumped_limit(case_file):
+    """``fem-dem check``'s numbers: the particles' Biot number and thermal response at
+    their settling slip, Ranz-Marshall's h (0.5 mm glass in water: Bi about 0.5, above
+    0.1: warned), and no warning for a conductive particle (k_p = 100 W/(m K))."""
+    case, _ = cs.load(case_file)
+    line = dict(cs.derived(case))["  heat"]
+    bi = float(line.split()[1].rstrip(","))
+    assert 0.3 < bi < 1.0 and "lumped model overstates" in line
+    case, _ = cs.load(case_file, ["heat.particle_conductivity=100"])
+    line = dict(cs.derived(case))["  heat"]
+    assert float(line.split()[1].rstrip(",")) == pytest.approx(bi / 100, rel=1e-12)
+    assert "lumped" not in line

@@ -200,6 +200,30 @@ def particle_count(case: Case) -> int:
     return n + injected_count(case)
 
 
+BIOT_LIMIT = 0.1  # the lumped particle temperature holds below it
+
+
+def _heat_numbers(case: Case, d: float, rho: float, re_p: float) -> str:
+    """A particle's Biot number and thermal response time at its settling slip
+    (Ranz-Marshall, a lone sphere: ``fem_dem.coupling.heat_exchange``), with a warning
+    where the lumped temperature does not hold."""
+    h_s, fl = case.heat, case.fluid
+    pr = h_s.specific_heat * fl.viscosity / h_s.conductivity
+    nu = 2.0 + 0.6 * np.sqrt(re_p) * np.cbrt(pr)
+    h = nu * h_s.conductivity / d
+    bi = h * d / 2 / (3.0 * h_s.particle_conductivity)
+    tau = rho * h_s.particle_specific_heat * d / (6.0 * h)
+    text = (
+        f"Biot {bi:.3g}, thermal response time {tau:.3g} s (Ranz-Marshall at the {re_p:.3g} Re_p)"
+    )
+    if bi > BIOT_LIMIT:
+        text += (
+            f"; above {BIOT_LIMIT:g}: the particle's inside is not at one temperature and "
+            "the lumped model overstates its exchange"
+        )
+    return text
+
+
 def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
     """The numbers ``fem-dem check`` prints: (label, value with its meaning)."""
     info = mesh_info(case)
@@ -240,6 +264,8 @@ def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
         note = " (lighter than the liquid)" if rho < fl.density else ""
         out.append((label, f"d = {d:g} m, {how} speed {v:.3g} m/s{note}, Re_p = {re_p:.3g}"))
         out.append(("  d/h where they start", f"{d / h:.3g} ({reg}; h = {h:.3g} m)"))
+        if case.heat.enabled:
+            out.append(("  heat", _heat_numbers(case, d, rho, re_p)))
         if case.filter.enabled and case.mesh.kind != "gmsh":
             hf = info.h_fine
             reg = "resolved" if d / hf > case.coupling.resolved_ratio else "unresolved"
