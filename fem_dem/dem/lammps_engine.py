@@ -370,6 +370,40 @@ class LammpsDEM(DEM):
         s.v[rows] = local[:, 4:7]
         s.w[rows] = local[:, 7:10]
 
+    # the numba engine's diagnostics (touching contacts, largest overlap, the pairs of
+    # neighbour_pairs), computed from the gathered state when first asked for after a
+    # change (0.24 s at 1e5 particles: not on every call)
+    @property
+    def n_contacts(self) -> int:
+        self._diagnose()
+        return self._n_contacts
+
+    @n_contacts.setter
+    def n_contacts(self, value) -> None:
+        self._n_contacts = value
+
+    @property
+    def max_overlap(self) -> float:
+        self._diagnose()
+        return self._max_overlap
+
+    @max_overlap.setter
+    def max_overlap(self, value) -> None:
+        self._max_overlap = value
+
+    def neighbour_pairs(self):
+        self._diagnose()
+        return super().neighbour_pairs()
+
+    def coordination_number(self) -> float:
+        self._diagnose()
+        return super().coordination_number()
+
+    def _diagnose(self) -> None:
+        if getattr(self, "_stale", False):
+            self._stale = False
+            self._contact_diagnostics()
+
     def _contact_diagnostics(self) -> None:
         """Touching contacts and the largest overlap / diameter, from the gathered state
         (the numba engine's ``n_contacts``, ``max_overlap``); the pairs for
@@ -391,7 +425,7 @@ class LammpsDEM(DEM):
             nt += int(np.count_nonzero(hit))
             if hit.any():
                 ov = max(ov, float(np.max((wov / (2.0 * s.r[:, None]))[hit])))
-        self.n_contacts, self.max_overlap = nt, ov
+        self._n_contacts, self._max_overlap = nt, ov
         self.x_ref = s.x.copy()
         self.timings.neighbors += time.perf_counter() - t0
 
@@ -414,7 +448,7 @@ class LammpsDEM(DEM):
         self.t += n * self.dt
         self.timings.steps += n
         self.timings.contacts += time.perf_counter() - t0
-        self._contact_diagnostics()
+        self._stale = True  # the diagnostics when asked for
 
     def set_external(self, force, torque, added_mass=None) -> None:
         """As ``DEM.set_external``; ``added_mass`` is refused (the numba engine's only)."""
@@ -452,7 +486,7 @@ class LammpsDEM(DEM):
             if self.skin != skin:  # the default skin follows the smallest diameter
                 self.lmp.command(self._neighbor())
             self._create(new, ids)
-            self._contact_diagnostics()
+            self._stale = True
         return ids
 
     def _redefine_walls(self) -> None:
@@ -478,7 +512,7 @@ class LammpsDEM(DEM):
         L.commands_list(["delete_atoms group gone compress no", "group gone delete"])
         self._index()
         self._setup = True
-        self._contact_diagnostics()
+        self._stale = True
 
     # ------------------------------------------------------------- restarts
     def state_dict(self) -> dict:
@@ -516,7 +550,7 @@ class LammpsDEM(DEM):
         self._index()
         self._start(path)  # with the skin of the checkpoint (DEM.load_state_dict)
         self._write_external()
-        self._contact_diagnostics()
+        self._stale = True
 
     def _tmp_file(self) -> str:
         if self._tmp is None:
