@@ -156,3 +156,15 @@ def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
         )
 
     on_rank0(check, comm)
+
+
+def test_check_warns_of_the_gathering_direct_solver_on_a_large_3d_mesh(case_file):
+    """A 3D case with the coupled scheme above 1e5 dofs: ``fem-dem check`` warns that
+    MUMPS gathers it onto one rank and names the projection scheme; below, no warning."""
+    case, _ = cs.load(case_file)
+    assert "warning" not in dict(cs.derived(case))
+    big, _ = cs.load(case_file, ["mesh.cells=[40, 20, 20]", "fluid.scheme=coupled"])
+    w = dict(cs.derived(big))["warning"]
+    assert "MUMPS gathered onto one rank" in w and "fluid.scheme = 'projection'" in w
+    proj, _ = cs.load(case_file, ["mesh.cells=[40, 20, 20]", "fluid.scheme=projection"])
+    assert "warning" not in dict(cs.derived(proj))

@@ -302,7 +302,23 @@ def derived(case: Case, ranks: int = 1) -> list[tuple[str, str]]:
             f"~{fmt_time(wall)} on {ranks} rank(s) ({steps} steps, ~{dofs} " "dofs; rough, +-2x)",
         )
     )
+    limit = DIRECT_DOFS_LIMIT[info.dim]
+    if case.fluid.scheme == "coupled" and dofs > limit:
+        out.append(
+            (
+                "warning",
+                f"the coupled scheme factorizes ~{dofs} dofs with MUMPS gathered onto one "
+                f"rank: beyond ~{limit:.0e} dofs in {info.dim}D that neither fits nor "
+                "scales; set fluid.scheme = 'projection' (distributed Krylov solves)",
+            )
+        )
     return out
+
+
+# the coupled scheme's direct solve (MUMPS, gathered onto one rank): the largest meshes
+# measured to carry it on this 2-core machine's 7.8 GB (3D: 37k dofs in 6 s per step,
+# 276k did not fit; 2D: 294k in 4.9 s and 1.3 GB), docs/performance.md
+DIRECT_DOFS_LIMIT = {2: 1e6, 3: 1e5}
 
 
 YEAR = 365.25 * 86400  # s
