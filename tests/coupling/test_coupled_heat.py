@@ -136,3 +136,82 @@ def test_packed_bed_heats_the_liquid_as_its_closures_1d_model(per_spacing):
     assert rise == pytest.approx(r["T_model_own"] - T_IN, rel=0.01)
     assert rise == pytest.approx(r["T_model"] - T_IN, rel=0.03)
     assert np.abs(r["T_particles"] - T_P).max() < 1e-9
+
+
+def heated_bed_3d(U: float, t_end: float, smoothing: float, comm=MPI.COMM_WORLD) -> dict:
+    """The 3D lattice bed of demos/packed_bed.py (160 spheres of 2 mm, porosity 0.5, 10
+    layers of 4 x 4, free-slip sides; CFDEM's packedBedTemp idea: spheres held at T_P
+    heat the liquid) in VANS with the ball kernel of radius ``smoothing`` d on cells of
+    one lattice spacing (d/h 0.8), the Gunn closure, marched to ``t_end``: its bulk
+    outflow temperature and the 1D plug-flow model's with the coupling's own h A."""
+    from fem_dem.coupling import (
+        CouplingParameters,
+        HydrodynamicForces,
+        ParticleProbe,
+        SolidProjector,
+    )
+    from fem_dem.coupling.coupled_heat import CoupledHeat
+    from fem_dem.coupling.heat_exchange import ParticleHeat
+    from fem_dem.dem import ParticleState
+    from fem_dem.fluid import FluidParameters, Inlet, Outlet, Symmetry, VANSSolver
+    from fem_dem.fluid.heat import FixedTemperature, HeatParameters
+    from fem_dem.mesh import Tags, box, retag_walls
+
+    b = bed.lattice_bed(1)
+    W = b.width
+    nx, ny = b.cubes
+    planes = dict(zip(bed.SIDES[1:], ((1, W), (2, 0.0), (2, W)), strict=True))
+    tm = retag_walls(box(comm, (0, 0, 0), (b.total, W, W), (nx, ny, ny)), planes)
+    bcs = {Tags.INLET: Inlet(U=U, profile="uniform", ramp_time=0.0), Tags.OUTLET: Outlet()}
+    bcs.update({t: Symmetry() for t in bed.SIDES})
+    fluid = VANSSolver(tm, bcs, FluidParameters(rho=bed.RHO, mu=bed.MU, K=1e-8), model="A")
+    k = len(b.centres)
+    z = np.zeros((k, 3))
+    st = ParticleState(x=b.centres, v=z, w=z.copy(), r=np.full(k, bed.D / 2), rho=2500.0, type=0)
+    params = CouplingParameters(
+        drag_law="gidaspow", unresolved_sink="vans", smoothing_length=smoothing * bed.D
+    )
+    probe = ParticleProbe(fluid)
+    forces = HydrodynamicForces(fluid, SolidProjector(fluid.mesh), probe, params)
+    fluid.set_solution(lambda X: np.vstack([np.full(X.shape[1], U), 0 * X[0], 0 * X[0]]))
+    ph = ParticleHeat(1e15, 1e3, bed.RHO, bed.MU, CP_F, K_F, closure="gunn", T0=T_P)
+    heat = CoupledHeat(
+        fluid,
+        probe,
+        {Tags.INLET: FixedTemperature(T_IN)},
+        HeatParameters(rho_cp=bed.RHO * CP_F, k=K_F),
+        ph,
+        T_IN,
+    )
+    dt = b.total / nx / U
+    for _ in range(int(round(t_end / dt))):
+        sink = forces.prepare(st)
+        fluid.step(dt)
+        heat.step(st, sink.void_fraction, dt, kernel=sink.kernel)
+    msh = fluid.mesh
+    ds = ufl.Measure("ds", domain=msh, subdomain_data=tm.facet_tags)
+    un = ufl.dot(ufl.split(fluid.solution)[0], ufl.FacetNormal(msh))
+    flux, flow = (
+        comm.allreduce(fem.assemble_scalar(fem.form(f * ds(Tags.OUTLET))), op=MPI.SUM)
+        for f in (un * heat.liquid.T, un)
+    )
+    ntu_own = float(heat.conductance.sum()) / (bed.RHO * CP_F * U * W * W)
+    return dict(T_out=flux / flow, T_model_own=T_P - (T_P - T_IN) * np.exp(-ntu_own))
+
+
+@pytest.mark.slow
+@pytest.mark.validation
+def test_3d_packed_bed_heats_the_liquid_as_its_1d_model_and_the_kernel_sets_the_self_heating():
+    """The 3D lattice bed, Re 100, NTU 1.5 (90 s): with a ball kernel of 0.5 d the
+    outflow's rise is within 1 % of the 1D model with the coupling's own h A (measured
+    +0.07 %); with a ball of d it is below it (measured -2.7 %): a particle samples liquid
+    its own heat, spread upstream over its kernel, has warmed, the thermal counterpart of
+    the undisturbed-velocity error (docs/method.md section 6)."""
+    small, ball = (heated_bed_3d(U=0.05, t_end=2.0, smoothing=L) for L in (0.5, 1.0))
+    rise = {k: r["T_out"] - T_IN for k, r in (("small", small), ("ball", ball))}
+    print(
+        f"3D bed: rise {rise['small'] / (small['T_model_own'] - T_IN) - 1:+.2%} (ball 0.5 d), "
+        f"{rise['ball'] / (ball['T_model_own'] - T_IN) - 1:+.2%} (ball d) from the 1D model"
+    )
+    assert rise["small"] == pytest.approx(small["T_model_own"] - T_IN, rel=0.01)
+    assert rise["ball"] < ball["T_model_own"] - T_IN
