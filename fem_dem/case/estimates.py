@@ -13,6 +13,7 @@ from fem_dem.case.geometry import mesh_info
 from fem_dem.case.particle_file import read_particle_file
 from fem_dem.case.schema import Case
 from fem_dem.constants import G
+from fem_dem.coupling.heat_exchange import BIOT_LIMIT, biot_number, ranz_marshall
 from fem_dem.coupling.parameters import CouplingParameters
 from fem_dem.dem.state import rayleigh_time
 
@@ -200,18 +201,14 @@ def particle_count(case: Case) -> int:
     return n + injected_count(case)
 
 
-BIOT_LIMIT = 0.1  # the lumped particle temperature holds below it
-
-
 def _heat_numbers(case: Case, d: float, rho: float, re_p: float) -> str:
     """A particle's Biot number and thermal response time at its settling slip
     (Ranz-Marshall, a lone sphere: ``fem_dem.coupling.heat_exchange``), with a warning
     where the lumped temperature does not hold."""
     h_s, fl = case.heat, case.fluid
     pr = h_s.specific_heat * fl.viscosity / h_s.conductivity
-    nu = 2.0 + 0.6 * np.sqrt(re_p) * np.cbrt(pr)
-    h = nu * h_s.conductivity / d
-    bi = h * d / 2 / (3.0 * h_s.particle_conductivity)
+    h = float(ranz_marshall(re_p, pr)) * h_s.conductivity / d
+    bi = float(biot_number(h, d / 2, h_s.particle_conductivity))
     tau = rho * h_s.particle_specific_heat * d / (6.0 * h)
     text = (
         f"Biot {bi:.3g}, thermal response time {tau:.3g} s (Ranz-Marshall at the {re_p:.3g} Re_p)"

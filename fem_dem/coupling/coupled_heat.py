@@ -40,6 +40,7 @@ from mpi4py import MPI
 from fem_dem import kernels
 from fem_dem.fluid.heat import TemperatureSolver
 from fem_dem.fluid.probes import gather_from_owners
+from fem_dem.fluid.solver import checkpoint_rows
 
 __all__ = ["CoupledHeat"]
 
@@ -159,13 +160,7 @@ class CoupledHeat:
                 "the checkpoint has no temperatures (written by a run without [heat]): "
                 "resume it with the case as it was, or start this one afresh"
             )
-        msh = self.fluid.mesh
-        imap = msh.topology.index_map(msh.topology.dim)
-        cells = np.asarray(fluid_d["fluid_cells"], dtype=np.int64)
-        row = np.full(imap.size_global, -1, dtype=np.int64)
-        row[cells] = np.arange(len(cells))
-        rows = row[np.asarray(msh.topology.original_cell_index, dtype=np.int64)]
-        local = np.flatnonzero(rows >= 0)
+        rows, local = checkpoint_rows(self.fluid.mesh, fluid_d["fluid_cells"])
         dofs = self.liquid.V.dofmap.list[local]
         L = self.liquid
         for key, f in (("", L.T), ("_n", L.T_n), ("_nm1", L.T_nm1)):

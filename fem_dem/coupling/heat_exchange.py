@@ -34,7 +34,7 @@ import numpy as np
 
 from fem_dem.coupling.drag import spheres_per_unit_depth
 
-__all__ = ["NUSSELT", "ParticleHeat", "gunn", "ranz_marshall"]
+__all__ = ["BIOT_LIMIT", "NUSSELT", "ParticleHeat", "biot_number", "gunn", "ranz_marshall"]
 
 
 def ranz_marshall(re, pr, alpha=None):
@@ -54,6 +54,14 @@ def gunn(re, pr, alpha):
 
 
 NUSSELT = {"ranz_marshall": ranz_marshall, "gunn": gunn}
+# the lumped particle temperature holds below this Biot number (``biot_number``)
+BIOT_LIMIT = 0.1
+
+
+def biot_number(h, r, k_p):
+    """``Bi = h r / (3 k_p)``: the transfer coefficient ``h`` against the conduction of
+    a sphere of radius ``r`` and conductivity ``k_p`` (its volume over its area, r / 3)."""
+    return np.asarray(h, float) * r / (3.0 * k_p)
 
 
 class ParticleHeat:
@@ -136,7 +144,7 @@ class ParticleHeat:
 
     def biot(self, state, slip_speed, alpha=None) -> np.ndarray:
         """``Bi = h r / (3 k_p)`` (the lumped model holds for Bi below about 0.1)."""
-        return self.transfer_coefficient(state, slip_speed, alpha) * state.r / (3.0 * self.k)
+        return biot_number(self.transfer_coefficient(state, slip_speed, alpha), state.r, self.k)
 
     def state_dict(self) -> dict:
         return {"heat_ids": self.ids, "heat_T": self.T_by_id}

@@ -547,21 +547,26 @@ class DEM:
                     f"shape {added_mass.shape}"
                 )
             self.m = s.mass + added_mass
-        force = np.asarray(force, dtype=float)
-        torque = np.asarray(torque, dtype=float)
-        for name, a in (("force", force), ("torque", torque)):
-            if a.size != 3 * s.n:
-                raise ValueError(
-                    f"set_external: {name} must have shape (N, 3) = ({s.n}, 3), got {a.shape}"
-                )
-        force = force.reshape(s.n, 3)
-        torque = torque.reshape(s.n, 3)
+        force, torque = self._external_arrays(force, torque)
         if self._forces_ready:
             self.F += force - s.f_ext
             if self.rotation:
                 self.T += torque - s.t_ext
         s.f_ext[:] = force
         s.t_ext[:] = torque
+
+    def _external_arrays(self, force, torque) -> tuple[np.ndarray, np.ndarray]:
+        """``set_external``'s force and torque as (N, 3) arrays; a ValueError naming the
+        one whose size is not 3 N."""
+        n = self.state.n
+        force = np.asarray(force, dtype=float)
+        torque = np.asarray(torque, dtype=float)
+        for name, a in (("force", force), ("torque", torque)):
+            if a.size != 3 * n:
+                raise ValueError(
+                    f"set_external: {name} must have shape (N, 3) = ({n}, 3), got {a.shape}"
+                )
+        return force.reshape(n, 3), torque.reshape(n, 3)
 
     # ------------------------------------------------------------- restarts
     _STATE_ARRAYS = ("x", "v", "w", "r", "rho", "type", "id", "f_ext", "t_ext")

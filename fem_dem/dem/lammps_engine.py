@@ -458,14 +458,7 @@ class LammpsDEM(DEM):
                 "'virtual_mass' or 'basset'): use the numba engine for them"
             )
         s = self.state
-        for name, a in (("force", force), ("torque", torque)):
-            if np.asarray(a).size != 3 * s.n:
-                raise ValueError(
-                    f"set_external: {name} must have shape (N, 3) = ({s.n}, 3), got "
-                    f"{np.asarray(a).shape}"
-                )
-        s.f_ext[:] = np.asarray(force, dtype=float).reshape(s.n, 3)
-        s.t_ext[:] = np.asarray(torque, dtype=float).reshape(s.n, 3)
+        s.f_ext[:], s.t_ext[:] = self._external_arrays(force, torque)
         self._write_external()
 
     def set_fluid_density(self, rho_f: float) -> None:

@@ -488,10 +488,7 @@ class FluidSolver:
                     f"({imap.size_global} cells)"
                 )
             else:
-                row = np.full(imap.size_global, -1, dtype=np.int64)
-                row[cells] = np.arange(len(cells))
-                rows = row[np.asarray(msh.topology.original_cell_index, dtype=np.int64)]
-                local = np.flatnonzero(rows >= 0)  # owned cells first, then ghosts
+                rows, local = checkpoint_rows(msh, cells)
                 cell_dofs = self.W.dofmap.list[local]
                 x = msh.geometry.x[msh.geometry.dofmap[local]]
                 tol = 1e-10 * max(float(np.abs(saved_x).max(initial=0.0)), 1e-300)
@@ -759,6 +756,18 @@ class FluidSolver:
         where it converges at CFL 1.6). Collective.
         """
         return steady.march_to_steady(self, dt, rtol=rtol, max_steps=max_steps)
+
+
+def checkpoint_rows(msh, cells) -> tuple[np.ndarray, np.ndarray]:
+    """Where a cell-by-cell checkpoint's rows land on this rank: ``cells`` is the
+    checkpoint's original (input) cell index of each row (``fluid_cells``); returns
+    ``rows`` (the row of each local cell, -1 where the checkpoint lacks it) and
+    ``local``, the local cells it has (owned first, then ghosts)."""
+    imap = msh.topology.index_map(msh.topology.dim)
+    row = np.full(imap.size_global, -1, dtype=np.int64)
+    row[np.asarray(cells, dtype=np.int64)] = np.arange(len(cells))
+    rows = row[np.asarray(msh.topology.original_cell_index, dtype=np.int64)]
+    return rows, np.flatnonzero(rows >= 0)
 
 
 def _checked_parameters(params, tmesh, linear_solver: str, degree) -> FluidParameters:

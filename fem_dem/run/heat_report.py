@@ -14,6 +14,7 @@ from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem import kernels
+from fem_dem.coupling.heat_exchange import BIOT_LIMIT
 
 __all__ = ["HEAT_COLUMNS", "HeatDiagnostics", "biot_summary"]
 
@@ -30,8 +31,6 @@ HEAT_COLUMNS = (
     "energy_particles_J",
     "max_biot",
 )
-# the lumped particle temperature holds below this Biot number
-BIOT_LIMIT = 0.1
 
 
 class HeatDiagnostics:
