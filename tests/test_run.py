@@ -371,42 +371,50 @@ def test_a_gmsh_file_case(tmp_path):
     assert len(rs) == 5 and 0 < float(rs[-1]["dp_filter"]) <= float(rs[-1]["dp_inlet_outlet"])
 
 
+def ranks_and_one(mpi_tmp_path: Path, text: str, name: str, t_end: float, compare) -> None:
+    """The case ``text`` (written as ``name``) run to ``t_end`` on this launch's ranks
+    into ``two/``, and on rank 0 alone (COMM_SELF) into ``one/``, then
+    ``compare(two_dir, one_dir)`` on rank 0 (a failure there fails every rank: no
+    hang). Collective."""
+    from fem_dem.run import Run
+
+    comm = MPI.COMM_WORLD
+    p = mpi_tmp_path / name
+    if comm.rank == 0:
+        p.write_text(text)
+    comm.barrier()
+    sets = [f"time.t_end={t_end}"]
+    assert main(["run", str(p), "--out", str(mpi_tmp_path / "two"), "--set", *sets]) == 0
+
+    def check():
+        case, problems = cs.load(p, sets)
+        assert not problems
+        assert Run(case, mpi_tmp_path / "one", comm=MPI.COMM_SELF, quiet=True).execute() == 0
+        compare(mpi_tmp_path / "two", mpi_tmp_path / "one")
+
+    on_rank0(check, comm)
+
+
 @pytest.mark.mpi
 @pytest.mark.skipif(MPI.COMM_WORLD.size < 2, reason="needs mpirun -n 2")
 def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
     """Under mpirun -n 2 the case runs, writes its outputs once, and its pressure drop
     and particles agree with a serial run (rank 0, COMM_SELF) to 1e-8 relative; no
     collisions in 10 steps."""
-    from fem_dem.run import Run
 
-    comm = MPI.COMM_WORLD
-    p = mpi_tmp_path / "channel.toml"
-    if comm.rank == 0:
-        p.write_text(CASE)
-    comm.barrier()
-    assert (
-        main(["run", str(p), "--out", str(mpi_tmp_path / "two"), "--set", "time.t_end=0.02"]) == 0
-    )
-
-    def check():  # on rank 0 (a failure there fails every rank: no hang)
-        case, problems = cs.load(p, ["time.t_end=0.02"])
-        assert not problems
-        assert Run(case, mpi_tmp_path / "one", comm=MPI.COMM_SELF, quiet=True).execute() == 0
-        two, one = rows(mpi_tmp_path / "two"), rows(mpi_tmp_path / "one")
+    def compare(two_dir, one_dir):
+        two, one = rows(two_dir), rows(one_dir)
         assert len(two) == len(one) == 10
         for a, b in zip(two, one, strict=True):
             for k in ("dp_inlet_outlet", "kinetic_energy", "max_fluid_speed"):
                 assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-8)
         np.testing.assert_allclose(
-            final_particles(mpi_tmp_path / "two"),
-            final_particles(mpi_tmp_path / "one"),
-            rtol=1e-8,
-            atol=1e-14,
+            final_particles(two_dir), final_particles(one_dir), rtol=1e-8, atol=1e-14
         )
-        s = json.loads((mpi_tmp_path / "two" / "summary.json").read_text())
+        s = json.loads((two_dir / "summary.json").read_text())
         assert s["ranks"] == 2
 
-    on_rank0(check, comm)
+    ranks_and_one(mpi_tmp_path, CASE, "channel.toml", 0.02, compare)
 
 
 @pytest.mark.mpi

@@ -9,13 +9,11 @@ import json
 
 import numpy as np
 import pytest
-from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.cli import main
 
-from .conftest import on_rank0
-from .test_run import particle_arrays, physics, rows
+from .test_run import particle_arrays, physics, ranks_and_one, rows
 
 # a closed 2D water box 20 x 40 mm at 293.15 K, 20 glass disks of 0.5 mm at 353.15 K
 # settling (unresolved, d/h 0.18), non-smooth contacts; 50 steps of 2 ms
@@ -164,26 +162,14 @@ def test_a_heat_condition_without_heat_is_refused(tmp_path):
 def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
     """Under mpirun -n 2 the temperatures and energies agree with a serial run (rank 0,
     COMM_SELF) to 1e-10 relative."""
-    from fem_dem.run import Run
 
-    comm = MPI.COMM_WORLD
-    p = mpi_tmp_path / "hot_beads.toml"
-    if comm.rank == 0:
-        p.write_text(CASE)
-    comm.barrier()
-    sets = ["--set", "time.t_end=0.04"]
-    assert main(["run", str(p), "--out", str(mpi_tmp_path / "two"), *sets]) == 0
-
-    def check():
-        case, problems = cs.load(p, ["time.t_end=0.04"])
-        assert not problems
-        assert Run(case, mpi_tmp_path / "one", comm=MPI.COMM_SELF, quiet=True).execute() == 0
-        two, one = rows(mpi_tmp_path / "two"), rows(mpi_tmp_path / "one")
+    def compare(two_dir, one_dir):
+        two, one = rows(two_dir), rows(one_dir)
         assert len(two) == len(one) == 20
         for k in ("T_liquid_max", "T_particles_mean", "energy_liquid_J", "heat_exchanged_J"):
             np.testing.assert_allclose(column(two, k), column(one, k), rtol=1e-10)
 
-    on_rank0(check, comm)
+    ranks_and_one(mpi_tmp_path, CASE, "hot_beads.toml", 0.04, compare)
 
 
 def test_check_prints_the_biot_number_and_warns_above_the_lumped_limit(case_file):

@@ -6,14 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from mpi4py import MPI
 
 from fem_dem import case as cs
 from fem_dem.cli import main
 from fem_dem.dem.lammps_engine import lammps_available
 
-from .conftest import on_rank0
-from .test_run import final_particles, physics, rows
+from .test_run import final_particles, physics, ranks_and_one, rows
 
 pytestmark = pytest.mark.skipif(not lammps_available(), reason="python3-lammps not installed")
 
@@ -129,33 +127,18 @@ def test_a_2d_case_on_lammps_is_refused(tmp_path):
 def test_two_ranks_run_the_case_like_one(mpi_tmp_path):
     """Under mpirun -n 2 (fluid and particles decomposed) the rows and particles agree
     with a serial run (rank 0, COMM_SELF) to 1e-8 relative."""
-    from fem_dem.run import Run
 
-    comm = MPI.COMM_WORLD
-    p = mpi_tmp_path / "channel3d.toml"
-    if comm.rank == 0:
-        p.write_text(CASE)
-    comm.barrier()
-    sets = ["--set", "time.t_end=0.02"]
-    assert main(["run", str(p), "--out", str(mpi_tmp_path / "two"), *sets]) == 0
-
-    def check():
-        case, problems = cs.load(p, ["time.t_end=0.02"])
-        assert not problems
-        assert Run(case, mpi_tmp_path / "one", comm=MPI.COMM_SELF, quiet=True).execute() == 0
-        two, one = rows(mpi_tmp_path / "two"), rows(mpi_tmp_path / "one")
+    def compare(two_dir, one_dir):
+        two, one = rows(two_dir), rows(one_dir)
         assert len(two) == len(one) == 10
         for a, b in zip(two, one, strict=True):
             for k in KEYS:
                 assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-8)
         np.testing.assert_allclose(
-            final_particles(mpi_tmp_path / "two"),
-            final_particles(mpi_tmp_path / "one"),
-            rtol=1e-8,
-            atol=1e-14,
+            final_particles(two_dir), final_particles(one_dir), rtol=1e-8, atol=1e-14
         )
 
-    on_rank0(check, comm)
+    ranks_and_one(mpi_tmp_path, CASE, "channel3d.toml", 0.02, compare)
 
 
 def test_check_warns_of_the_gathering_direct_solver_on_a_large_3d_mesh(case_file):

@@ -26,6 +26,54 @@ T_IN, T_P = 293.15, 353.15
 LAYERS = 10  # the heated bed's lattice layers along the flow
 
 
+def heat_held_bed(fluid, tm, st, U: float, smoothing_length: float, dt: float, t_end: float):
+    """The particles ``st`` held fixed at T_P (a heat capacity of 1e15 J/(kg K): they move
+    by < 1e-9 K) in the VANS ``fluid`` on ``tm`` (the Gidaspow drag, the ball kernel of
+    radius ``smoothing_length``, the Gunn closure), water entering at T_IN at the
+    superficial speed U, marched to ``t_end`` in steps of ``dt``: the bulk outflow
+    temperature ``int u.n T ds / int u.n ds``, the ``CoupledHeat`` and its
+    ``ParticleHeat``."""
+    from fem_dem.coupling import (
+        CouplingParameters,
+        HydrodynamicForces,
+        ParticleProbe,
+        SolidProjector,
+    )
+    from fem_dem.coupling.coupled_heat import CoupledHeat
+    from fem_dem.coupling.heat_exchange import ParticleHeat
+    from fem_dem.fluid.heat import FixedTemperature, HeatParameters
+    from fem_dem.mesh import Tags
+
+    params = CouplingParameters(
+        drag_law="gidaspow", unresolved_sink="vans", smoothing_length=smoothing_length
+    )
+    probe = ParticleProbe(fluid)
+    forces = HydrodynamicForces(fluid, SolidProjector(fluid.mesh), probe, params)
+    g = fluid.mesh.geometry.dim
+    fluid.set_solution(lambda X: np.vstack([np.full(X.shape[1], U)] + [0 * X[0]] * (g - 1)))
+    ph = ParticleHeat(1e15, 1e3, bed.RHO, bed.MU, CP_F, K_F, closure="gunn", T0=T_P)
+    heat = CoupledHeat(
+        fluid,
+        probe,
+        {Tags.INLET: FixedTemperature(T_IN)},
+        HeatParameters(rho_cp=bed.RHO * CP_F, k=K_F),
+        ph,
+        T_IN,
+    )
+    for _ in range(int(round(t_end / dt))):
+        sink = forces.prepare(st)
+        fluid.step(dt)
+        heat.step(st, sink.void_fraction, dt, kernel=sink.kernel)
+    msh = fluid.mesh
+    ds = ufl.Measure("ds", domain=msh, subdomain_data=tm.facet_tags)
+    un = ufl.dot(ufl.split(fluid.solution)[0], ufl.FacetNormal(msh))
+    flux, flow = (
+        fluid.comm.allreduce(fem.assemble_scalar(fem.form(f * ds(Tags.OUTLET))), op=MPI.SUM)
+        for f in (un * heat.liquid.T, un)
+    )
+    return flux / flow, heat, ph
+
+
 def heated_bed(
     U: float, per_spacing: int, t_end: float, smoothing: float = 1.0, comm=MPI.COMM_WORLD
 ) -> dict:
@@ -38,18 +86,9 @@ def heated_bed(
     temperature and the 1D model's (plug flow, no axial conduction, ``T_P - (T_P - T_IN)
     exp(-NTU)``, ``NTU = h a_v L / (rho c_p U)``, ``a_v = 6 (1 - eps) / d`` in 2D as in
     3D, Gunn's h at the bed's Re and porosity)."""
-    from fem_dem.coupling import (
-        CouplingParameters,
-        HydrodynamicForces,
-        ParticleProbe,
-        SolidProjector,
-    )
-    from fem_dem.coupling.coupled_heat import CoupledHeat
     from fem_dem.coupling.drag import void_fraction_3d
-    from fem_dem.coupling.heat_exchange import ParticleHeat
     from fem_dem.dem import ParticleState
     from fem_dem.fluid import FluidParameters, Inlet, Outlet, Symmetry, VANSSolver
-    from fem_dem.fluid.heat import FixedTemperature, HeatParameters
     from fem_dem.mesh import Tags, rectangle, retag_walls
 
     d, eps, rows, up, down = 2e-3, 0.5, 4, 6, 6
@@ -70,35 +109,8 @@ def heated_bed(
     k = len(x)
     z = np.zeros((k, 3))
     st = ParticleState(x=x, v=z, w=z.copy(), r=np.full(k, d / 2), rho=2500.0, type=0, dim=2)
-    params = CouplingParameters(
-        drag_law="gidaspow", unresolved_sink="vans", smoothing_length=smoothing * d
-    )
-    probe = ParticleProbe(fluid)
-    forces = HydrodynamicForces(fluid, SolidProjector(fluid.mesh), probe, params)
-    fluid.set_solution(lambda X: np.vstack([np.full(X.shape[1], U), 0 * X[0]]))
-    ph = ParticleHeat(1e15, 1e3, bed.RHO, bed.MU, CP_F, K_F, closure="gunn", T0=T_P)
-    heat = CoupledHeat(
-        fluid,
-        probe,
-        {Tags.INLET: FixedTemperature(T_IN)},
-        HeatParameters(rho_cp=bed.RHO * CP_F, k=K_F),
-        ph,
-        T_IN,
-    )
     dt = S / per_spacing / U  # CFL 1 of the superficial speed
-    for _ in range(int(round(t_end / dt))):
-        sink = forces.prepare(st)
-        fluid.step(dt)
-        heat.step(st, sink.void_fraction, dt, kernel=sink.kernel)
-    msh = fluid.mesh
-    ds = ufl.Measure("ds", domain=msh, subdomain_data=tm.facet_tags)
-    un = ufl.dot(ufl.split(fluid.solution)[0], ufl.FacetNormal(msh))
-    flux, flow = (
-        comm.allreduce(fem.assemble_scalar(fem.form(f * ds(Tags.OUTLET))), op=MPI.SUM)
-        for f in (un * heat.liquid.T, un)
-    )
-    # the closures' void fraction in 2D is the 3D one of Hoomans et al. (void_fraction_3d),
-    # the interstitial speed the 2D one's, the area per volume the bead rows' (2D = 3D)
+    T_out, heat, ph = heat_held_bed(fluid, tm, st, U, smoothing * d, dt, t_end)
     # the closures' void fraction in 2D is the 3D one of Hoomans et al. (void_fraction_3d),
     # the interstitial speed the 2D one's, the area per volume the bead rows' (2D = 3D)
     h = ph.transfer_coefficient(st, np.array([U / eps]), alpha=void_fraction_3d(eps))[0]
@@ -106,7 +118,7 @@ def heated_bed(
     ntu = h * 6 * (1 - eps) / d * LAYERS * S * W / flow_heat
     ntu_own = float(heat.conductance.sum()) / flow_heat  # with the coupling's own h A
     return dict(
-        T_out=flux / flow,
+        T_out=T_out,
         T_model=T_P - (T_P - T_IN) * np.exp(-ntu),
         T_model_own=T_P - (T_P - T_IN) * np.exp(-ntu_own),
         ntu=ntu,
@@ -144,17 +156,8 @@ def heated_bed_3d(U: float, t_end: float, smoothing: float, comm=MPI.COMM_WORLD)
     heat the liquid) in VANS with the ball kernel of radius ``smoothing`` d on cells of
     one lattice spacing (d/h 0.8), the Gunn closure, marched to ``t_end``: its bulk
     outflow temperature and the 1D plug-flow model's with the coupling's own h A."""
-    from fem_dem.coupling import (
-        CouplingParameters,
-        HydrodynamicForces,
-        ParticleProbe,
-        SolidProjector,
-    )
-    from fem_dem.coupling.coupled_heat import CoupledHeat
-    from fem_dem.coupling.heat_exchange import ParticleHeat
     from fem_dem.dem import ParticleState
     from fem_dem.fluid import FluidParameters, Inlet, Outlet, Symmetry, VANSSolver
-    from fem_dem.fluid.heat import FixedTemperature, HeatParameters
     from fem_dem.mesh import Tags, box, retag_walls
 
     b = bed.lattice_bed(1)
@@ -168,35 +171,10 @@ def heated_bed_3d(U: float, t_end: float, smoothing: float, comm=MPI.COMM_WORLD)
     k = len(b.centres)
     z = np.zeros((k, 3))
     st = ParticleState(x=b.centres, v=z, w=z.copy(), r=np.full(k, bed.D / 2), rho=2500.0, type=0)
-    params = CouplingParameters(
-        drag_law="gidaspow", unresolved_sink="vans", smoothing_length=smoothing * bed.D
-    )
-    probe = ParticleProbe(fluid)
-    forces = HydrodynamicForces(fluid, SolidProjector(fluid.mesh), probe, params)
-    fluid.set_solution(lambda X: np.vstack([np.full(X.shape[1], U), 0 * X[0], 0 * X[0]]))
-    ph = ParticleHeat(1e15, 1e3, bed.RHO, bed.MU, CP_F, K_F, closure="gunn", T0=T_P)
-    heat = CoupledHeat(
-        fluid,
-        probe,
-        {Tags.INLET: FixedTemperature(T_IN)},
-        HeatParameters(rho_cp=bed.RHO * CP_F, k=K_F),
-        ph,
-        T_IN,
-    )
-    dt = b.total / nx / U
-    for _ in range(int(round(t_end / dt))):
-        sink = forces.prepare(st)
-        fluid.step(dt)
-        heat.step(st, sink.void_fraction, dt, kernel=sink.kernel)
-    msh = fluid.mesh
-    ds = ufl.Measure("ds", domain=msh, subdomain_data=tm.facet_tags)
-    un = ufl.dot(ufl.split(fluid.solution)[0], ufl.FacetNormal(msh))
-    flux, flow = (
-        comm.allreduce(fem.assemble_scalar(fem.form(f * ds(Tags.OUTLET))), op=MPI.SUM)
-        for f in (un * heat.liquid.T, un)
-    )
+    dt = b.total / nx / U  # CFL 1 of the superficial speed
+    T_out, heat, _ = heat_held_bed(fluid, tm, st, U, smoothing * bed.D, dt, t_end)
     ntu_own = float(heat.conductance.sum()) / (bed.RHO * CP_F * U * W * W)
-    return dict(T_out=flux / flow, T_model_own=T_P - (T_P - T_IN) * np.exp(-ntu_own))
+    return dict(T_out=T_out, T_model_own=T_P - (T_P - T_IN) * np.exp(-ntu_own))
 
 
 @pytest.mark.slow

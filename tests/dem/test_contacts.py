@@ -24,11 +24,12 @@ def hertz_time(v0):
     return 2.87 * (ms**2 / (Rs * Es**2 * v0)) ** 0.2
 
 
-def collide(dem, limit=10**6):
-    """Step until the single contact closes; returns its duration."""
+def collide(dem, limit=10**6, chunk=1):
+    """Step (``chunk`` steps at a time) until the single contact closes; returns its
+    duration."""
     t0 = None
     for _ in range(limit):
-        dem.step(1)
+        dem.step(chunk)
         if dem.n_contacts and t0 is None:
             t0 = dem.t
         if t0 is not None and dem.n_contacts == 0:

@@ -10,6 +10,8 @@ from mpi4py import MPI
 from fem_dem.dem import DEM, Material, ParticleState
 from fem_dem.dem.lammps_engine import LammpsDEM, lammps_available
 
+from .test_contacts import collide, hertz_time, pair_state
+
 pytestmark = pytest.mark.skipif(not lammps_available(), reason="python3-lammps not installed")
 
 E, NU, R, RHO, G = 1e7, 0.25, 1e-3, 2500.0, 9.81
@@ -19,30 +21,6 @@ SELF = MPI.COMM_SELF  # the serial tests run LAMMPS on this process alone
 
 def engine(cls, *a, **kw):
     return cls(*a, comm=SELF, **kw) if cls is LammpsDEM else cls(*a, **kw)
-
-
-def pair(v0=1.0, tangential=0.0, offset=0.0):
-    x = [[0, 0, 0], [2 * R + 1e-5, offset, 0]]
-    v = [[0.5 * v0, 0.5 * tangential, 0], [-0.5 * v0, -0.5 * tangential, 0]]
-    return ParticleState(x=x, v=v, w=np.zeros((2, 3)), r=[R, R], rho=RHO, type=0)
-
-
-def hertz_time(v0):
-    Es = 1 / (2 * (1 - NU**2) / E)
-    Rs, ms = R / 2, RHO * 4 / 3 * np.pi * R**3 / 2
-    return 2.87 * (ms**2 / (Rs * Es**2 * v0)) ** 0.2
-
-
-def through_contact(dem, chunk=20):
-    """Step in chunks until the single contact has opened again; its duration."""
-    t0 = None
-    for _ in range(10**5):
-        dem.step(chunk)
-        if dem.n_contacts and t0 is None:
-            t0 = dem.t
-        if t0 is not None and dem.n_contacts == 0:
-            return dem.t - t0
-    raise AssertionError("contact did not end")
 
 
 @pytest.mark.validation
@@ -56,11 +34,11 @@ def test_head_on_restitution_and_duration_equal_the_numba_engine(e):
     out = {}
     for chunk in (20, 2000):
         for cls in ENGINES:
-            s = pair()
+            s = pair_state()
             mat = [Material(E=E, nu=NU, restitution=e, friction=0.3)]
             dem = engine(cls, s, mat, gravity=(0, 0, 0), dt=2e-7)
             if chunk == 20:
-                tc = through_contact(dem, chunk)
+                tc = collide(dem, chunk=chunk)
                 assert s.v[1, 0] - s.v[0, 0] == pytest.approx(e, rel=1e-2)
                 if e == 0.9:
                     assert tc == pytest.approx(hertz_time(1.0), rel=3e-2)
@@ -81,7 +59,7 @@ def wall_impact(cls, vn, vt, mu, e, dt=1e-7):
         cls, s, [Material(E=E, nu=NU, restitution=e, friction=mu)], gravity=(0, 0, 0), dt=dt
     )
     dem.add_wall((0, 0, 0), (0, 0, 1))
-    through_contact(dem)
+    collide(dem)
     return s
 
 
@@ -309,7 +287,7 @@ def test_particles_added_to_an_empty_engine_take_the_skin_and_rolling_law():
 )
 def test_what_lammps_does_not_carry_is_refused(kw, match):
     with pytest.raises(ValueError, match=match):
-        LammpsDEM(pair(), [Material()], gravity=(0, 0, 0), dt=1e-6, comm=SELF, **kw)
+        LammpsDEM(pair_state(), [Material()], gravity=(0, 0, 0), dt=1e-6, comm=SELF, **kw)
 
 
 def test_2d_and_added_mass_are_refused_naming_the_numba_engine():
@@ -318,7 +296,7 @@ def test_2d_and_added_mass_are_refused_naming_the_numba_engine():
     )
     with pytest.raises(ValueError, match="bead-row"):
         LammpsDEM(s2, [Material()], gravity=(0, -G, 0), dt=1e-6, comm=SELF)
-    dem = LammpsDEM(pair(), [Material()], gravity=(0, 0, 0), dt=1e-6, comm=SELF)
+    dem = LammpsDEM(pair_state(), [Material()], gravity=(0, 0, 0), dt=1e-6, comm=SELF)
     with pytest.raises(ValueError, match="added mass"):
         dem.set_external(np.zeros((2, 3)), np.zeros((2, 3)), added_mass=np.ones(2))
 
@@ -338,7 +316,7 @@ def test_a_missing_lammps_names_the_debian_package(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_lammps)
     assert not lammps_engine.lammps_available()
     with pytest.raises(lammps_engine.LammpsUnavailable, match="python3-lammps"):
-        LammpsDEM(pair(), [Material()], gravity=(0, 0, 0), dt=1e-6, comm=SELF)
+        LammpsDEM(pair_state(), [Material()], gravity=(0, 0, 0), dt=1e-6, comm=SELF)
 
 
 @pytest.mark.mpi
