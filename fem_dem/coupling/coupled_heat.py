@@ -94,11 +94,12 @@ class CoupledHeat:
         return float(np.sum(p.heat_capacity(state) * p.temperatures(state)))
 
     # ------------------------------------------------------------------ step
-    def step(self, state, void_fraction, dt: float, kernel=None) -> None:
+    def step(self, state, void_fraction, dt: float, kernel=None, u=None) -> None:
         """The exchange and the liquid's step (module docstring), after the fluid's step
         and the forces (``void_fraction``: the forces' per particle, NaN outside;
-        ``kernel``: the sink's ``BallKernel`` of the averaged particles, or None).
-        Collective."""
+        ``kernel``: the sink's ``BallKernel`` of the averaged particles, or None; ``u``:
+        the fluid's velocity at the particles as the forces evaluated it, or None to
+        evaluate it here). Collective."""
         Q = np.zeros(state.n)
         spread = np.zeros(state.n, dtype=bool)
         if kernel is not None and len(kernel.idx):
@@ -110,7 +111,8 @@ class CoupledHeat:
                 T_k = kernel.mean(self.liquid.cell_means(), self.fluid.comm)[:, 0]
                 T_k[~kernel.inside] = np.nan
                 T_f[kernel.idx] = T_k
-            u, _ = self.probe.evaluate(state.x)
+            if u is None:
+                u, _ = self.probe.evaluate(state.x)
             slip = np.linalg.norm(u - state.v[:, :g], axis=1)
             slip[~np.isfinite(slip)] = 0.0
             alpha = None

@@ -64,7 +64,8 @@ class ForceReport:
     (``CouplingParameters.forces``; None without), (N, 3); the added-mass and history
     forces' explicit part (N, 3) and the inertia their implicit part adds to each
     particle (N,), for the DEM (``DEM.set_external(..., added_mass=...)``), None
-    without."""
+    without; the fluid's velocity at the particles (N, gdim) the forces used, u^(n+1)
+    (NaN rows outside the mesh)."""
 
     resolved: np.ndarray
     d_over_h: np.ndarray
@@ -73,6 +74,7 @@ class ForceReport:
     lift: np.ndarray | None = None
     unsteady: np.ndarray | None = None
     added_mass: np.ndarray | None = None
+    fluid_velocity: np.ndarray | None = None
 
 
 @dataclass
@@ -342,7 +344,9 @@ class HydrodynamicForces:
                 sel = ~sink.resolved & ~np.isnan(u[:, 0]) & ~np.isnan(sink.u_start[:, 0])
                 Fu, m_x = self.unsteady.forces(state, sel, sink.u_start, u, grad)
             F += Fu
-        rep = ForceReport(sink.resolved, sink.d_over_h, sink.void_fraction, Fx, sink.lift, Fu, m_x)
+        rep = ForceReport(
+            sink.resolved, sink.d_over_h, sink.void_fraction, Fx, sink.lift, Fu, m_x, u
+        )
         return F, T, rep
 
     def _penalty_forces(self, state, idx, pen_vol):

@@ -60,9 +60,9 @@ class Simulation:
         outlet_x: particles whose centre passes x > outlet_x are removed (None: never).
         injectors: Injectors that add particles at the start of each step (see
             ``add_injector``); the DEM may start with no particle.
-        heat: the liquid's and particles' temperatures (``CoupledHeat`` on this
-            fluid and ``probe``, built with ``heat_factory(self)``: a callable taking the
-            Simulation), or None.
+        heat_factory: a callable taking the Simulation and returning its ``CoupledHeat``
+            (the liquid's and particles' temperatures, on this fluid and ``probe``:
+            ``self.heat``), or None (no heat).
     """
 
     def __init__(
@@ -148,8 +148,14 @@ class Simulation:
             self.dem.set_external(F, T, added_mass=self.last_report.added_mass)
         if self.heat is not None:
             with prof.part("heat"):
-                vf = self.last_report.void_fraction if s.n > 0 else np.zeros(0)
-                self.heat.step(s, vf, self.dt, kernel=sink.kernel)
+                rep = self.last_report if s.n > 0 else None
+                self.heat.step(
+                    s,
+                    rep.void_fraction if rep else np.zeros(0),
+                    self.dt,
+                    kernel=sink.kernel,
+                    u=rep.fluid_velocity if rep else None,
+                )
         dem_before = self._dem_parts()
         t0 = time.perf_counter()
         self.dem.step(self.n_sub)
